@@ -6,11 +6,14 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# The one version string (`--version` of both binaries, `status`, the package).
+add_compile_definitions(HANDEYE_VERSION="${PROJECT_VERSION}")
 
 option(HANDEYE_WERROR "Treat warnings as errors in handeye's own targets" ON)
-option(HANDEYE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(HANDEYE_SANITIZE "" CACHE STRING "Build everything with sanitizers: address (ASan + UBSan) or thread (TSan); empty for none")
+set_property(CACHE HANDEYE_SANITIZE PROPERTY STRINGS "" address thread)
 option(HANDEYE_BUILD_TESTS "Build the test suite" ON)
-option(HANDEYE_BUILD_BENCHMARKS "Build the benchmarks in tests/bench" ON)
+option(HANDEYE_BUILD_BENCHMARKS "Build the benchmarks in tests/bench (needs Google Benchmark)" ON)
 option(HANDEYE_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 
 # Every dependency comes from a Debian 12 package; nothing is downloaded.
@@ -20,6 +23,7 @@ find_package(Boost 1.74 REQUIRED)
 find_package(spdlog 1.10 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
+find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
@@ -27,14 +31,22 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 # The asan preset turns HANDEYE_WERROR off: GCC's manual warns that sanitizers raise false
 # positives (notably -Wmaybe-uninitialized inside libstdc++'s <regex> at -O1) and recommends
 # against combining -Werror with them. The default preset keeps -Werror, so no warning lands.
-if(HANDEYE_SANITIZE)
+if(HANDEYE_SANITIZE STREQUAL "address")
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+elseif(HANDEYE_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT HANDEYE_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "HANDEYE_SANITIZE is '${HANDEYE_SANITIZE}': expected address, thread or empty")
 endif()
 
 # Warnings are per target so that third-party headers (system includes) stay quiet.
+# GCC 12 pairs the operator new/delete of Asio's coroutine frames wrongly at -O1 and above
+# (-Wmismatched-new-delete, a false positive): the one place that silences it.
 function(handeye_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
+                                           $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
   if(HANDEYE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
@@ -42,8 +54,8 @@ endfunction()
 
 add_subdirectory(calib)
 add_subdirectory(drivers)
-add_subdirectory(tests/mocks)
 add_subdirectory(daemon)
+add_subdirectory(sim)
 
 if(HANDEYE_BUILD_TESTS)
   enable_testing()
@@ -58,10 +70,11 @@ if(CLANG_FORMAT_EXE)
        ${PROJECT_SOURCE_DIR}/calib/*.[ch]pp ${PROJECT_SOURCE_DIR}/calib/*.h
        ${PROJECT_SOURCE_DIR}/drivers/*.[ch]pp ${PROJECT_SOURCE_DIR}/drivers/*.h
        ${PROJECT_SOURCE_DIR}/daemon/*.[ch]pp ${PROJECT_SOURCE_DIR}/daemon/*.h
+       ${PROJECT_SOURCE_DIR}/sim/*.[ch]pp ${PROJECT_SOURCE_DIR}/sim/*.h
        ${PROJECT_SOURCE_DIR}/tests/*.[ch]pp ${PROJECT_SOURCE_DIR}/tests/*.h)
   add_custom_target(format COMMAND ${CLANG_FORMAT_EXE} -i ${HANDEYE_FORMAT_SOURCES}
                     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} COMMENT "clang-format")
 endif()
 
 include(GNUInstallDirs)
-include(packaging.cmake OPTIONAL)
+include(packaging.cmake)

@@ -1,4 +1,4 @@
-# Install rules and the Debian package (cpack -G DEB). Included OPTIONAL from the top CMakeLists.
+# Install rules and the Debian package (cpack -G DEB). Included from the top CMakeLists.
 #   cmake --install build --prefix /usr      binaries, units, default config, RAPID module, docs
 #   (cd build && cpack -G DEB)               handeye_<version>_<arch>.deb
 # The binaries' own install(TARGETS) is in daemon/CMakeLists.txt.
@@ -9,13 +9,8 @@ install(FILES systemd/handeyed.service systemd/handeyed.socket DESTINATION ${HAN
 install(FILES systemd/handeyed.sysusers DESTINATION ${HANDEYE_SYSUSERS_DIR} RENAME handeyed.conf)
 # /etc is absolute: a package's configuration lives there whatever the prefix.
 install(FILES config/handeyed.json DESTINATION /etc/handeyed)
-if(EXISTS ${PROJECT_SOURCE_DIR}/scripts/rapid)
-  install(DIRECTORY scripts/rapid/ DESTINATION ${CMAKE_INSTALL_DATADIR}/handeyed/rapid)
-endif()
-file(GLOB HANDEYE_DOCS ${PROJECT_SOURCE_DIR}/docs/*.md)
-if(HANDEYE_DOCS)
-  install(FILES ${HANDEYE_DOCS} DESTINATION ${CMAKE_INSTALL_DOCDIR})
-endif()
+install(DIRECTORY scripts/rapid/ DESTINATION ${CMAKE_INSTALL_DATADIR}/handeyed/rapid)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
 
 set(CPACK_PACKAGE_NAME "handeye")
 set(CPACK_PACKAGE_VENDOR "handeye")

@@ -1,23 +1,28 @@
-# The daemon core: configuration, logging, JSON-RPC control, the calibration run. It wires the
-# drivers to the calibration math; the two executables are thin mains over it.
-# Sources are globbed so that each part of the daemon can add its files without editing here.
-file(GLOB HANDEYE_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(handeye_daemon_core STATIC ${HANDEYE_DAEMON_SOURCES})
-target_include_directories(handeye_daemon_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_daemon_core
-  PUBLIC handeye::calib handeye::gocator handeye::abb handeye::driver_common
-         spdlog::spdlog nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::SYSTEMD)
-handeye_warnings(handeye_daemon_core)
-add_library(handeye::daemon_core ALIAS handeye_daemon_core)
+# handeyed and its client in layers. Each layer is a folder and a library that links only the
+# layers below it (docs/architecture.md has the picture):
+#   io       JSON files, the configuration, dataset and result JSON, atomic writes, logging
+#   rpc      JSON-RPC 2.0: parsing, dispatch, the Unix socket server and client
+#   devices  the sensor and robot adapters over the drivers, and the one owner of both
+#   run      a calibration or verify run, the pose plan, the run store
+#   service  handeyed's wiring: the control API, systemd, reload and stop
+# then the two binaries: handeyed (the service) and handeye (the client and offline tools).
+foreach(layer io rpc devices run service)
+  add_subdirectory(${layer})
+endforeach()
 
-file(GLOB HANDEYE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
-add_executable(handeye ${HANDEYE_CLI_SOURCES})
-target_link_libraries(handeye PRIVATE handeye::daemon_core handeye::sim_cell CLI11::CLI11)
+add_executable(handeye
+  cli/main.cpp
+  cli/daemon_commands.cpp
+  cli/profile_command.cpp
+  cli/robot_command.cpp
+  cli/sim_command.cpp
+  cli/solve_command.cpp)
+target_link_libraries(handeye PRIVATE handeye::io handeye::rpc handeye::gocator handeye::abb handeye::sim_cell
+                                      CLI11::CLI11)
 handeye_warnings(handeye)
 
 add_executable(handeyed handeyed/main.cpp)
-target_link_libraries(handeyed PRIVATE handeye::daemon_core CLI11::CLI11)
+target_link_libraries(handeyed PRIVATE handeye::service CLI11::CLI11)
 handeye_warnings(handeyed)
 
 install(TARGETS handeye handeyed RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

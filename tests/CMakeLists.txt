@@ -1,5 +1,7 @@
-# One folder per part under test. tests/mocks is added from the top level (the product ships it).
+# One folder per part under test. The simulated cell the tests use lives in sim/ (the product ships it).
 # Each test binary: handeye_add_test(name SOURCES ... LIBS ...) registers it with gtest_discover_tests.
+# A folder that sets HANDEYE_TEST_LABELS labels its tests: "tsan" marks those the ThreadSanitizer
+# preset runs (the daemon's and the drivers': the code with threads and an event loop).
 function(handeye_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -8,18 +10,21 @@ function(handeye_add_test name)
                                              HANDEYE_BINARY_DIR="${PROJECT_BINARY_DIR}")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   handeye_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS "${HANDEYE_TEST_LABELS}")
 endfunction()
 
 foreach(part calib gocator abb daemon sim)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
-    add_subdirectory(${part})
-  endif()
+  add_subdirectory(${part})
 endforeach()
-if(HANDEYE_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
-  find_package(benchmark REQUIRED)
-  add_subdirectory(bench)
+# Google Benchmark is optional: without it the benchmarks are skipped with a message, not an error.
+if(HANDEYE_BUILD_BENCHMARKS)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  else()
+    message(STATUS "Google Benchmark not found: benchmarks not built (apt install libbenchmark-dev)")
+  endif()
 endif()
-if(HANDEYE_BUILD_FUZZERS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/CMakeLists.txt)
+if(HANDEYE_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()

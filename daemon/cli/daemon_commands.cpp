@@ -1,7 +1,7 @@
 // The client side of handeyed: status, calibrate, cancel, result, verify, runs, watch, call.
-// Each talks JSON-RPC over the control socket (handeye/daemon/rpc_client.h).
+// Each talks JSON-RPC over the control socket (handeye/rpc/client.h).
 #include "command.h"
-#include "handeye/daemon/rpc_client.h"
+#include "handeye/rpc/client.h"
 
 #include <nlohmann/json.hpp>
 

@@ -1,13 +1,14 @@
 // handeye: the command-line tool. Offline work (solve), direct device access (profile, robot),
 // the simulated cell (sim) and the client of handeyed (status, calibrate, ...).
 #include "command.h"
-#include "handeye/daemon/logging.h"
+#include "handeye/io/logging.h"
 
 #include <string>
 
 int main(int argc, char** argv) {
   CLI::App app{"handeye: hand-eye calibration of a line-laser sensor on a robot"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("handeye ") + HANDEYE_VERSION);
   std::string log_level = "warn";
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "warning", "error", "critical", "off"}));

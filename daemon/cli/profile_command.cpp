@@ -1,7 +1,6 @@
 // `handeye profile`: talks to a Gocator directly (no daemon). Connects, starts the sensor if it is
 // stopped, prints N profiles as JSON lines or CSV, and stops the sensor again if it started it.
 // A sensor that does not answer, refuses a command or sends garbage ends it with exit code 1.
-#include <utility>  // before Boost 1.74 asio headers (awaitable.hpp needs std::exchange)
 
 #include "command.h"
 #include "handeye/common/run_blocking.h"

@@ -5,7 +5,7 @@
 #include "handeye/abb/client.h"
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
-#include "handeye/daemon/config.h"
+#include "handeye/io/config.h"
 
 #include <boost/asio/io_context.hpp>
 #include <nlohmann/json.hpp>

@@ -39,7 +39,7 @@ sim::Scene load_scene(const SimOptions& o) {
   return o.scene_file.empty() ? sim::Scene{} : sim::load_scene_file(o.scene_file);
 }
 
-std::string pose_text(const sim::RigidPose& p) {
+std::string pose_text(const Pose& p) {
   char buf[200];
   std::snprintf(buf, sizeof buf, "[%.3f, %.3f, %.3f] mm, [%.9f, %.9f, %.9f, %.9f]", p.position_mm[0], p.position_mm[1],
                 p.position_mm[2], p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]);

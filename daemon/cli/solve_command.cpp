@@ -3,7 +3,7 @@
 #include "command.h"
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
-#include "handeye/daemon/dataset_json.h"
+#include "handeye/io/dataset_json.h"
 
 #include <cmath>
 #include <cstdio>

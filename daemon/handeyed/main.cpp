@@ -1,10 +1,9 @@
 // handeyed: the calibration daemon of a production cell.
-#include <utility>  // before Boost 1.74 awaitable.hpp, which needs std::exchange
 
-#include "handeye/daemon/config.h"
-#include "handeye/daemon/json_reader.h"
-#include "handeye/daemon/logging.h"
-#include "handeye/daemon/service.h"
+#include "handeye/io/config.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/io/logging.h"
+#include "handeye/service/service.h"
 
 #include <CLI/CLI.hpp>
 #include <boost/asio/io_context.hpp>
@@ -24,6 +23,7 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "override log_level of the configuration")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "warning", "error", "critical", "off"}));
   app.add_flag("--check-config", check_only, "load and validate the configuration, print it, exit");
+  app.set_version_flag("--version", std::string("handeyed ") + handeye::version());
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

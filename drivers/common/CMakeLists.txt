@@ -1,7 +1,17 @@
+# handeye_types: the typed errors and the pose type every layer shares. Headers only and no
+# Boost, so the pure codecs (built with clang for the fuzzers) link it without pulling Asio in.
+add_library(handeye_types INTERFACE)
+target_include_directories(handeye_types INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(handeye_types INTERFACE cxx_std_20)
+target_link_libraries(handeye_types INTERFACE fmt::fmt)
+add_library(handeye::types ALIAS handeye_types)
+
 # What both drivers (and the daemon) share about talking to devices: deadlines, backoff,
 # bounded queues, blocking runs of coroutines for command-line tools. No protocol here.
+# Boost 1.74's awaitable.hpp uses std::exchange without including <utility>: every user of Asio
+# gets <utility> first from here, the one place for that fix.
 add_library(handeye_driver_common INTERFACE)
-target_include_directories(handeye_driver_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_driver_common INTERFACE Boost::headers Threads::Threads)
+target_link_libraries(handeye_driver_common INTERFACE handeye::types Boost::headers Threads::Threads)
 target_compile_definitions(handeye_driver_common INTERFACE BOOST_ASIO_NO_DEPRECATED)
+target_compile_options(handeye_driver_common INTERFACE "SHELL:-include utility")
 add_library(handeye::driver_common ALIAS handeye_driver_common)

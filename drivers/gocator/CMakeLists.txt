@@ -1,4 +1,4 @@
-# Gocator driver (issue 4).
+# The Gocator driver.
 # handeye_gocator_codec: the wire protocol, bytes in and structs out. Pure C++ (no Asio, no Boost):
 # the libFuzzer targets link it, and they are built with clang 14.
 add_library(handeye_gocator_codec STATIC
@@ -7,9 +7,9 @@ add_library(handeye_gocator_codec STATIC
   src/data_codec.cpp
   src/data_encode.cpp)
 target_include_directories(handeye_gocator_codec
-  PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/drivers/common/include
+  PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_features(handeye_gocator_codec PUBLIC cxx_std_20)
+target_link_libraries(handeye_gocator_codec PUBLIC handeye::types)
 handeye_warnings(handeye_gocator_codec)
 add_library(handeye::gocator_codec ALIAS handeye_gocator_codec)
 

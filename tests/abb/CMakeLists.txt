@@ -1,3 +1,4 @@
+set(HANDEYE_TEST_LABELS tsan)
 handeye_add_test(abb_protocol_test SOURCES protocol_test.cpp limits_test.cpp LIBS handeye::abb_protocol)
 handeye_add_test(abb_client_test SOURCES client_test.cpp LIBS handeye::abb handeye::mock_abb)
 handeye_add_test(abb_mock_wire_test SOURCES mock_wire_test.cpp LIBS handeye::mock_abb)
@@ -11,7 +12,3 @@ add_test(NAME abb_rapid_module_check_catches_mistakes
 handeye_add_test(abb_robot_cli_test SOURCES robot_cli_test.cpp LIBS handeye::mock_abb nlohmann_json::nlohmann_json)
 target_compile_definitions(abb_robot_cli_test PRIVATE HANDEYE_CLI="$<TARGET_FILE:handeye>")
 add_dependencies(abb_robot_cli_test handeye)
-# GCC 12 at -O1 pairs Asio's awaitable frame operator new/delete wrongly (a false positive).
-foreach(t abb_client_test abb_mock_wire_test abb_robot_cli_test)
-  target_compile_options(${t} PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
-endforeach()

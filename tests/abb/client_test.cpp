@@ -1,7 +1,6 @@
 // The robot client against the mock controller on loopback: handshake, queries, moves, the limits
 // checked before sending, and every fault of the mock (drop mid-move, never reply, split and merged
 // lines, unreachable targets), plus heartbeat and reconnect behaviour.
-#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 #include "handeye/abb/client.h"
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
@@ -222,11 +221,21 @@ TEST_F(ClientAgainstMock, ControllerRefusesWhatItsOwnLimitsForbid) {
   EXPECT_EQ(client->state(), ClientState::ready);  // a refusal is not a fault
 }
 
-TEST_F(ClientAgainstMock, QuaternionIsNormalisedBeforeSending) {
+TEST_F(ClientAgainstMock, QuaternionIsNormalisedBeforeSendingAndANonUnitOneRefused) {
   start_mock();
   auto client = connected_client();
-  run(client->move(FlangePose{{410.0, 0.0, 400.0}, {0.0, 0.0, 3.0, 0.0}}, MoveKind::linear, 100.0));
-  EXPECT_NEAR(mock->true_pose().quaternion[2], 1.0, 1e-9);
+  run(client->move(FlangePose{{410.0, 0.0, 400.0}, {0.0, 0.0, 1.0004, 0.0}}, MoveKind::linear, 100.0));
+  EXPECT_NEAR(mock->true_pose().quaternion[2], 1.0, 1e-6);
+  // Norm 3 is a typing mistake: refused before anything is sent, the robot stays where it is.
+  const auto before = mock->true_pose();
+  try {
+    run(client->move(FlangePose{{420.0, 0.0, 400.0}, {0.0, 0.0, 3.0, 0.0}}, MoveKind::linear, 100.0));
+    FAIL() << "a quaternion of norm 3 was sent";
+  } catch (const LimitError& e) {
+    EXPECT_EQ(e.code(), static_cast<int>(ErrorCode::bad_request));
+    EXPECT_THAT(e.what(), testing::HasSubstr("expected a unit quaternion, norm is 3"));
+  }
+  EXPECT_EQ(mock->true_pose().position_mm, before.position_mm);
 }
 
 TEST_F(ClientAgainstMock, UnreachableTargetsAreReportedAndNothingMoves) {

@@ -7,11 +7,14 @@
 using namespace handeye::abb;
 using testing::HasSubstr;
 
-TEST(Limits, NormalisesQuaternionAndRefusesDegenerateOnes) {
-  const auto p = normalized(FlangePose{{1, 2, 3}, {2, 0, 0, 0}});
+TEST(Limits, NormalisesNearUnitQuaternionsAndRefusesTheRest) {
+  const auto p = normalized(FlangePose{{1, 2, 3}, {1.0004, 0, 0, 0}});
   EXPECT_DOUBLE_EQ(p.quaternion[0], 1.0);
-  EXPECT_THROW(normalized(FlangePose{{1, 2, 3}, {0, 0, 0, 0}}), std::invalid_argument);
-  EXPECT_THROW(normalized(FlangePose{{NAN, 2, 3}, {1, 0, 0, 0}}), std::invalid_argument);
+  // A quaternion of norm 2 is a typing mistake, not a rotation to guess at.
+  EXPECT_THROW(normalized(FlangePose{{1, 2, 3}, {2, 0, 0, 0}}), handeye::InputError);
+  EXPECT_THROW(normalized(FlangePose{{1, 2, 3}, {0, 0, 0, 0}}), handeye::InputError);
+  EXPECT_THROW(normalized(FlangePose{{NAN, 2, 3}, {1, 0, 0, 0}}), handeye::InputError);
+  EXPECT_THROW(normalized(FlangePose{{1, 2, 3}, {NAN, 0, 0, 0}}), handeye::InputError);
 }
 
 TEST(Limits, WorkspaceNamesTheAxisAndTheBounds) {

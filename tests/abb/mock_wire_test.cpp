@@ -1,6 +1,5 @@
 // The mock controller on the wire, as an operator with nc would see it: merged and split
 // requests, overlong lines, HELLO first, lower-case commands, TARGET/MOVE rules.
-#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 #include "handeye/abb/protocol.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/mock/abb_controller.h"

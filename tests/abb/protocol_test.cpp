@@ -193,7 +193,7 @@ TEST(Replies, MalformedLinesAreRefusedWithTheReason) {
   EXPECT_THAT(message_of([] {
                 proto::decode_pose({proto::parse_reply_line("1 + 1 2 3 0 0 0 0")}, proto::parse_reply_line("1 OK 1 1 0 0"));
               }),
-              HasSubstr("quaternion norm"));
+              HasSubstr("expected a unit quaternion"));
   EXPECT_THAT(message_of([] { proto::decode_pose({}, proto::parse_reply_line("1 OK 1 0 0 0")); }),
               HasSubstr("0 data lines"));
   EXPECT_THAT(message_of([] { proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE one 250 60")); }),

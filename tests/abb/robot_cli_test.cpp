@@ -1,6 +1,5 @@
 // `handeye robot` against the mock controller: JSON on stdout, exit 1 with a clear message when
 // the target breaks the limits, the controller refuses, or nobody listens.
-#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 
 #include "handeye/mock/abb_controller.h"
 

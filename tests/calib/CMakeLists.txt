@@ -11,12 +11,12 @@ handeye_add_test(calib_bundle_solver_test SOURCES bundle_solver_test.cpp LIBS ha
 target_include_directories(calib_bundle_solver_test PRIVATE ${PROJECT_SOURCE_DIR}/calib/src)
 handeye_add_test(calib_observability_test SOURCES observability_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_calibration_test SOURCES calibration_test.cpp LIBS handeye_calib_synthetic)
-handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp LIBS handeye_calib_synthetic handeye::daemon_core)
+handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp LIBS handeye_calib_synthetic handeye::io)
 
 # Writes a synthetic dataset as JSON: config/examples/small-dataset.json is made with
 #   make_example_dataset config/examples/small-dataset.json
 add_executable(make_example_dataset make_example_dataset.cpp)
-target_link_libraries(make_example_dataset PRIVATE handeye_calib_synthetic handeye::daemon_core)
+target_link_libraries(make_example_dataset PRIVATE handeye_calib_synthetic handeye::io)
 handeye_warnings(make_example_dataset)
 
 add_test(NAME calib_solve_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/solve_cli_test.sh

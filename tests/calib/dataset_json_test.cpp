@@ -1,5 +1,5 @@
 // Dataset and result JSON: round trip, and every refusal names the pose index and the field.
-#include "handeye/daemon/dataset_json.h"
+#include "handeye/io/dataset_json.h"
 #include "synthetic_cell.h"
 
 #include <gtest/gtest.h>
@@ -80,7 +80,7 @@ TEST(DatasetJson, RefusalsNameThePoseAndTheField) {
     std::string expected;
   };
   const std::vector<Case> cases{
-      {[](json& d) { d["poses"][2]["flange"]["quaternion"] = {0.0, 1.01, 0.0, 0.0}; }, "poses[2].flange.quaternion: norm"},
+      {[](json& d) { d["poses"][2]["flange"]["quaternion"] = {0.0, 1.01, 0.0, 0.0}; }, "poses[2].flange.quaternion: expected a unit quaternion"},
       {[](json& d) { d["poses"][1]["flange"]["position_mm"][1] = nullptr; }, "poses[1].flange.position_mm[1]: expected a number"},
       {[](json& d) { d["poses"][1]["flange"]["position_mm"] = {1, 2}; }, "poses[1].flange.position_mm: expected 3 numbers"},
       {[](json& d) { d["poses"][0]["flange"].erase("quaternion"); }, "poses[0].flange.quaternion: missing"},

@@ -3,8 +3,8 @@
 //                        [--degenerate translations|one-axis]
 // config/examples/small-dataset.json is `make_example_dataset config/examples/small-dataset.json`.
 #include "handeye/calib/abb_pose.h"
-#include "handeye/daemon/atomic_file.h"
-#include "handeye/daemon/dataset_json.h"
+#include "handeye/io/atomic_file.h"
+#include "handeye/io/dataset_json.h"
 #include "synthetic_cell.h"
 
 #include <cmath>

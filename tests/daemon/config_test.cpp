@@ -1,6 +1,6 @@
-#include "handeye/daemon/config.h"
-#include "handeye/daemon/json_reader.h"
-#include "handeye/daemon/pose_plan.h"
+#include "handeye/io/config.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/run/pose_plan.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -2,7 +2,7 @@
 // WATCHDOG_USEC is set. READY=1 comes once the control socket answers, WATCHDOG=1 at half the
 // interval, SIGHUP reloads (a bad file refused, the old config kept), SIGTERM sends STOPPING=1
 // and exits 0; with LISTEN_FDS the daemon serves the socket it was handed.
-#include "handeye/daemon/rpc_client.h"
+#include "handeye/rpc/client.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -1,11 +1,10 @@
 // JSON-RPC 2.0 conformance of the pure layer and the dispatcher: every error code, batches,
 // notifications, the examples of the specification.
-#include <utility>  // before run_blocking.h: Boost 1.74 awaitable.hpp needs std::exchange
 
 #include "handeye/common/run_blocking.h"
-#include "handeye/daemon/json_reader.h"
-#include "handeye/daemon/jsonrpc.h"
-#include "handeye/daemon/rpc_dispatch.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/rpc/jsonrpc.h"
+#include "handeye/rpc/dispatch.h"
 
 #include <gtest/gtest.h>
 

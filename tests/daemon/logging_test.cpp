@@ -1,4 +1,4 @@
-#include "handeye/daemon/logging.h"
+#include "handeye/io/logging.h"
 
 #include <gtest/gtest.h>
 // <utility> first: Boost 1.74's awaitable.hpp uses std::exchange without including it.

@@ -1,9 +1,8 @@
 // The control socket over a real Unix socket: framing, the 1 MiB limit, concurrency, a stuck
 // client, subscriptions, peer credentials, the socket file's mode and stale files.
-#include <utility>  // before Boost 1.74 awaitable.hpp, which needs std::exchange
 
-#include "handeye/daemon/rpc_client.h"
-#include "handeye/daemon/rpc_server.h"
+#include "handeye/rpc/client.h"
+#include "handeye/rpc/server.h"
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/post.hpp>

@@ -3,11 +3,10 @@
 // socket by the blocking client as the CLI does. Full runs, cancel mid-move, the sensor lost and
 // back, a stop (SIGTERM's path) mid-run, 64 clients while a run goes, the JSON-RPC errors of the
 // methods.
-#include <utility>  // before Boost 1.74 awaitable.hpp, which needs std::exchange
 
-#include "handeye/daemon/dataset_json.h"
-#include "handeye/daemon/rpc_client.h"
-#include "handeye/daemon/service.h"
+#include "handeye/io/dataset_json.h"
+#include "handeye/rpc/client.h"
+#include "handeye/service/service.h"
 #include "handeye/sim/cell.h"
 
 #include <boost/asio/executor_work_guard.hpp>

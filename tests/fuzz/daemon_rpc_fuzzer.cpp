@@ -1,6 +1,6 @@
 // libFuzzer target: one line from a control-socket client through the JSON-RPC 2.0 layer.
 // Whatever the bytes, parsing never crashes and every reply is valid one-line JSON.
-#include "handeye/daemon/jsonrpc.h"
+#include "handeye/rpc/jsonrpc.h"
 
 #include <cstddef>
 #include <cstdint>

@@ -1,3 +1,4 @@
+set(HANDEYE_TEST_LABELS tsan)
 # Gocator driver tests: the codec against hand-written fixtures, the client against the mock.
 handeye_add_test(gocator_codec_test
   SOURCES control_codec_test.cpp data_codec_test.cpp

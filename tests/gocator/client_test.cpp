@@ -1,6 +1,5 @@
 // The client against the mock sensor on loopback (ephemeral ports), with each fault the mock can
 // inject. Everything runs on one io_context in this thread.
-#include <utility>  // before Boost 1.74 asio headers (awaitable.hpp needs std::exchange)
 
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
@@ -142,10 +141,24 @@ TEST(GocatorClient, ProfilesCarryTheSceneGeometry) {
   }
 }
 
+TEST(GocatorClient, QueueIsOptInSoAnIdleClientHoldsAndDropsNothing) {
+  mock::MockGocatorConfig mc;
+  mc.rate_hz = 400;
+  Rig rig(mc);  // the default configuration: no queue
+  rig.run(rig.client->connect());
+  rig.run(rig.client->start());
+  rig.spin(100ms);
+  EXPECT_GT(rig.client->counters().profiles, 10u);
+  EXPECT_EQ(rig.client->queued(), 0u);
+  EXPECT_EQ(rig.client->counters().queue_dropped, 0u);
+  // capture() does not need the queue.
+  EXPECT_EQ(rig.run(rig.client->capture(3, 2000ms)).size(), 3u);
+}
+
 TEST(GocatorClient, CaptureTakesOnlyProfilesAfterTheCall) {
   mock::MockGocatorConfig mc;
   mc.rate_hz = 400;
-  Rig rig(mc);
+  Rig rig(mc, [](go::ClientConfig& c) { c.queue_capacity = 2048; });
   rig.run(rig.client->connect());
   rig.run(rig.client->start());
   rig.spin(100ms);

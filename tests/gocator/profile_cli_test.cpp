@@ -1,6 +1,5 @@
 // `handeye profile` end to end: the real binary against the mock sensor, which runs on its own
 // thread and io_context in this test process (loopback, ephemeral ports).
-#include <utility>  // before Boost 1.74 asio headers (awaitable.hpp needs std::exchange)
 
 #include "handeye/mock/mock_gocator.h"
 

@@ -3,9 +3,9 @@
 // read strictly.
 #include "handeye/abb/client.h"
 #include "handeye/common/run_blocking.h"
-#include "handeye/daemon/config.h"
-#include "handeye/daemon/json_reader.h"
-#include "handeye/daemon/pose_plan.h"
+#include "handeye/io/config.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/run/pose_plan.h"
 #include "handeye/gocator/client.h"
 #include "handeye/sim/cell.h"
 #include "handeye/sim/profile_renderer.h"
@@ -98,7 +98,7 @@ TEST(SceneFile, BadScenesAreRefusedWithTheKeyPath) {
 }
 
 nlohmann::json result_with(const Eigen::Isometry3d& x, double sigma_mm, double sigma_deg) {
-  const RigidPose p = to_rigid_pose(x);
+  const Pose p = to_rigid_pose(x);
   return {{"method", "bundle"},
           {"hand_eye", {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}}},
           {"sphere_center_base_mm", Scene{}.sphere.center_base_mm},

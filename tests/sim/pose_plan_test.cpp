@@ -1,9 +1,9 @@
 // The calibration pose planner: the plan's geometry against what calibration-method.md asks for,
 // the workspace check, re-planning with a coarse X, and plan files. The renderer checks that
 // each planned pose really shows the sphere.
-#include "handeye/daemon/config.h"
-#include "handeye/daemon/json_reader.h"
-#include "handeye/daemon/pose_plan.h"
+#include "handeye/io/config.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/run/pose_plan.h"
 #include "handeye/gocator/sensor_geometry.h"
 #include "handeye/sim/profile_renderer.h"
 #include "sim_test_support.h"
@@ -26,7 +26,7 @@ using ::testing::HasSubstr;
 
 Config sim_config() { return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json"); }
 
-Eigen::Isometry3d iso(const PoseConfig& p) {
+Eigen::Isometry3d iso(const Pose& p) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.linear() = Eigen::Quaterniond(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]).toRotationMatrix();
   t.translation() = Eigen::Vector3d(p.position_mm.data());
@@ -180,7 +180,7 @@ TEST(PosePlan, ReplanWithCoarseHandEyeKeepsTheDesignsAndCentresTheTrueSphere) {
   const auto& cal = c.calibration;
   const PosePlan nominal = make_pose_plan(cal, c.robot);
   const sim::Scene scene;
-  const PoseConfig truth{scene.true_hand_eye.position_mm, scene.true_hand_eye.quaternion};
+  const Pose truth{scene.true_hand_eye.position_mm, scene.true_hand_eye.quaternion};
   const std::size_t first = static_cast<std::size_t>(cal.coarse_pose_count);
   const PosePlan tail = replan_with_coarse_hand_eye(cal, c.robot, truth, scene.sphere.center_base_mm, first);
   ASSERT_EQ(tail.poses.size(), nominal.poses.size() - first);

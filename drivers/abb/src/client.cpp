@@ -416,7 +416,7 @@ FlangePose checked_target(const FlangePose& target, const MotionLimits& limits) 
   FlangePose pose;
   try {
     pose = normalized(target);
-  } catch (const std::invalid_argument& e) {
+  } catch (const InputError& e) {
     throw LimitError(ErrorCode::bad_request, std::string("bad target: ") + e.what());
   }
   check_workspace(limits.workspace, pose);

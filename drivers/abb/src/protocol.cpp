@@ -315,16 +315,13 @@ RobotPose decode_pose(const std::vector<ReplyLine>& data_lines, const ReplyLine&
   for (std::size_t i = 0; i < 3; ++i) pose.flange.position_mm[i] = number_field(data, i, kPos[i]);
   pose.configuration = {integer_field(data, 3, "CF1"), integer_field(data, 4, "CF4"),
                         integer_field(data, 5, "CF6"), integer_field(data, 6, "CFX")};
-  double norm2 = 0.0;
-  for (std::size_t i = 0; i < 4; ++i) {
-    pose.flange.quaternion[i] = number_field(final_line, i, kQ[i]);
-    norm2 += pose.flange.quaternion[i] * pose.flange.quaternion[i];
-  }
+  for (std::size_t i = 0; i < 4; ++i) pose.flange.quaternion[i] = number_field(final_line, i, kQ[i]);
   // 6 decimals of a unit quaternion: the norm is 1 within a few 1e-6; far off means a bad reply.
-  if (std::abs(std::sqrt(norm2) - 1.0) > 1e-3)
-    throw ProtocolError("pose reply " + std::to_string(final_line.id) + ": quaternion norm " +
-                        std::to_string(std::sqrt(norm2)) + " is not 1");
-  pose.flange = normalized(pose.flange);
+  try {
+    pose.flange = normalized(pose.flange, "pose reply " + std::to_string(final_line.id));
+  } catch (const InputError& e) {
+    throw ProtocolError(e.what());
+  }
   return pose;
 }
 

@@ -19,21 +19,6 @@ std::string_view error_text(int code) {
   return "error";
 }
 
-FlangePose normalized(const FlangePose& pose) {
-  for (double v : pose.position_mm)
-    if (!std::isfinite(v)) throw std::invalid_argument("pose position is not finite");
-  double norm2 = 0.0;
-  for (double v : pose.quaternion) {
-    if (!std::isfinite(v)) throw std::invalid_argument("pose quaternion is not finite");
-    norm2 += v * v;
-  }
-  const double norm = std::sqrt(norm2);
-  if (norm < 1e-6) throw std::invalid_argument("pose quaternion has zero length");
-  FlangePose out = pose;
-  for (double& v : out.quaternion) v /= norm;
-  return out;
-}
-
 void check_workspace(const Workspace& workspace, const FlangePose& pose) {
   static constexpr const char* kAxis[] = {"x", "y", "z"};
   for (int i = 0; i < 3; ++i) {

@@ -502,7 +502,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
         if (c->not_before_us && static_cast<std::int64_t>(p.timestamp_us) < *c->not_before_us) continue;
         c->profiles.push_back(p);
       }
-      queue.push(std::move(p));  // counts what it drops
+      if (config.queue_capacity > 0) queue.push(std::move(p));  // counts what it drops
     }
     profile_arrived.cancel();
   }

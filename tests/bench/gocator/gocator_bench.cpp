@@ -5,7 +5,6 @@
 //   BM_EndToEndLoopback:     mock sensor (own thread) -> TCP loopback -> client -> next_profile();
 //                            profiles/s (target 100 000/s) with lost/dropped counters (target 0).
 //   BM_MillionProfilesMemory: one million profiles end to end; RSS at 10 %, 50 % and 100 %.
-#include <utility>  // before Boost 1.74 asio headers (awaitable.hpp needs std::exchange)
 
 #include "handeye/common/run_blocking.h"
 #include "handeye/gocator/client.h"

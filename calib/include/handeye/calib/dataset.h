@@ -1,6 +1,6 @@
 #pragma once
 // A multi-pose capture around the sphere, as the solver takes it (the JSON form lives in the
-// daemon: handeye/daemon/dataset_json.h).
+// daemon: handeye/io/dataset_json.h).
 #include <Eigen/Geometry>
 
 #include <optional>

@@ -18,7 +18,6 @@
 #include "handeye/abb/types.h"
 #include "handeye/common/backoff.h"
 
-#include <utility>  // Boost 1.74 awaitable.hpp uses std::exchange without including it
 
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>

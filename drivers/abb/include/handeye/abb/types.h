@@ -2,6 +2,7 @@
 // What the robot driver talks about: flange poses, joints, motion limits and the protocol's error
 // codes. Pure values and checks, shared by the protocol codec, the client and the mock controller.
 #include "handeye/common/errors.h"
+#include "handeye/common/pose.h"
 
 #include <array>
 #include <string>
@@ -11,10 +12,9 @@ namespace handeye::abb {
 
 // tool0 in wobj0 (the flange in the robot base frame): position in mm, quaternion in ABB order
 // [q1 q2 q3 q4] = [w x y z], normalised.
-struct FlangePose {
-  std::array<double, 3> position_mm{0.0, 0.0, 0.0};
-  std::array<double, 4> quaternion{1.0, 0.0, 0.0, 0.0};
-};
+using FlangePose = handeye::Pose;
+// The unit-quaternion check and normalisation of every pose (InputError when not unit length).
+using handeye::normalized;
 
 // The robconf of a robtarget: quadrants of axes 1, 4, 6 and the configuration number.
 struct ArmConfiguration {
@@ -64,12 +64,8 @@ std::string_view error_text(int code);
 // outside_workspace or speed_limit, so callers handle both sides' refusals alike.
 class LimitError : public CommandError {
  public:
-  LimitError(ErrorCode code, const std::string& what) : CommandError(static_cast<int>(code), what) {}
+  LimitError(ErrorCode code, const std::string& what) : CommandError(ErrorKind::limit, static_cast<int>(code), what) {}
 };
-
-// The same pose with a unit quaternion. Throws std::invalid_argument for non-finite numbers or a
-// quaternion too close to zero to have a direction.
-FlangePose normalized(const FlangePose& pose);
 
 // Throws LimitError(outside_workspace) naming the axis and the bound when the position is outside
 // the box (or not finite).

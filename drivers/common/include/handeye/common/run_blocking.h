@@ -2,9 +2,6 @@
 // Runs one coroutine to completion on an io_context from a thread that owns it (command-line
 // tools, tests). Other work on the context (keep-alive loops) keeps its place and is left pending
 // when the coroutine finishes; exceptions of the coroutine are rethrown here.
-// Boost 1.74's awaitable.hpp uses std::exchange without including <utility>.
-#include <utility>
-
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/io_context.hpp>

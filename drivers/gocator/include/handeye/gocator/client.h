@@ -20,7 +20,6 @@
 #include "handeye/gocator/profile.h"
 #include "handeye/gocator/wire.h"
 
-#include <utility>  // before Boost 1.74's awaitable.hpp, which uses std::exchange without it
 
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>
@@ -50,7 +49,9 @@ struct ClientConfig {
   std::chrono::milliseconds health_timeout{6000};
   bool use_health_channel = true;
   BackoffPolicy reconnect{};                 // used by keep_connected()
-  std::size_t queue_capacity = 2048;         // profiles buffered for next_profile()
+  // Profiles buffered for next_profile(); 0 (the default): no queue, for users of capture() only,
+  // so that nothing piles up (or counts as dropped) while nobody reads.
+  std::size_t queue_capacity = 0;
   std::uint8_t expected_protocol_major = kExpectedProtocolMajor;
 };
 

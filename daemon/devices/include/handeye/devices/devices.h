@@ -1,0 +1,77 @@
+#pragma once
+// The two devices as the daemon sees them: a visible state (disconnected, connecting, ready,
+// busy, fault + reason), reconnection on their own, and the few operations the calibration run
+// needs. The production implementations wrap the Gocator and ABB driver clients
+// (make_gocator_sensor, make_abb_robot); tests may substitute their own. Devices are held by
+// shared_ptr (device_owner.h): an operation in flight keeps the device it uses alive.
+
+#include "handeye/abb/types.h"
+#include "handeye/io/config.h"
+#include "handeye/gocator/profile.h"
+
+#include <boost/asio/any_io_executor.hpp>
+#include <boost/asio/awaitable.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handeye::devices {
+
+enum class State { disconnected, connecting, ready, busy, fault };
+const char* to_string(State state);
+
+struct Status {
+  State state = State::disconnected;
+  std::string reason;  // why it is not ready; empty when ready
+  bool usable() const { return state == State::ready || state == State::busy; }
+};
+
+using StateCallback = std::function<void(const Status&)>;
+
+class Sensor {
+ public:
+  virtual ~Sensor() = default;
+  virtual void start() = 0;  // connect now and whenever the link is lost, with backoff
+  virtual void close() = 0;
+  virtual Status status() const = 0;
+  // model, serial, firmware, part number, counters, health; empty identity before a handshake.
+  virtual nlohmann::json info() const = 0;
+  virtual boost::asio::awaitable<void> wait_ready(std::chrono::milliseconds timeout) = 0;
+  // The next N profiles after now (acquisition is started when it is not running).
+  virtual boost::asio::awaitable<std::vector<gocator::Profile>> capture(std::size_t n,
+                                                                        std::chrono::milliseconds timeout) = 0;
+  virtual void on_state_change(StateCallback callback) = 0;
+};
+
+class Robot {
+ public:
+  virtual ~Robot() = default;
+  virtual void start() = 0;
+  virtual void close() = 0;
+  virtual Status status() const = 0;
+  // server name/version, limits, the last known flange pose and how old it is.
+  virtual nlohmann::json info() const = 0;
+  virtual std::optional<abb::FlangePose> last_pose() const = 0;
+  virtual boost::asio::awaitable<void> wait_ready(std::chrono::milliseconds timeout) = 0;
+  virtual boost::asio::awaitable<abb::FlangePose> pose() = 0;
+  // False when the controller says the pose cannot be reached (CalcJointT).
+  virtual boost::asio::awaitable<bool> reachable(const abb::FlangePose& target) = 0;
+  // Moves (zone fine) and returns the pose the robot reports in position.
+  virtual boost::asio::awaitable<abb::FlangePose> move(const abb::FlangePose& target, abb::MoveKind kind,
+                                                       double speed_mm_s) = 0;
+  virtual boost::asio::awaitable<void> stop() = 0;
+  virtual void on_state_change(StateCallback callback) = 0;
+};
+
+std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config);
+std::shared_ptr<Robot> make_abb_robot(boost::asio::any_io_executor executor, const RobotConfig& config);
+
+nlohmann::json to_json(const Status& status);
+nlohmann::json to_json(const abb::FlangePose& pose);
+
+}  // namespace handeye::devices

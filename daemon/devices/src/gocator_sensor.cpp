@@ -1,0 +1,132 @@
+// The sensor of the daemon: gocator::Client kept connected, acquisition started on demand.
+#include "handeye/devices/devices.h"
+#include "handeye/gocator/client.h"
+
+#include <spdlog/spdlog.h>
+
+namespace handeye::devices {
+namespace {
+
+class GocatorSensor final : public Sensor, public std::enable_shared_from_this<GocatorSensor> {
+ public:
+  GocatorSensor(boost::asio::any_io_executor executor, const SensorConfig& config)
+      : trigger_(config.trigger == "software" ? gocator::TriggerMode::software : gocator::TriggerMode::free),
+        client_(executor, client_config(config)) {}
+  ~GocatorSensor() override { client_.close(); }
+
+  void start() override {
+    // The client's state lives on in its own shared state; its callback holds this one weakly.
+    client_.on_state_change([weak = weak_from_this()](const gocator::ClientStatus& s) {
+      auto self = weak.lock();
+      if (!self) return;
+      // A new connection means a new handshake: acquisition state is read again.
+      if (s.state != gocator::ConnectionState::ready) self->acquisition_started_ = false;
+      self->publish();
+    });
+    client_.keep_connected();
+  }
+  void close() override { client_.close(); }
+
+  Status status() const override {
+    const auto s = client_.status();
+    Status out;
+    out.reason = s.reason;
+    switch (s.state) {
+      case gocator::ConnectionState::disconnected: out.state = State::disconnected; break;
+      case gocator::ConnectionState::connecting: out.state = State::connecting; break;
+      case gocator::ConnectionState::ready: out.state = capturing_ ? State::busy : State::ready; break;
+      case gocator::ConnectionState::fault: out.state = State::fault; break;
+    }
+    if (out.state == State::ready || out.state == State::busy) out.reason.clear();
+    return out;
+  }
+
+  nlohmann::json info() const override {
+    nlohmann::json j = to_json(status());
+    const auto& cfg = client_.config();
+    j["host"] = cfg.host;
+    j["ports"] = {{"control", cfg.control_port}, {"data", cfg.data_port}, {"health", cfg.health_port}};
+    const auto sys = client_.system_info();
+    if (!sys.part_number.empty() || sys.serial_number != 0) {
+      j["model"] = sys.model();
+      j["part_number"] = sys.part_number;
+      j["serial"] = sys.serial_number;
+      j["firmware"] = sys.firmware_string();
+      const auto v = client_.protocol_version();
+      j["protocol_version"] = std::to_string(v.major) + "." + std::to_string(v.minor);
+    }
+    const auto c = client_.counters();
+    j["counters"] = {{"profiles", c.profiles},         {"frames_lost", c.frames_lost},
+                     {"queue_dropped", c.queue_dropped}, {"decode_errors", c.decode_errors},
+                     {"reconnects", c.reconnects},       {"bytes", c.bytes}};
+    const auto h = client_.health();
+    nlohmann::json health = {{"messages", h.messages}, {"sensor_drops", h.sensor_drops()}};
+    if (h.internal_temperature_c) health["temperature_c"] = *h.internal_temperature_c;
+    if (h.speed_hz) health["speed_hz"] = *h.speed_hz;
+    j["health"] = health;
+    return j;
+  }
+
+  boost::asio::awaitable<void> wait_ready(std::chrono::milliseconds timeout) override {
+    co_await client_.wait_ready(timeout);
+  }
+
+  boost::asio::awaitable<std::vector<gocator::Profile>> capture(std::size_t n,
+                                                                std::chrono::milliseconds timeout) override {
+    struct Busy {
+      GocatorSensor& s;
+      explicit Busy(GocatorSensor& sensor) : s(sensor) {
+        s.capturing_ = true;
+        s.publish();
+      }
+      ~Busy() {
+        s.capturing_ = false;
+        s.publish();
+      }
+    } busy(*this);
+    if (!acquisition_started_) {
+      const auto states = co_await client_.states();
+      if (states.sensor_state != 1) co_await client_.start();  // 1: running
+      acquisition_started_ = true;
+    }
+    co_return co_await client_.capture(n, timeout, trigger_);
+  }
+
+  void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
+
+ private:
+  static gocator::ClientConfig client_config(const SensorConfig& c) {
+    gocator::ClientConfig g;
+    g.host = c.host;
+    g.control_port = c.control_port;
+    g.data_port = c.data_port;
+    g.health_port = c.health_port;
+    g.connect_timeout = std::chrono::milliseconds(c.command_timeout_ms);
+    g.command_timeout = std::chrono::milliseconds(c.command_timeout_ms);
+    g.keepalive_interval = std::chrono::milliseconds(c.keepalive_interval_ms);
+    g.reconnect = backoff_policy(c.reconnect);
+    g.queue_capacity = 0;  // the daemon captures (capture()); a queue nobody drains would only grow drops
+    return g;
+  }
+  void publish() {
+    const Status now = status();
+    if (now.state == last_.state && now.reason == last_.reason) return;
+    last_ = now;
+    if (callback_) callback_(now);
+  }
+
+  gocator::TriggerMode trigger_;
+  gocator::Client client_;
+  bool acquisition_started_ = false;
+  bool capturing_ = false;
+  Status last_;
+  StateCallback callback_;
+};
+
+}  // namespace
+
+std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config) {
+  return std::make_shared<GocatorSensor>(std::move(executor), config);
+}
+
+}  // namespace handeye::devices

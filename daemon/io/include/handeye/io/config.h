@@ -1,0 +1,100 @@
+#pragma once
+// handeyed's configuration: typed structs with the defaults of config/handeyed.json, loaded from
+// JSON with every error naming its key path. See docs/configuration.md for each field.
+#include <nlohmann/json.hpp>
+
+#include "handeye/common/backoff.h"
+#include "handeye/common/pose.h"
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+namespace handeye {
+
+struct ReconnectConfig {
+  int initial_ms = 1000;
+  int max_ms = 30000;
+};
+
+struct SensorConfig {
+  std::string host = "192.168.1.10";
+  std::uint16_t control_port = 3190;
+  std::uint16_t data_port = 3196;
+  std::uint16_t health_port = 3194;
+  int command_timeout_ms = 3000;
+  int keepalive_interval_ms = 2000;
+  ReconnectConfig reconnect;
+  std::string trigger = "free";        // "free" (time/encoder) or "software"
+};
+
+struct WorkspaceConfig {
+  // Axis-aligned box in the robot base frame that the flange must stay inside, mm.
+  std::array<double, 3> min{150.0, -350.0, 100.0};
+  std::array<double, 3> max{600.0, 350.0, 700.0};
+};
+
+struct RobotConfig {
+  std::string host = "192.168.125.1";
+  std::uint16_t port = 1025;
+  int request_timeout_ms = 5000;
+  int ping_interval_ms = 1000;
+  ReconnectConfig reconnect;
+  WorkspaceConfig workspace;
+  double max_speed_mm_s = 250.0;
+  double default_speed_mm_s = 50.0;
+  bool allow_manual_motion = false;
+  // Repeatability of the reported flange pose, passed to the solver (1-sigma).
+  double repeatability_mm = 0.01;
+  double repeatability_deg = 0.005;
+};
+
+struct CalibrationConfig {
+  double sphere_radius_mm = 12.7;
+  std::array<double, 3> sphere_center_base_mm{340.0, 0.0, 60.0};  // approximate, from the cell layout
+  // From the bracket drawing: the sensor frame's origin (the middle of the 190-400 mm range) 370 mm
+  // out along the flange z, the sensor looking along the flange z (180 degrees about flange x).
+  Pose nominal_hand_eye{{0.0, 0.0, 370.0}, {0.0, 1.0, 0.0, 0.0}};
+  double standoff_mm = 295.0;          // sphere centre to sensor along the sensor's -z
+  int pose_count = 15;
+  double max_tilt_deg = 25.0;
+  double yaw_span_deg = 90.0;
+  std::array<double, 2> cut_offset_fraction{0.3, 0.8};  // d / R range of the planned poses
+  int settle_ms = 300;
+  int profiles_per_pose = 5;
+  int min_good_poses = 8;
+  bool two_stage = true;
+  int coarse_pose_count = 6;
+  double speed_mm_s = 100.0;
+  std::string plan_file;               // empty: generate the plan from the fields above
+  std::string method = "bundle";       // "bundle" or "centres"
+};
+
+struct DaemonConfig {
+  std::string socket_path = "/run/handeyed/handeyed.sock";
+  std::string state_dir = "/var/lib/handeyed";
+  int max_clients = 64;
+  std::size_t max_request_bytes = 1 << 20;
+  std::size_t client_queue_capacity = 256;  // outgoing messages per client before drops
+};
+
+struct Config {
+  std::string log_level = "info";
+  DaemonConfig daemon;
+  SensorConfig sensor;
+  RobotConfig robot;
+  CalibrationConfig calibration;
+};
+
+// Throws JsonError naming the key path.
+Config parse_config(const nlohmann::json& json);
+// Throws JsonError (with the file name as the path prefix for I/O and syntax errors).
+Config load_config_file(const std::filesystem::path& file);
+nlohmann::json to_json(const Config& config);
+
+// The drivers' reconnect backoff from a device's `reconnect` section (factor and jitter keep the
+// driver defaults: the config exposes only the delays an operator tunes).
+BackoffPolicy backoff_policy(const ReconnectConfig& reconnect);
+
+}  // namespace handeye

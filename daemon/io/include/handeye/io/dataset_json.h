@@ -1,0 +1,34 @@
+#pragma once
+// The dataset and result files of a calibration (docs/dataset-format.md), to and from the calib
+// structs. Every error names the pose index and the field:
+//   poses[3].flange.quaternion: norm 1.0200 differs from 1 by more than 0.001
+#include "handeye/calib/calibration.h"
+#include "handeye/calib/dataset.h"
+#include "handeye/io/json_reader.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace handeye {
+
+// Throws JsonError naming the path of the offending field.
+calib::Dataset parse_dataset(const nlohmann::json& json);
+// Throws JsonError; I/O and syntax errors carry the file name as their path.
+calib::Dataset load_dataset_file(const std::filesystem::path& file);
+nlohmann::json dataset_to_json(const calib::Dataset& dataset);
+
+// The solved result (status ok) in the format of `handeye solve`.
+nlohmann::json result_to_json(const calib::CalibrationResult& result);
+// A refusal: {"status": "degenerate", "reason": "..."} plus what is known per pose.
+nlohmann::json failure_to_json(const calib::CalibrationResult& result);
+
+// RAPID declaration of X as a tool: PERS tooldata <name> := [TRUE,[[x,y,z],[q1,q2,q3,q4]],load];
+std::string rapid_tooldata(const Eigen::Isometry3d& hand_eye, std::string_view name = "tGocator");
+
+// Which sensor frame the numbers use.
+extern const char* const kSensorFrameNote;
+
+}  // namespace handeye

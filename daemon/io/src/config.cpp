@@ -1,0 +1,182 @@
+#include "handeye/io/config.h"
+
+#include "handeye/io/json_reader.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace handeye {
+namespace {
+
+void read_reconnect(JsonObjectReader r, ReconnectConfig& c) {
+  r.read("initial_ms", c.initial_ms, 1, 600000);
+  r.read("max_ms", c.max_ms, 1, 3600000);
+  r.finish();
+  if (c.max_ms < c.initial_ms) throw JsonError(r.path_of("max_ms"), "must not be smaller than initial_ms");
+}
+
+void read_pose(JsonObjectReader r, Pose& p) {
+  read_pose_fields(r, p, false);
+  r.finish();
+}
+
+void read_sensor(JsonObjectReader r, SensorConfig& s) {
+  r.read("host", s.host);
+  if (s.host.empty()) throw JsonError(r.path_of("host"), "must not be empty");
+  r.read("control_port", s.control_port, 1, 65535);
+  r.read("data_port", s.data_port, 1, 65535);
+  r.read("health_port", s.health_port, 1, 65535);
+  r.read("command_timeout_ms", s.command_timeout_ms, 10, 600000);
+  r.read("keepalive_interval_ms", s.keepalive_interval_ms, 100, 600000);
+  read_reconnect(r.object("reconnect"), s.reconnect);
+  r.read_choice("trigger", s.trigger, {"free", "software"});
+  r.finish();
+}
+
+void read_robot(JsonObjectReader r, RobotConfig& c) {
+  r.read("host", c.host);
+  if (c.host.empty()) throw JsonError(r.path_of("host"), "must not be empty");
+  r.read("port", c.port, 1, 65535);
+  r.read("request_timeout_ms", c.request_timeout_ms, 10, 600000);
+  r.read("ping_interval_ms", c.ping_interval_ms, 50, 600000);
+  read_reconnect(r.object("reconnect"), c.reconnect);
+  {
+    auto w = r.object("workspace");
+    w.read("min", c.workspace.min);
+    w.read("max", c.workspace.max);
+    w.finish();
+    for (int i = 0; i < 3; ++i) {
+      if (c.workspace.min[i] >= c.workspace.max[i]) {
+        throw JsonError(w.path_of("max") + "[" + std::to_string(i) + "]", "must be greater than min[" +
+                                                                              std::to_string(i) + "]");
+      }
+    }
+  }
+  r.read("max_speed_mm_s", c.max_speed_mm_s, 0.1, 2000.0);
+  r.read("default_speed_mm_s", c.default_speed_mm_s, 0.1, 2000.0);
+  if (c.default_speed_mm_s > c.max_speed_mm_s) {
+    throw JsonError(r.path_of("default_speed_mm_s"), "must not exceed max_speed_mm_s");
+  }
+  r.read("allow_manual_motion", c.allow_manual_motion);
+  r.read("repeatability_mm", c.repeatability_mm, 0.0, 10.0);
+  r.read("repeatability_deg", c.repeatability_deg, 0.0, 10.0);
+  r.finish();
+}
+
+void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfig& robot) {
+  r.read("sphere_radius_mm", c.sphere_radius_mm, 0.5, 500.0);
+  r.read("sphere_center_base_mm", c.sphere_center_base_mm);
+  read_pose(r.object("nominal_hand_eye"), c.nominal_hand_eye);
+  r.read("standoff_mm", c.standoff_mm, 10.0, 5000.0);
+  r.read("pose_count", c.pose_count, 4, 1000);
+  r.read("max_tilt_deg", c.max_tilt_deg, 0.0, 60.0);
+  r.read("yaw_span_deg", c.yaw_span_deg, 0.0, 360.0);
+  r.read("cut_offset_fraction", c.cut_offset_fraction);
+  if (c.cut_offset_fraction[0] <= 0.0 || c.cut_offset_fraction[1] >= 1.0 ||
+      c.cut_offset_fraction[0] > c.cut_offset_fraction[1]) {
+    throw JsonError(r.path_of("cut_offset_fraction"), "expected 0 < low <= high < 1");
+  }
+  r.read("settle_ms", c.settle_ms, 0, 60000);
+  r.read("profiles_per_pose", c.profiles_per_pose, 1, 1000);
+  r.read("min_good_poses", c.min_good_poses, 4, 1000);
+  r.read("two_stage", c.two_stage);
+  r.read("coarse_pose_count", c.coarse_pose_count, 4, 1000);
+  r.read("speed_mm_s", c.speed_mm_s, 0.1, 2000.0);
+  if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
+  r.read("plan_file", c.plan_file);
+  r.read_choice("method", c.method, {"bundle", "centres"});
+  r.finish();
+}
+
+void read_daemon(JsonObjectReader r, DaemonConfig& d) {
+  r.read("socket_path", d.socket_path);
+  if (d.socket_path.empty()) throw JsonError(r.path_of("socket_path"), "must not be empty");
+  if (d.socket_path.size() >= 108) throw JsonError(r.path_of("socket_path"), "longer than a Unix socket path may be (107)");
+  r.read("state_dir", d.state_dir);
+  if (d.state_dir.empty()) throw JsonError(r.path_of("state_dir"), "must not be empty");
+  r.read("max_clients", d.max_clients, 1, 4096);
+  r.read("max_request_bytes", d.max_request_bytes, 1024, std::size_t{64} << 20);
+  r.read("client_queue_capacity", d.client_queue_capacity, 1, 1 << 20);
+  r.finish();
+}
+
+nlohmann::json reconnect_json(const ReconnectConfig& c) { return {{"initial_ms", c.initial_ms}, {"max_ms", c.max_ms}}; }
+
+}  // namespace
+
+Config parse_config(const nlohmann::json& json) {
+  Config config;
+  JsonObjectReader root(json, "");
+  root.read_choice("log_level", config.log_level, {"trace", "debug", "info", "warn", "error", "critical", "off"});
+  read_daemon(root.object("daemon"), config.daemon);
+  read_sensor(root.object("sensor"), config.sensor);
+  read_robot(root.object("robot"), config.robot);
+  read_calibration(root.object("calibration"), config.calibration, config.robot);
+  root.finish();
+  return config;
+}
+
+Config load_config_file(const std::filesystem::path& file) {
+  return parse_json_file(file, "configuration file", parse_config);
+}
+
+nlohmann::json to_json(const Config& c) {
+  return {
+      {"log_level", c.log_level},
+      {"daemon",
+       {{"socket_path", c.daemon.socket_path},
+        {"state_dir", c.daemon.state_dir},
+        {"max_clients", c.daemon.max_clients},
+        {"max_request_bytes", c.daemon.max_request_bytes},
+        {"client_queue_capacity", c.daemon.client_queue_capacity}}},
+      {"sensor",
+       {{"host", c.sensor.host},
+        {"control_port", c.sensor.control_port},
+        {"data_port", c.sensor.data_port},
+        {"health_port", c.sensor.health_port},
+        {"command_timeout_ms", c.sensor.command_timeout_ms},
+        {"keepalive_interval_ms", c.sensor.keepalive_interval_ms},
+        {"reconnect", reconnect_json(c.sensor.reconnect)},
+        {"trigger", c.sensor.trigger}}},
+      {"robot",
+       {{"host", c.robot.host},
+        {"port", c.robot.port},
+        {"request_timeout_ms", c.robot.request_timeout_ms},
+        {"ping_interval_ms", c.robot.ping_interval_ms},
+        {"reconnect", reconnect_json(c.robot.reconnect)},
+        {"workspace", {{"min", c.robot.workspace.min}, {"max", c.robot.workspace.max}}},
+        {"max_speed_mm_s", c.robot.max_speed_mm_s},
+        {"default_speed_mm_s", c.robot.default_speed_mm_s},
+        {"allow_manual_motion", c.robot.allow_manual_motion},
+        {"repeatability_mm", c.robot.repeatability_mm},
+        {"repeatability_deg", c.robot.repeatability_deg}}},
+      {"calibration",
+       {{"sphere_radius_mm", c.calibration.sphere_radius_mm},
+        {"sphere_center_base_mm", c.calibration.sphere_center_base_mm},
+        {"nominal_hand_eye",
+         {{"position_mm", c.calibration.nominal_hand_eye.position_mm},
+          {"quaternion", c.calibration.nominal_hand_eye.quaternion}}},
+        {"standoff_mm", c.calibration.standoff_mm},
+        {"pose_count", c.calibration.pose_count},
+        {"max_tilt_deg", c.calibration.max_tilt_deg},
+        {"yaw_span_deg", c.calibration.yaw_span_deg},
+        {"cut_offset_fraction", c.calibration.cut_offset_fraction},
+        {"settle_ms", c.calibration.settle_ms},
+        {"profiles_per_pose", c.calibration.profiles_per_pose},
+        {"min_good_poses", c.calibration.min_good_poses},
+        {"two_stage", c.calibration.two_stage},
+        {"coarse_pose_count", c.calibration.coarse_pose_count},
+        {"speed_mm_s", c.calibration.speed_mm_s},
+        {"plan_file", c.calibration.plan_file},
+        {"method", c.calibration.method}}},
+  };
+}
+
+BackoffPolicy backoff_policy(const ReconnectConfig& reconnect) {
+  BackoffPolicy policy;
+  policy.initial = std::chrono::milliseconds(reconnect.initial_ms);
+  policy.max = std::chrono::milliseconds(reconnect.max_ms);
+  return policy;
+}
+
+}  // namespace handeye

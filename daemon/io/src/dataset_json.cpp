@@ -1,0 +1,248 @@
+#include "handeye/io/dataset_json.h"
+
+#include <fmt/format.h>
+
+#include "handeye/calib/abb_pose.h"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace handeye {
+
+const char* const kSensorFrameNote =
+    "Sensor frame: x along the laser line, z the range axis increasing toward the sensor, y = z x x "
+    "(right-handed). LMI documents the Gocator frame with the opposite y (left-handed); negate y to compare. "
+    "hand_eye is X = flange (tool0) <- sensor: p_flange = X p_sensor; p_base = B X p_sensor. "
+    "Quaternions are ABB order [q1 q2 q3 q4] = [w x y z].";
+
+namespace {
+
+using nlohmann::json;
+
+
+void refuse_unknown_keys(const json& object, const std::string& path, const std::set<std::string>& allowed) {
+  for (auto it = object.begin(); it != object.end(); ++it) {
+    if (!allowed.contains(it.key())) throw JsonError(path.empty() ? it.key() : path + "." + it.key(), "unknown key");
+  }
+}
+
+void require(const JsonObjectReader& reader, std::string_view key) {
+  if (!reader.has(key)) throw JsonError(reader.path_of(key), "missing");
+}
+
+Eigen::Vector2d read_point(const json& value, const std::string& path) {
+  if (!value.is_array() || value.size() != 2) {
+    throw JsonError(path, "expected a point [x, z] of two numbers, got " +
+                              (value.is_array() ? std::to_string(value.size()) + " elements" : json_type_name(value)));
+  }
+  Eigen::Vector2d p;
+  for (std::size_t k = 0; k < 2; ++k) {
+    const auto& e = value[k];
+    const std::string where = path + "[" + std::to_string(k) + "]";
+    if (!e.is_number()) throw JsonError(where, "expected a number, got " + json_type_name(e));
+    const double v = e.get<double>();
+    if (!std::isfinite(v)) throw JsonError(where, "expected a finite number");
+    p(static_cast<Eigen::Index>(k)) = v;
+  }
+  return p;
+}
+
+calib::DatasetPose parse_pose(const json& value, const std::string& path) {
+  JsonObjectReader reader(value, path);
+  refuse_unknown_keys(value, path, {"flange", "profiles", "sphere_center_sensor_mm", "y_sign_known", "meta"});
+  calib::DatasetPose pose;
+  require(reader, "flange");
+  JsonObjectReader flange = reader.object("flange");
+  refuse_unknown_keys(value.at("flange"), reader.path_of("flange"), {"position_mm", "quaternion"});
+  Pose flange_pose;
+  read_pose_fields(flange, flange_pose);
+  pose.flange = calib::isometry_from_abb(flange_pose.position_mm, flange_pose.quaternion);
+
+  if (reader.has("profiles")) {
+    const json& profiles = value.at("profiles");
+    const std::string ppath = reader.path_of("profiles");
+    if (!profiles.is_array()) throw JsonError(ppath, "expected an array of profiles, got " + json_type_name(profiles));
+    for (std::size_t k = 0; k < profiles.size(); ++k) {
+      const std::string kpath = ppath + "[" + std::to_string(k) + "]";
+      const json& profile = profiles[k];
+      if (!profile.is_array()) throw JsonError(kpath, "expected an array of [x, z] points, got " + json_type_name(profile));
+      std::vector<Eigen::Vector2d> points;
+      points.reserve(profile.size());
+      for (std::size_t j = 0; j < profile.size(); ++j) points.push_back(read_point(profile[j], kpath + "[" + std::to_string(j) + "]"));
+      pose.profiles.push_back(std::move(points));
+    }
+  }
+  if (reader.has("sphere_center_sensor_mm")) {
+    std::array<double, 3> c{};
+    reader.read("sphere_center_sensor_mm", c);
+    pose.sphere_centre_sensor_mm = Eigen::Vector3d(c[0], c[1], c[2]);
+  }
+  reader.read("y_sign_known", pose.y_sign_known);
+  if (reader.has("meta")) reader.object("meta");
+  std::size_t point_count = 0;
+  for (const auto& p : pose.profiles) point_count += p.size();
+  if (point_count == 0 && !pose.sphere_centre_sensor_mm) {
+    throw JsonError(path, "needs profiles with points, or sphere_center_sensor_mm");
+  }
+  return pose;
+}
+
+json vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+json optional_number(const std::optional<double>& v) { return v && std::isfinite(*v) ? json(*v) : json(nullptr); }
+
+json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json pose_reports(const calib::CalibrationResult& result) {
+  json poses = json::array();
+  for (std::size_t i = 0; i < result.poses.size(); ++i) {
+    const auto& p = result.poses[i];
+    json j{{"index", i},
+           {"points", p.points},
+           {"centre_used", p.centre_used},
+           {"in_bundle", p.in_bundle},
+           {"y_sign", p.y_sign},
+           {"centre_distance_mm", optional_number(p.centre_distance_mm)},
+           {"residual_rms_mm", optional_number(p.residual_rms_mm)},
+           {"residual_max_mm", optional_number(p.residual_max_mm)},
+           {"outlier", p.outlier},
+           {"dropped", p.dropped}};
+    if (!p.excluded_reason.empty()) j["excluded_reason"] = p.excluded_reason;
+    if (p.centre_sensor) j["sphere_center_sensor_mm"] = vec(*p.centre_sensor);
+    if (p.arc) {
+      const auto& a = *p.arc;
+      j["arc"] = json{{"status", calib::to_string(a.status)},
+                      {"reason", a.reason},
+                      {"inliers", a.inliers.size()},
+                      {"rms_mm", a.rms_mm},
+                      {"arc_deg", a.arc_angle_deg},
+                      {"circle_center_mm", json::array({a.circle.centre.x(), a.circle.centre.y()})},
+                      {"circle_radius_mm", a.circle.radius},
+                      {"offset_mm", a.offset_mm},
+                      {"offset_std_mm", number_or_null(a.offset_std_mm)}};
+    }
+    poses.push_back(std::move(j));
+  }
+  return poses;
+}
+
+}  // namespace
+
+calib::Dataset parse_dataset(const json& value) {
+  JsonObjectReader reader(value, "");
+  refuse_unknown_keys(value, "", {"sphere_radius_mm", "poses", "meta"});
+  calib::Dataset dataset;
+  require(reader, "sphere_radius_mm");
+  reader.read("sphere_radius_mm", dataset.sphere_radius_mm, 0.1, 1000.0);
+  require(reader, "poses");
+  const json& poses = value.at("poses");
+  if (!poses.is_array()) throw JsonError("poses", "expected an array, got " + json_type_name(poses));
+  if (poses.empty()) throw JsonError("poses", "empty");
+  for (std::size_t i = 0; i < poses.size(); ++i) dataset.poses.push_back(parse_pose(poses[i], "poses[" + std::to_string(i) + "]"));
+  if (reader.has("meta")) reader.object("meta");
+  return dataset;
+}
+
+calib::Dataset load_dataset_file(const std::filesystem::path& file) {
+  return parse_json_file(file, "file", parse_dataset);
+}
+
+json dataset_to_json(const calib::Dataset& dataset) {
+  json poses = json::array();
+  for (const auto& pose : dataset.poses) {
+    const auto q = calib::abb_quaternion(pose.flange);
+    const auto t = calib::abb_position(pose.flange);
+    json j{{"flange", {{"position_mm", t}, {"quaternion", q}}}};
+    if (!pose.profiles.empty()) {
+      json profiles = json::array();
+      for (const auto& profile : pose.profiles) {
+        json points = json::array();
+        for (const auto& p : profile) points.push_back(json::array({p.x(), p.y()}));
+        profiles.push_back(std::move(points));
+      }
+      j["profiles"] = std::move(profiles);
+    }
+    if (pose.sphere_centre_sensor_mm) j["sphere_center_sensor_mm"] = vec(*pose.sphere_centre_sensor_mm);
+    j["y_sign_known"] = pose.y_sign_known;
+    poses.push_back(std::move(j));
+  }
+  return json{{"sphere_radius_mm", dataset.sphere_radius_mm}, {"poses", std::move(poses)}};
+}
+
+std::string rapid_tooldata(const Eigen::Isometry3d& hand_eye, std::string_view name) {
+  const auto t = calib::abb_position(hand_eye);
+  const auto q = calib::abb_quaternion(hand_eye);
+  return fmt::format("PERS tooldata {} := [TRUE,[[{:.3f},{:.3f},{:.3f}],[{:.7f},{:.7f},{:.7f},{:.7f}]],"
+                     "[1.5,[0,0,60],[1,0,0,0],0,0,0]];",
+                     name, t[0], t[1], t[2], q[0], q[1], q[2], q[3]);
+}
+
+json result_to_json(const calib::CalibrationResult& r) {
+  json matrix = json::array();
+  for (int row = 0; row < 4; ++row) {
+    json m = json::array();
+    for (int col = 0; col < 4; ++col) m.push_back(r.hand_eye.matrix()(row, col));
+    matrix.push_back(std::move(m));
+  }
+  json per_pose_centre = json::array(), per_pose_rms = json::array(), signs = json::array();
+  for (const auto& p : r.poses) {
+    per_pose_centre.push_back(optional_number(p.centre_distance_mm));
+    per_pose_rms.push_back(optional_number(p.residual_rms_mm));
+    signs.push_back(p.y_sign);
+  }
+  const auto& u = r.uncertainty;
+  json uncertainty{{"position_std_mm", u.valid ? json(u.position_std_mm) : json(nullptr)},
+                   {"rotation_std_deg", u.valid ? json(u.rotation_std_deg) : json(nullptr)},
+                   {"rotation_axes", "about flange x, y, z (X <- exp(w) X)"},
+                   {"max_correlation", u.valid ? json(u.max_correlation) : json(nullptr)},
+                   {"max_correlation_between", u.max_correlation_between},
+                   {"sphere_center_std_mm",
+                    json::array({std::sqrt(std::max(r.sphere_centre_covariance(0, 0), 0.0)),
+                                 std::sqrt(std::max(r.sphere_centre_covariance(1, 1), 0.0)),
+                                 std::sqrt(std::max(r.sphere_centre_covariance(2, 2), 0.0))})},
+                   {"robot_sigma", {{"position_mm", r.robot.position_mm}, {"rotation_deg", r.robot.rotation_deg}}}};
+  if (r.radius_fitted) uncertainty["sphere_radius_std_mm"] = r.sphere_radius_std_mm;
+  const auto& s = r.sign_search;
+  return json{
+      {"status", "ok"},
+      {"method", calib::to_string(r.method)},
+      {"hand_eye",
+       {{"position_mm", calib::abb_position(r.hand_eye)}, {"quaternion", calib::abb_quaternion(r.hand_eye)}, {"matrix", matrix}}},
+      {"sphere_center_base_mm", vec(r.sphere_centre_base)},
+      {"sphere_radius_mm", r.sphere_radius_mm},
+      {"sphere_radius_fitted", r.radius_fitted},
+      {"center_consistency", {{"rms_mm", r.centre_rms_mm}, {"max_mm", r.centre_max_mm}, {"per_pose_mm", per_pose_centre}}},
+      {"residuals", {{"rms_mm", r.residual_rms_mm}, {"max_mm", r.residual_max_mm}, {"per_pose_rms_mm", per_pose_rms}}},
+      {"uncertainty", uncertainty},
+      {"observability",
+       {{"condition_number", number_or_null(r.observability.condition_number)},
+        {"weakest_direction", r.observability.weakest_direction},
+        {"level", calib::to_string(r.observability.level)}}},
+      {"y_signs", signs},
+      {"sign_search",
+       {{"best_cost_mm2", s.best_cost_mm2},
+        {"next_best_cost_mm2", number_or_null(s.next_best_cost_mm2)},
+        {"exhaustive", s.exhaustive},
+        {"assignments_evaluated", s.assignments_evaluated}}},
+      {"range_noise_mm", r.range_noise_mm},
+      {"variance_factor", number_or_null(r.variance_factor)},
+      {"converged", r.converged},
+      {"warnings", r.warnings},
+      {"poses", pose_reports(r)},
+      {"rapid_tooldata", rapid_tooldata(r.hand_eye)},
+      {"rapid_tooldata_note", "tload [1.5 kg at (0,0,60) mm] is a placeholder: identify the load (LoadIdentify) before use"},
+      {"frame_note", kSensorFrameNote}};
+}
+
+json failure_to_json(const calib::CalibrationResult& r) {
+  return json{{"status", calib::to_string(r.status)},
+              {"reason", r.reason},
+              {"method", calib::to_string(r.method)},
+              {"warnings", r.warnings},
+              {"poses", pose_reports(r)}};
+}
+
+}  // namespace handeye

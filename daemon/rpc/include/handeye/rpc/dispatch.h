@@ -1,0 +1,48 @@
+#pragma once
+// The method table: a method name maps to a coroutine that takes the params and the caller and
+// returns the result, or throws RpcException (or JsonError, reported as -32602 naming the field).
+#include "handeye/rpc/jsonrpc.h"
+
+
+#include <boost/asio/awaitable.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+
+namespace handeye::rpc {
+
+// Who is asking (SO_PEERCRED of the connection), for the log of requests that move the robot.
+struct Caller {
+  std::uint64_t client_id = 0;
+  int pid = -1;
+  int uid = -1;
+  int gid = -1;
+  std::string describe() const;  // "client 3 (pid 1234 uid 1000 gid 1000)"
+};
+
+using Handler = std::function<boost::asio::awaitable<nlohmann::json>(const nlohmann::json& params, const Caller&)>;
+
+class Dispatcher {
+ public:
+  void add(std::string method, Handler handler);
+  bool has(const std::string& method) const { return handlers_.contains(method); }
+  std::vector<std::string> methods() const;
+
+  // The reply to one request (nullopt for a notification). Never throws.
+  boost::asio::awaitable<std::optional<nlohmann::json>> handle(const Request& request, const Caller& caller) const;
+  // All replies of one line, ready to send (nullopt: send nothing). Never throws.
+  boost::asio::awaitable<std::optional<std::string>> handle_line(std::string_view line, const Caller& caller) const;
+
+ private:
+  std::map<std::string, Handler, std::less<>> handlers_;
+};
+
+// Object params (null counts as {}); arrays are refused with -32602 since every method here
+// takes named params.
+const nlohmann::json& object_params(const nlohmann::json& params);
+
+}  // namespace handeye::rpc

@@ -1,0 +1,91 @@
+#pragma once
+// The control socket: JSON-RPC 2.0 over a Unix stream socket, one compact JSON object per line.
+// Each client has a reader (requests handled one after another, in order) and a writer draining
+// a bounded outgoing queue; notifications are pushed onto every subscriber's queue without ever
+// waiting, so a slow or stuck client delays nobody: its queue drops the oldest lines (counted)
+// and a write that does not finish within write_timeout closes that client.
+#include "handeye/rpc/dispatch.h"
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/local/stream_protocol.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace handeye::rpc {
+
+struct ServerOptions {
+  std::size_t max_line_bytes = 1 << 20;  // longer lines: -32600 and the connection is closed
+  std::size_t queue_capacity = 256;      // outgoing lines per client
+  int max_clients = 64;
+  std::chrono::milliseconds write_timeout{10000};
+};
+
+struct ServerStats {
+  std::size_t clients = 0;
+  std::uint64_t accepted = 0;
+  std::uint64_t refused = 0;         // over max_clients
+  std::uint64_t requests = 0;        // lines handled
+  std::uint64_t dropped_lines = 0;   // outgoing lines dropped by full client queues
+  std::uint64_t write_timeouts = 0;  // clients closed because they did not read
+};
+
+// Topics a client may subscribe to.
+inline const std::vector<std::string> kTopics = {"run.progress", "run.finished", "device.state"};
+
+class Server {
+ public:
+  Server(boost::asio::io_context& io, const Dispatcher& dispatcher, ServerOptions options = {});
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // Binds `path` and listens: a stale socket file is replaced, one a live server answers on is
+  // an error, as is a path that exists and is not a socket. The file gets mode 0660.
+  void bind(const std::string& path);
+  // Listens on a socket passed by systemd (socket activation); the file is systemd's.
+  void adopt(int listening_fd);
+  std::string path() const { return path_; }
+
+  void start();  // accepts clients until stop()
+  void stop();   // closes the listener and every client; removes the socket file it created
+
+  // Queues `method` with `params` for every client subscribed to it; never waits.
+  void notify(const std::string& method, const nlohmann::json& params);
+  // Replaces a client's subscriptions (empty: all topics). Throws RpcException for an unknown topic.
+  std::vector<std::string> subscribe(std::uint64_t client_id, const std::vector<std::string>& topics);
+  void unsubscribe(std::uint64_t client_id);
+
+  ServerStats stats() const;
+  void set_options(const ServerOptions& options) { options_ = options; }
+
+ private:
+  struct Session;
+  boost::asio::awaitable<void> accept_loop();
+  boost::asio::awaitable<void> read_loop(std::shared_ptr<Session> session);
+  boost::asio::awaitable<void> write_loop(std::shared_ptr<Session> session);
+  boost::asio::awaitable<void> refuse(boost::asio::local::stream_protocol::socket socket);
+  void push(Session& session, std::string line);
+  void close(Session& session);
+
+  boost::asio::io_context& io_;
+  const Dispatcher& dispatcher_;
+  ServerOptions options_;
+  boost::asio::local::stream_protocol::acceptor acceptor_;
+  std::string path_;
+  bool own_file_ = false;
+  bool stopped_ = false;
+  std::uint64_t next_client_id_ = 1;
+  std::map<std::uint64_t, std::shared_ptr<Session>> sessions_;
+  ServerStats stats_;
+  // Coroutines check it after every wait: they may resume after the server is gone.
+  std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+};
+
+}  // namespace handeye::rpc

@@ -1,0 +1,104 @@
+#pragma once
+// The calibration pose plan: where the flange goes so that the laser line cuts the sphere at
+// well-spread poses (calibration-method.md: tilts about two non-parallel axes, varied yaw, cut
+// offsets d of both signs over about 0.3R-0.8R, the arc at different x across the field of view).
+//
+// A generated plan is a pure function of the configuration and of the hand-eye X and sphere centre
+// it plans with: the nominal ones from the config, or, in a two-stage run, the coarse estimate
+// after the first poses (replan_with_coarse_hand_eye keeps each pose's design and re-places it).
+// Every pose of a plan is checked against the robot workspace; a pose that leaves it is an error
+// naming the pose. A plan can also be read from a JSON file (the format to_json writes):
+//
+//   { "poses": [ { "label": "reference",
+//                  "flange": { "position_mm": [x, y, z], "quaternion": [q1, q2, q3, q4] } }, ... ] }
+//
+// Quaternions are ABB order (q1 scalar), flange = tool0 in the base frame, as everywhere.
+#include "handeye/io/config.h"
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace handeye {
+
+// A plan that cannot be made or used: a pose outside the workspace, a design the sensor's
+// measurement area cannot hold, bad planner inputs. pose_index names the pose when there is one.
+class PlanError : public std::runtime_error {
+ public:
+  PlanError(const std::string& what, std::optional<std::size_t> pose_index = std::nullopt)
+      : std::runtime_error(what), pose_index_(pose_index) {}
+  const std::optional<std::size_t>& pose_index() const noexcept { return pose_index_; }
+
+ private:
+  std::optional<std::size_t> pose_index_;
+};
+
+// What one pose is meant to show, in the sensor frame of the hand-eye it was planned with.
+struct PoseDesign {
+  double tilt_deg = 0.0;             // tilt of the sensor's z axis away from the vertical
+  double tilt_azimuth_deg = 0.0;     // direction of the tilt axis in the reference sensor frame
+  double yaw_deg = 0.0;              // rotation about the base z axis from the reference
+  double cut_offset_fraction = 0.0;  // signed d / R: the sphere centre's sensor y is this * R
+  double arc_x_mm = 0.0;             // sensor x of the sphere centre (where the arc lies on the line)
+};
+
+struct PlannedPose {
+  std::size_t index = 0;  // position in the full plan (also after a re-plan of its tail)
+  std::string label;      // "reference", "pose 7: tilt 22.5 deg az 137 deg, yaw -30 deg, d -0.55R, x +18 mm"
+  Pose flange;      // tool0 in base, ABB quaternion order, normalised
+  std::optional<PoseDesign> design;                          // absent for a plan read from a file
+  std::optional<std::array<double, 3>> sphere_center_sensor_mm;  // expected centre, planning X
+};
+
+struct PosePlan {
+  std::vector<PlannedPose> poses;
+  std::string source;  // "generated from the nominal hand-eye", "... coarse hand-eye", or the file
+};
+
+// Inputs of a generated plan. first_pose > 0 plans only the tail [first_pose, pose_count).
+struct PosePlanRequest {
+  CalibrationConfig calibration;
+  WorkspaceConfig workspace;
+  Pose hand_eye;                          // flange <- sensor to plan with
+  std::array<double, 3> sphere_center_base_mm;  // sphere centre to plan around
+  std::size_t first_pose = 0;
+  std::string source = "generated";
+};
+
+// The request for the nominal plan: calibration.nominal_hand_eye and calibration.sphere_center_base_mm.
+PosePlanRequest nominal_plan_request(const CalibrationConfig& calibration, const RobotConfig& robot);
+
+// Throws PlanError (bad inputs, a design outside the measurement area, a pose outside the workspace).
+PosePlan plan_calibration_poses(const PosePlanRequest& request);
+
+// The nominal plan of a configuration: from calibration.plan_file when set (read and checked
+// against the workspace), generated otherwise. Throws PlanError or JsonError.
+PosePlan make_pose_plan(const CalibrationConfig& calibration, const RobotConfig& robot);
+
+// Two-stage run: poses [first_pose, pose_count) of the same designs, placed with the coarse
+// hand-eye and sphere centre estimated from the first stage. Throws PlanError.
+PosePlan replan_with_coarse_hand_eye(const CalibrationConfig& calibration, const RobotConfig& robot,
+                                     const Pose& coarse_hand_eye,
+                                     const std::array<double, 3>& coarse_sphere_center_base_mm,
+                                     std::size_t first_pose);
+
+// Throws PlanError naming the first pose whose flange position leaves the workspace box.
+void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& workspace);
+
+// The plan file format above. Throws JsonError naming the pose and field (quaternion norm off by
+// more than 1e-3 refused; nearer, normalised). Does not check the workspace.
+PosePlan parse_pose_plan(const nlohmann::json& json, const std::string& source);
+// Reads, parses and checks against the workspace. Throws JsonError (prefixed by the file name) or
+// PlanError.
+PosePlan load_pose_plan_file(const std::filesystem::path& file, const WorkspaceConfig& workspace);
+
+// The plan as the file format above, with each pose's design when it has one.
+nlohmann::json to_json(const PosePlan& plan);
+
+}  // namespace handeye

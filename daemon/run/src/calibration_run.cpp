@@ -1,0 +1,538 @@
+#include "handeye/run/calibration_run.h"
+
+#include "handeye/abb/types.h"
+#include "handeye/calib/abb_pose.h"
+#include "handeye/calib/bundle_solver.h"
+#include "handeye/calib/calibration.h"
+#include "handeye/calib/sphere_arc.h"
+#include "handeye/common/errors.h"
+#include "handeye/io/dataset_json.h"
+#include "handeye/io/logging.h"
+
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/redirect_error.hpp>
+#include <boost/asio/use_awaitable.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <memory>
+
+namespace handeye {
+
+namespace asio = boost::asio;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+namespace {
+
+struct Cancelled {};
+
+double seconds(std::chrono::steady_clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+calib::CalibrationOptions solve_options(const Config& config) {
+  calib::CalibrationOptions o;
+  o.method = config.calibration.method == "centres" ? calib::Method::centres : calib::Method::bundle;
+  o.robot.position_mm = config.robot.repeatability_mm;
+  o.robot.rotation_deg = config.robot.repeatability_deg;
+  o.standoff_mm = config.calibration.standoff_mm;
+  return o;
+}
+
+}  // namespace
+
+StoredCalibration stored_calibration_from_result(const std::string& run_id, const json& result) {
+  StoredCalibration s;
+  s.run_id = run_id;
+  try {
+    const auto& he = result.at("hand_eye");
+    s.hand_eye = calib::isometry_from_abb(he.at("position_mm").get<std::array<double, 3>>(),
+                                          he.at("quaternion").get<std::array<double, 4>>());
+    const auto c = result.at("sphere_center_base_mm").get<std::array<double, 3>>();
+    s.sphere_centre_base = Eigen::Vector3d(c[0], c[1], c[2]);
+    s.sphere_radius_mm = result.at("sphere_radius_mm").get<double>();
+  } catch (const json::exception& e) {
+    throw std::runtime_error("run " + run_id + ": result.json has no usable hand_eye: " + e.what());
+  }
+  return s;
+}
+
+struct CalibrationRun::PoseOutcome {
+  enum class Kind { recorded, skipped, bad } kind = Kind::bad;
+  std::string reason;
+};
+
+CalibrationRun::CalibrationRun(asio::any_io_executor executor, RunSetup setup, devices::DeviceOwner::Lease lease,
+                               const RunStore& store)
+    : executor_(executor),
+      setup_(std::move(setup)),
+      lease_(std::move(lease)),
+      sensor_(lease_.sensor()),
+      robot_(lease_.robot()),
+      files_(store, setup_.id),
+      sleeper_(executor) {
+  record_.id = setup_.id;
+  record_.kind = setup_.kind;
+  record_.state = RunState::running;
+  record_.started_utc = utc_now_iso8601();
+  record_.plan_source = setup_.plan.source;
+  record_.planned_poses = setup_.plan.poses.size();
+  dataset_.sphere_radius_mm = setup_.config.calibration.sphere_radius_mm;
+}
+
+void CalibrationRun::log(const std::string& level, const std::string& message) {
+  try {
+    files_.log(level, message);
+  } catch (const std::exception& e) {
+    spdlog::error("run {}: cannot write run.log: {}", setup_.id, e.what());
+  }
+  if (level == "warning") spdlog::warn("run {}: {}", setup_.id, message);
+  else if (level == "error") spdlog::error("run {}: {}", setup_.id, message);
+  else spdlog::info("run {}: {}", setup_.id, message);
+}
+
+void CalibrationRun::warn(const std::string& message) {
+  record_.warnings.push_back(message);
+  log("warning", message);
+}
+
+void CalibrationRun::report(const std::string& stage, const std::string& message) {
+  const std::size_t total = setup_.plan.poses.size();
+  const std::size_t visited = std::min(current_ + 1, total);
+  std::optional<double> eta;
+  if (poses_timed_ > 0) {
+    const double per_pose = seconds(pose_time_total_) / static_cast<double>(poses_timed_);
+    eta = per_pose * static_cast<double>(total - std::min(total, current_)) + 1.0;
+  }
+  progress_ = {{"run", setup_.id},
+               {"kind", to_string(setup_.kind)},
+               {"stage", stage},
+               {"pose", visited},
+               {"total", total},
+               {"recorded", record_.recorded_poses},
+               {"skipped", record_.skipped_poses},
+               {"elapsed_s", seconds(std::chrono::steady_clock::now() - started_)},
+               {"eta_s", eta ? json(*eta) : json(nullptr)}};
+  if (!message.empty()) progress_["message"] = message;
+  if (on_progress_) on_progress_(progress_);
+}
+
+void CalibrationRun::check_cancelled() const {
+  if (cancelled_) throw Cancelled{};
+}
+
+void CalibrationRun::cancel(const std::string& reason) {
+  if (finished_ || cancelled_) return;
+  cancelled_ = true;
+  cancel_reason_ = reason;
+  sleeper_.cancel();
+  lease_.wake();
+  log("warning", "cancelling: " + reason + "; stopping the robot");
+  // STOP may go out beside a running move; the move then ends early and the run sees the flag.
+  asio::co_spawn(
+      executor_,
+      [self = shared_from_this()]() -> asio::awaitable<void> {
+        try {
+          co_await self->robot_.stop();
+        } catch (const Error& e) {
+          // Not connected: then the controller has already stopped (it stops when its client goes).
+          spdlog::warn("run {}: robot stop: {}", self->setup_.id, e.what());
+        }
+      },
+      logging::log_escaped_exception("the run's robot stop"));
+}
+
+asio::awaitable<void> CalibrationRun::sleep(std::chrono::milliseconds duration) {
+  sleeper_.expires_after(duration);
+  boost::system::error_code ec;
+  co_await sleeper_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+  check_cancelled();
+}
+
+asio::awaitable<void> CalibrationRun::wait_devices() {
+  // The drivers reconnect on their own (with backoff); a pose waits for them up to reconnect_wait,
+  // woken by their state changes (and by cancel()).
+  if (robot_.status().usable() && sensor_.status().usable()) co_return;
+  report("waiting for devices", !robot_.status().usable() ? "robot " + std::string(devices::to_string(robot_.status().state))
+                                                           : "sensor " + std::string(devices::to_string(sensor_.status().state)));
+  // Named, not a temporary of the co_await: GCC 12 destroys those twice.
+  auto back_in_time = lease_.wait_usable(setup_.reconnect_wait, [this] { return cancelled_; });
+  const bool back = co_await std::move(back_in_time);
+  check_cancelled();
+  if (!back) {
+    const auto which = !robot_.status().usable() ? std::string("robot: ") + robot_.status().reason
+                                                 : std::string("sensor: ") + sensor_.status().reason;
+    throw NetworkError(fmt::format("devices did not come back within {} s ({})",
+                                   setup_.reconnect_wait.count() / 1000, which));
+  }
+}
+
+// Callers name the awaitable before they co_await it (`auto w = write_off_loop(...); co_await
+// std::move(w);`): GCC 12 destroys the temporaries of a co_await expression twice, and the
+// lambda's captures (shared_ptrs, records) are not trivially destructible.
+asio::awaitable<void> CalibrationRun::write_off_loop(std::function<void()> write) {
+  // A write fsyncs twice; on a slow disk that takes long enough to stall every client.
+  auto task = setup_.run_off_loop(std::move(write));
+  co_await std::move(task);
+}
+
+asio::awaitable<void> CalibrationRun::save_dataset() {
+  auto dataset = std::make_shared<const json>(dataset_to_json(dataset_));
+  auto written_off_loop = write_off_loop([this, dataset] { files_.write_dataset(*dataset); });
+  co_await std::move(written_off_loop);
+}
+
+asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const PlannedPose& pose) {
+  const auto& cal = setup_.config.calibration;
+  const abb::FlangePose target = pose.flange;
+  std::string last_error;
+  for (int attempt = 1; attempt <= setup_.attempts_per_pose; ++attempt) {
+    try {
+      co_await wait_devices();
+      if (attempt == 1) {
+        report("checking reach", pose.label);
+        if (!co_await robot_.reachable(target)) {
+          co_return PoseOutcome{PoseOutcome::Kind::skipped, "unreachable (CalcJointT)"};
+        }
+        check_cancelled();
+      }
+      report("moving", pose.label);
+      const abb::FlangePose reached = co_await robot_.move(target, abb::MoveKind::linear, cal.speed_mm_s);
+      check_cancelled();
+      report("settling", pose.label);
+      co_await sleep(std::chrono::milliseconds(cal.settle_ms));
+      report("capturing", pose.label);
+      const auto count = static_cast<std::size_t>(cal.profiles_per_pose);
+      const auto timeout = std::chrono::milliseconds(2000 + 100 * cal.profiles_per_pose);
+      const auto profiles = co_await sensor_.capture(count, timeout);
+      check_cancelled();
+
+      report("fitting", pose.label);
+      calib::DatasetPose recorded;
+      recorded.flange = calib::isometry_from_abb(reached.position_mm, reached.quaternion);
+      for (const auto& profile : profiles) {
+        std::vector<Eigen::Vector2d> points;
+        points.reserve(profile.points_mm.size());
+        for (const auto& p : profile.points_mm) points.emplace_back(p[0], p[1]);
+        recorded.profiles.push_back(std::move(points));
+      }
+      // The arc fits (RANSAC over every profile) run off the loop, like the solve.
+      auto fits = std::make_shared<std::vector<calib::ArcFitResult>>();
+      std::function<void()> fit_work = [fits, profiles = recorded.profiles, radius = cal.sphere_radius_mm] {
+        for (const auto& points : profiles) {
+          calib::ArcFitProblem problem;
+          problem.points_mm = points;
+          problem.sphere_radius_mm = radius;
+          fits->push_back(calib::fit_sphere_arc(problem));
+        }
+      };
+      auto fit_task = setup_.run_off_loop(std::move(fit_work));
+      co_await std::move(fit_task);
+      check_cancelled();
+      std::vector<Eigen::Vector2d> inliers;
+      std::size_t usable = 0;
+      std::string arc_reason;
+      for (std::size_t k = 0; k < fits->size(); ++k) {
+        const calib::ArcFitResult& arc = (*fits)[k];
+        if (arc.arc_usable()) {
+          ++usable;
+          for (auto i : arc.inliers) inliers.push_back(recorded.profiles[k][i]);
+        } else if (arc_reason.empty()) {
+          arc_reason = arc.reason.empty() ? calib::to_string(arc.status) : arc.reason;
+        }
+      }
+      if (usable == 0) {
+        co_return PoseOutcome{PoseOutcome::Kind::bad,
+                              "no profile shows the sphere's arc (" + std::to_string(profiles.size()) +
+                                  " profiles; first refusal: " + arc_reason + ")"};
+      }
+      dataset_.poses.push_back(std::move(recorded));
+      inliers_.push_back(std::move(inliers));
+      recorded_plan_index_.push_back(pose.index);
+      co_await save_dataset();
+      co_return PoseOutcome{PoseOutcome::Kind::recorded,
+                            std::to_string(usable) + " of " + std::to_string(profiles.size()) + " profiles fitted"};
+    } catch (const abb::LimitError& e) {
+      co_return PoseOutcome{PoseOutcome::Kind::skipped, e.what()};
+    } catch (const CommandError& e) {
+      const int code = e.code();
+      if (code == static_cast<int>(abb::ErrorCode::unreachable) ||
+          code == static_cast<int>(abb::ErrorCode::outside_workspace) ||
+          code == static_cast<int>(abb::ErrorCode::speed_limit) || code == static_cast<int>(abb::ErrorCode::motion)) {
+        if (cancelled_) throw Cancelled{};
+        co_return PoseOutcome{PoseOutcome::Kind::skipped, std::string("the robot refused: ") + e.what()};
+      }
+      last_error = e.what();
+    } catch (const Error& e) {
+      // The device is gone or garbled (network, timeout, protocol): worth another attempt.
+      last_error = e.what();
+    }
+    check_cancelled();
+    // A transient fault: the drivers reconnect on their own; retry this pose once they are back.
+    if (attempt < setup_.attempts_per_pose) {
+      warn("pose " + std::to_string(pose.index) + ": attempt " + std::to_string(attempt) + " failed (" + last_error +
+           "); retrying after reconnect");
+      co_await sleep(500ms);
+    }
+  }
+  throw NetworkError("pose " + std::to_string(pose.index) + " failed " + std::to_string(setup_.attempts_per_pose) +
+                     " times; last: " + last_error);
+}
+
+asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
+  const auto& cal = setup_.config.calibration;
+  if (replanned_ || !cal.two_stage || setup_.kind != RunKind::calibration) co_return;
+  if (record_.recorded_poses < static_cast<std::size_t>(cal.coarse_pose_count)) co_return;
+  if (next_index >= setup_.plan.poses.size()) co_return;
+  replanned_ = true;
+  if (!setup_.plan_generated) {
+    warn("two-stage run: the plan came from a file, so the rest of it is kept as is");
+    co_return;
+  }
+  report("coarse solve", "after " + std::to_string(record_.recorded_poses) + " poses");
+  const calib::Dataset snapshot = dataset_;
+  auto options = solve_options(setup_.config);
+  options.drop_outliers = false;
+  // Named, not a temporary of the co_await: GCC 12 destroys those twice.
+  auto coarse = std::make_shared<calib::CalibrationResult>();
+  std::function<void()> work = [coarse, snapshot, options] { *coarse = calib::calibrate(snapshot, options); };
+  auto task = setup_.run_off_loop(std::move(work));
+  co_await std::move(task);
+  check_cancelled();
+  if (!coarse->ok()) {
+    warn("two-stage run: the coarse solve failed (" + coarse->reason + "); the rest of the nominal plan is kept");
+    co_return;
+  }
+  const Pose coarse_x{calib::abb_position(coarse->hand_eye), calib::abb_quaternion(coarse->hand_eye)};
+  const Eigen::Vector3d& c = coarse->sphere_centre_base;
+  const std::array<double, 3> centre{c.x(), c.y(), c.z()};
+  try {
+    const std::size_t first = setup_.plan.poses[next_index].index;
+    PosePlan tail = replan_with_coarse_hand_eye(cal, setup_.config.robot, coarse_x, centre, first);
+    setup_.plan.poses.resize(next_index);
+    for (auto& p : tail.poses) setup_.plan.poses.push_back(std::move(p));
+    setup_.plan.source += "; from pose " + std::to_string(first) + ": " + tail.source;
+    record_.plan_source = setup_.plan.source;
+    record_.planned_poses = setup_.plan.poses.size();
+    log("info", fmt::format("two-stage run: coarse X at [{:.3f}, {:.3f}, {:.3f}] mm; re-planned poses {} onwards",
+                            coarse_x.position_mm[0], coarse_x.position_mm[1], coarse_x.position_mm[2], first));
+  } catch (const PlanError& e) {
+    warn(std::string("two-stage run: the re-plan failed (") + e.what() + "); the rest of the nominal plan is kept");
+    co_return;
+  }
+  auto plan = std::make_shared<const json>(to_json(setup_.plan));
+  auto written_off_loop = write_off_loop([this, plan] { files_.write_plan(*plan); });
+  co_await std::move(written_off_loop);
+}
+
+asio::awaitable<void> CalibrationRun::solve() {
+  const auto& cal = setup_.config.calibration;
+  report("solving", std::to_string(dataset_.poses.size()) + " poses, " + cal.method + " method");
+  const calib::Dataset snapshot = dataset_;
+  const auto options = solve_options(setup_.config);
+  auto solved = std::make_shared<calib::CalibrationResult>();
+  std::function<void()> work = [solved, snapshot, options] { *solved = calib::calibrate(snapshot, options); };
+  auto task = setup_.run_off_loop(std::move(work));
+  co_await std::move(task);
+  if (!solved->ok()) {
+    auto failure = std::make_shared<const json>(failure_to_json(*solved));
+    auto written_off_loop = write_off_loop([this, failure] { files_.write_result(*failure); });
+    co_await std::move(written_off_loop);
+    finish(RunState::failed, "the solve refused the dataset: " + solved->reason);
+    co_return;
+  }
+  const json r = result_to_json(*solved);
+  auto written = std::make_shared<const json>(r);
+  auto written_off_loop = write_off_loop([this, written] { files_.write_result(*written); });
+  co_await std::move(written_off_loop);
+  record_.summary = {{"hand_eye", {{"position_mm", r["hand_eye"]["position_mm"]},
+                                   {"quaternion", r["hand_eye"]["quaternion"]}}},
+                     {"method", r.value("method", cal.method)}};
+  if (r.contains("uncertainty")) record_.summary["uncertainty"] = r["uncertainty"];
+  if (r.contains("center_consistency")) record_.summary["center_consistency_rms_mm"] = r["center_consistency"].value("rms_mm", 0.0);
+  if (r.contains("residuals")) record_.summary["residual_rms_mm"] = r["residuals"].value("rms_mm", 0.0);
+  if (r.contains("warnings")) {
+    for (const auto& w : r["warnings"]) record_.warnings.push_back("solve: " + w.get<std::string>());
+  }
+  finish(RunState::succeeded, "");
+}
+
+asio::awaitable<void> CalibrationRun::verify() {
+  const auto& stored = *setup_.stored;
+  report("comparing", "against run " + stored.run_id);
+  // How far the new points lie from the stored sphere seen through the stored X.
+  json per_pose = json::array();
+  double sum2 = 0.0, worst = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < dataset_.poses.size(); ++i) {
+    const Eigen::Isometry3d bx = dataset_.poses[i].flange * stored.hand_eye;
+    double pose_sum2 = 0.0;
+    for (const auto& q : inliers_[i]) {
+      const double r = (bx * Eigen::Vector3d(q.x(), 0.0, q.y()) - stored.sphere_centre_base).norm() - stored.sphere_radius_mm;
+      pose_sum2 += r * r;
+      worst = std::max(worst, std::abs(r));
+    }
+    const std::size_t m = inliers_[i].size();
+    sum2 += pose_sum2;
+    n += m;
+    per_pose.push_back(m > 0 ? std::sqrt(pose_sum2 / static_cast<double>(m)) : 0.0);
+  }
+  json result = {{"kind", "verify"},
+                 {"against_run", stored.run_id},
+                 {"poses", dataset_.poses.size()},
+                 {"stored_hand_eye", {{"position_mm", calib::abb_position(stored.hand_eye)},
+                                      {"quaternion", calib::abb_quaternion(stored.hand_eye)}}},
+                 {"stored_model_residual",
+                  {{"rms_mm", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
+                   {"max_mm", worst},
+                   {"per_pose_rms_mm", per_pose},
+                   {"points", n}}}};
+  // X refined from the stored one with the new points (the bundle method seeded at the stored
+  // X, so a mirror solution of a few poses cannot be picked): how far it moved.
+  calib::BundleProblem problem;
+  problem.sphere_radius_mm = stored.sphere_radius_mm;
+  problem.robot.position_mm = setup_.config.robot.repeatability_mm;
+  problem.robot.rotation_deg = setup_.config.robot.repeatability_deg;
+  problem.initial_hand_eye = stored.hand_eye;
+  problem.initial_sphere_centre = stored.sphere_centre_base;
+  for (std::size_t i = 0; i < dataset_.poses.size(); ++i) {
+    problem.poses.push_back(calib::BundlePose{dataset_.poses[i].flange, inliers_[i]});
+  }
+  auto refined = std::make_shared<calib::BundleResult>();
+  std::function<void()> work = [refined, problem] { *refined = calib::solve_bundle(problem); };
+  auto task = setup_.run_off_loop(std::move(work));
+  co_await std::move(task);
+  if (refined->ok) {
+    const Eigen::Isometry3d& now = refined->hand_eye;
+    const Eigen::Vector3d dt = now.translation() - stored.hand_eye.translation();
+    const double angle_deg =
+        Eigen::AngleAxisd(stored.hand_eye.rotation().transpose() * now.rotation()).angle() * 180.0 / M_PI;
+    result["hand_eye_drift"] = {{"translation_mm", dt.norm()},
+                                {"translation_delta_mm", {dt.x(), dt.y(), dt.z()}},
+                                {"rotation_deg", angle_deg}};
+    result["sphere_centre_shift_mm"] = (refined->sphere_centre_base - stored.sphere_centre_base).norm();
+    result["new_hand_eye"] = {{"position_mm", calib::abb_position(now)}, {"quaternion", calib::abb_quaternion(now)}};
+    result["new_uncertainty"] = {{"position_std_mm", refined->uncertainty.position_std_mm},
+                                 {"rotation_std_deg", refined->uncertainty.rotation_std_deg}};
+  } else {
+    result["hand_eye_drift"] = nullptr;
+    result["resolve_refused"] = refined->reason;
+    warn("verify: X could not be refined from " + std::to_string(dataset_.poses.size()) + " poses (" +
+         refined->reason + "); only the residual against the stored model is given");
+  }
+  auto written = std::make_shared<const json>(result);
+  auto written_off_loop = write_off_loop([this, written] { files_.write_result(*written); });
+  co_await std::move(written_off_loop);
+  record_.summary = {{"against_run", stored.run_id},
+                     {"stored_model_residual_rms_mm", result["stored_model_residual"]["rms_mm"]}};
+  if (!result["hand_eye_drift"].is_null()) {
+    record_.summary["drift_mm"] = result["hand_eye_drift"]["translation_mm"];
+    record_.summary["drift_deg"] = result["hand_eye_drift"]["rotation_deg"];
+  }
+  finish(RunState::succeeded, "");
+}
+
+asio::awaitable<void> CalibrationRun::execute() {
+  const auto& cal = setup_.config.calibration;
+  auto plan = std::make_shared<const json>(to_json(setup_.plan));
+  auto written_off_loop = write_off_loop([this, plan] { files_.write_plan(*plan); });
+  co_await std::move(written_off_loop);
+  log("info", std::string(to_string(setup_.kind)) + " run with " + std::to_string(setup_.plan.poses.size()) + " poses (" + setup_.plan.source + ")");
+  std::vector<std::string> bad_reasons;
+  for (current_ = 0; current_ < setup_.plan.poses.size(); ++current_) {
+    check_cancelled();
+    const PlannedPose pose = setup_.plan.poses[current_];
+    const auto t0 = std::chrono::steady_clock::now();
+    const PoseOutcome outcome = co_await visit(pose);
+    pose_time_total_ += std::chrono::steady_clock::now() - t0;
+    ++poses_timed_;
+    switch (outcome.kind) {
+      case PoseOutcome::Kind::recorded:
+        ++record_.recorded_poses;
+        log("info", "pose " + std::to_string(pose.index) + " recorded: " + outcome.reason + " (" + pose.label + ")");
+        break;
+      case PoseOutcome::Kind::skipped:
+        ++record_.skipped_poses;
+        warn("pose " + std::to_string(pose.index) + " skipped: " + outcome.reason + " (" + pose.label + ")");
+        break;
+      case PoseOutcome::Kind::bad:
+        ++record_.skipped_poses;
+        bad_reasons.push_back("pose " + std::to_string(pose.index) + ": " + outcome.reason);
+        warn("pose " + std::to_string(pose.index) + " not usable: " + outcome.reason);
+        break;
+    }
+    auto written_off_loop = write_off_loop([this, record = record_] { files_.write_record(record); });
+    co_await std::move(written_off_loop);
+    report("pose done", "pose " + std::to_string(pose.index) + ": " + outcome.reason);
+    co_await maybe_replan(current_ + 1);
+  }
+  check_cancelled();
+  const std::size_t needed = setup_.kind == RunKind::verify ? 1 : static_cast<std::size_t>(cal.min_good_poses);
+  if (record_.recorded_poses < needed) {
+    std::string reason = "only " + std::to_string(record_.recorded_poses) + " good poses of " +
+                         std::to_string(setup_.plan.poses.size()) + " planned; at least " + std::to_string(needed) +
+                         " are needed (calibration.min_good_poses)";
+    if (!bad_reasons.empty()) reason += "; " + bad_reasons.front();
+    if (record_.skipped_poses > bad_reasons.size()) {
+      reason += "; " + std::to_string(record_.skipped_poses - bad_reasons.size()) + " skipped (unreachable or refused)";
+    }
+    finish(RunState::failed, reason);
+    co_return;
+  }
+  if (setup_.kind == RunKind::verify) {
+    co_await verify();
+  } else {
+    co_await solve();
+  }
+}
+
+asio::awaitable<void> CalibrationRun::run() {
+  auto self = shared_from_this();  // the run lives until its coroutine is done
+  started_ = std::chrono::steady_clock::now();
+  try {
+    auto written_off_loop = write_off_loop([this, record = record_] { files_.write_record(record); });
+    co_await std::move(written_off_loop);
+    co_await save_dataset();
+    report("starting");
+    co_await execute();
+  } catch (const Cancelled&) {
+    finish(RunState::cancelled, cancel_reason_);
+  } catch (const std::exception& e) {
+    if (cancelled_) finish(RunState::cancelled, cancel_reason_);
+    else finish(RunState::failed, e.what());
+  }
+  if (!decided_) finish(RunState::failed, "the run ended without a result");
+  co_await close_out();
+}
+
+void CalibrationRun::finish(RunState state, const std::string& reason) {
+  if (decided_) return;
+  decided_ = true;
+  record_.state = state;
+  record_.reason = reason;
+  record_.finished_utc = utc_now_iso8601();
+}
+
+asio::awaitable<void> CalibrationRun::close_out() {
+  log(record_.state == RunState::succeeded ? "info" : "warning",
+      std::string("run ") + to_string(record_.state) + (record_.reason.empty() ? "" : ": " + record_.reason));
+  auto dataset = std::make_shared<const json>(dataset_.poses.empty() ? json() : dataset_to_json(dataset_));
+  auto error = std::make_shared<std::string>();
+  auto written_off_loop = write_off_loop([this, dataset, error, record = record_] {
+    try {
+      if (!dataset->is_null()) files_.write_dataset(*dataset);
+      files_.write_record(record);
+      files_.sync_log();
+    } catch (const std::exception& e) {
+      *error = e.what();
+    }
+  });
+  co_await std::move(written_off_loop);
+  if (!error->empty()) spdlog::error("run {}: cannot write its files: {}", setup_.id, *error);
+  finished_ = true;
+  lease_.release();  // the devices are free (and a pending reload applies) before anyone is told
+  report(to_string(record_.state), record_.reason);
+  if (on_finished_) on_finished_(record_);
+}
+
+}  // namespace handeye

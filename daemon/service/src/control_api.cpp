@@ -1,0 +1,411 @@
+#include "control_api.h"
+
+#include "handeye/abb/types.h"
+#include "handeye/calib/abb_pose.h"
+#include "handeye/calib/sphere_arc.h"
+#include "handeye/common/errors.h"
+#include "handeye/io/json_reader.h"
+#include "handeye/run/pose_plan.h"
+#include "service_core.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+namespace handeye {
+
+namespace asio = boost::asio;
+using nlohmann::json;
+using rpc::ServerError;
+
+namespace {
+
+// A device's error as the JSON-RPC error of its kind.
+rpc::RpcException device_error(const char* device, const Error& e) {
+  json extra = {{"device", device}};
+  if (const auto* command = dynamic_cast<const CommandError*>(&e)) extra["code"] = command->code();
+  switch (e.kind()) {
+    case ErrorKind::limit: return rpc::server_error(ServerError::outside_limits, e.what(), extra);
+    case ErrorKind::timeout: return rpc::server_error(ServerError::timeout, e.what(), extra);
+    case ErrorKind::network: return rpc::server_error(ServerError::device_unavailable, e.what(), extra);
+    case ErrorKind::busy: return rpc::server_error(ServerError::busy, e.what(), extra);
+    default: return rpc::server_error(ServerError::device_error, e.what(), extra);
+  }
+}
+
+template <class F>
+asio::awaitable<json> device_call(const char* device, F f) {
+  try {
+    co_return co_await f();
+  } catch (const rpc::RpcException&) {
+    throw;
+  } catch (const Error& e) {
+    throw device_error(device, e);
+  }
+}
+
+json arc_json(const calib::ArcFitResult& arc) {
+  json j = {{"status", calib::to_string(arc.status)}};
+  if (!arc.reason.empty()) j["reason"] = arc.reason;
+  if (arc.arc_usable()) {
+    j["centre_mm"] = {arc.circle.centre.x(), arc.circle.centre.y()};
+    j["radius_mm"] = arc.circle.radius;
+    j["offset_mm"] = arc.offset_mm;
+    j["offset_std_mm"] = arc.offset_std_mm;
+    j["rms_mm"] = arc.rms_mm;
+    j["arc_deg"] = arc.arc_angle_deg;
+    j["inliers"] = arc.inliers.size();
+  }
+  return j;
+}
+
+// A plan from params: "plan" (inline, the plan file format), "plan_file", or the configuration.
+PosePlan plan_from_params(JsonObjectReader& r, const json& params, const Config& config, bool& generated) {
+  std::string plan_file;
+  r.read("plan_file", plan_file);
+  generated = false;
+  try {
+    if (params.contains("plan")) {
+      r.object("plan");  // marks it read; parse_pose_plan names its fields
+      if (!plan_file.empty()) throw rpc::invalid_params("params.plan", "give plan or plan_file, not both");
+      PosePlan plan;
+      try {
+        plan = parse_pose_plan(params["plan"], "inline plan");
+      } catch (const JsonError& e) {
+        throw JsonError("params.plan." + e.path(), std::string(e.what()).substr(e.path().empty() ? 0 : e.path().size() + 2));
+      }
+      check_plan_in_workspace(plan, config.robot.workspace);
+      return plan;
+    }
+    if (!plan_file.empty()) {
+      try {
+        return load_pose_plan_file(plan_file, config.robot.workspace);
+      } catch (const JsonError& e) {
+        throw rpc::invalid_params("params.plan_file", e.what());
+      }
+    }
+    generated = config.calibration.plan_file.empty();
+    return make_pose_plan(config.calibration, config.robot);
+  } catch (const PlanError& e) {
+    json extra = json::object();
+    if (e.pose_index()) extra["pose"] = *e.pose_index();
+    throw rpc::server_error(ServerError::plan_error, e.what(), extra);
+  }
+}
+
+std::optional<std::string> read_run_id(JsonObjectReader& r) {
+  std::string id;
+  r.read("run", id);
+  if (id.empty()) return std::nullopt;
+  if (!valid_run_id(id)) throw rpc::invalid_params("params.run", "not a run id: \"" + id + "\"");
+  return id;
+}
+
+asio::awaitable<json> sensor_capture(ServiceCore& core, const json& p) {
+  ServiceCore* s = &core;  // the handler holds the core while this runs
+  const auto cal = s->config.calibration;
+  JsonObjectReader r(rpc::object_params(p), "params");
+  int count = cal.profiles_per_pose;
+  int timeout_ms = 0;
+  bool points = true;
+  r.read("count", count, 1, 1000);
+  r.read("timeout_ms", timeout_ms, 0, 600000);
+  r.read("points", points);
+  r.finish();
+  s->require_devices(true, false);
+  auto lease = s->acquire(devices::Use::capture, "a sensor.capture of " + std::to_string(count) + " profiles",
+                          "sensor.capture");
+  if (timeout_ms == 0) timeout_ms = 2000 + 100 * count;
+  const auto profiles = co_await device_call("sensor", [&]() -> asio::awaitable<json> {
+    const auto got = co_await lease.sensor().capture(static_cast<std::size_t>(count), std::chrono::milliseconds(timeout_ms));
+    json list = json::array();
+    for (const auto& profile : got) {
+      calib::ArcFitProblem problem;
+      problem.sphere_radius_mm = cal.sphere_radius_mm;
+      for (const auto& pt : profile.points_mm) problem.points_mm.emplace_back(pt[0], pt[1]);
+      json item = {{"frame", profile.frame_index},
+                   {"timestamp_us", profile.timestamp_us},
+                   {"source", profile.source},
+                   {"point_count", profile.points_mm.size()},
+                   {"arc", arc_json(calib::fit_sphere_arc(problem))}};
+      if (points) item["points_mm"] = profile.points_mm;
+      list.push_back(std::move(item));
+    }
+    co_return list;
+  });
+  co_return json{{"profiles", profiles}, {"sphere_radius_mm", cal.sphere_radius_mm}};
+}
+
+asio::awaitable<json> robot_move(ServiceCore& core, const json& p, const rpc::Caller& caller) {
+  ServiceCore* s = &core;  // the handler holds the core while this runs
+  const auto robot = s->config.robot;
+  JsonObjectReader r(rpc::object_params(p), "params");
+  abb::FlangePose target;
+  double speed = robot.default_speed_mm_s;
+  std::string kind = "linear";
+  read_pose_fields(r, target);
+  r.read("speed_mm_s", speed);
+  r.read_choice("kind", kind, {"linear", "joint"});
+  r.finish();
+  if (!robot.allow_manual_motion) {
+    throw rpc::server_error(ServerError::motion_not_allowed,
+                            "manual motion is disabled (robot.allow_manual_motion is false in the configuration)");
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double v = target.position_mm[i];
+    if (v < robot.workspace.min[i] || v > robot.workspace.max[i]) {
+      const std::string field = "params.position_mm[" + std::to_string(i) + "]";
+      throw rpc::server_error(ServerError::outside_limits,
+                              field + ": " + std::to_string(v) + " mm is outside the workspace [" +
+                                  std::to_string(robot.workspace.min[i]) + ", " + std::to_string(robot.workspace.max[i]) + "]",
+                              {{"field", field}, {"min", robot.workspace.min[i]}, {"max", robot.workspace.max[i]}});
+    }
+  }
+  if (!(speed > 0.0) || speed > robot.max_speed_mm_s) {
+    throw rpc::server_error(ServerError::outside_limits,
+                            "params.speed_mm_s: " + std::to_string(speed) + " mm/s is outside (0, " +
+                                std::to_string(robot.max_speed_mm_s) + "] (robot.max_speed_mm_s)",
+                            {{"field", "params.speed_mm_s"}, {"max", robot.max_speed_mm_s}});
+  }
+  s->require_devices(false, true);
+  auto lease = s->acquire(devices::Use::manual_move, "a manual move by " + caller.describe(), "robot.move");
+  spdlog::info("robot.move by {}: to [{:.3f}, {:.3f}, {:.3f}] mm at {} mm/s ({})", caller.describe(),
+               target.position_mm[0], target.position_mm[1], target.position_mm[2], speed, kind);
+  co_return co_await device_call("robot", [&]() -> asio::awaitable<json> {
+    const auto reached =
+        co_await lease.robot().move(target, kind == "joint" ? abb::MoveKind::joint : abb::MoveKind::linear, speed);
+    co_return json{{"reached", devices::to_json(reached)},
+                   {"error_mm", abb::distance_mm(reached, target)},
+                   {"error_deg", abb::rotation_angle_deg(reached.quaternion, target.quaternion)}};
+  });
+}
+
+json calibration_plan(const ServiceCore& s, const json& p) {
+  const auto& params = rpc::object_params(p);
+  JsonObjectReader r(params, "params");
+  bool generated = false;
+  PosePlan plan = plan_from_params(r, params, s.config, generated);
+  r.finish();
+  json j = to_json(plan);
+  j["source"] = plan.source;
+  j["count"] = plan.poses.size();
+  return j;
+}
+
+json calibration_start(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+  const auto& params = rpc::object_params(p);
+  JsonObjectReader r(params, "params");
+  Config config = s.config;
+  r.read("two_stage", config.calibration.two_stage);
+  bool generated = false;
+  PosePlan plan = plan_from_params(r, params, config, generated);
+  r.finish();
+  s.require_devices(true, true);
+  RunSetup setup;
+  setup.id = s.store.create_run();
+  auto lease = s.acquire(devices::Use::calibration_run, "calibration run " + setup.id + " is going", "calibration.start");
+  setup.kind = RunKind::calibration;
+  setup.config = std::move(config);
+  setup.plan = std::move(plan);
+  setup.plan_generated = generated;
+  const auto poses = setup.plan.poses.size();
+  const auto source = setup.plan.source;
+  const auto id = s.start_run(std::move(setup), std::move(lease), caller);
+  return {{"run", id}, {"poses", poses}, {"plan_source", source}};
+}
+
+json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+  JsonObjectReader r(rpc::object_params(p), "params");
+  const auto requested = read_run_id(r);
+  int count = 6;
+  r.read("poses", count, 1, 100);
+  r.finish();
+  if (s.devices.holder()) {
+    throw rpc::server_error(ServerError::busy, "calibration.verify refused: " + *s.devices.holder());
+  }
+  std::optional<RunRecord> against;
+  if (requested) {
+    against = s.store.load(*requested);
+    if (!against) throw rpc::server_error(ServerError::not_found, "no run " + *requested, {{"field", "params.run"}});
+    if (against->kind != RunKind::calibration || against->state != RunState::succeeded) {
+      throw rpc::server_error(ServerError::not_found, "run " + *requested + " is not a succeeded calibration",
+                              {{"field", "params.run"}});
+    }
+  } else {
+    against = s.store.latest_succeeded(RunKind::calibration);
+    if (!against) throw rpc::server_error(ServerError::not_found, "no succeeded calibration run to verify against");
+  }
+  const auto result = s.store.load_result(against->id);
+  if (!result) throw rpc::server_error(ServerError::not_found, "run " + against->id + " has no result.json");
+  StoredCalibration stored;
+  try {
+    stored = stored_calibration_from_result(against->id, *result);
+  } catch (const std::exception& e) {
+    throw rpc::server_error(ServerError::not_found, e.what());
+  }
+  s.require_devices(true, true);
+  PosePlan full;
+  try {
+    full = replan_with_coarse_hand_eye(s.config.calibration, s.config.robot, Pose{calib::abb_position(stored.hand_eye), calib::abb_quaternion(stored.hand_eye)},
+                                       {stored.sphere_centre_base.x(), stored.sphere_centre_base.y(), stored.sphere_centre_base.z()}, 0);
+  } catch (const PlanError& e) {
+    throw rpc::server_error(ServerError::plan_error, e.what());
+  }
+  // A few poses spread over the plan.
+  PosePlan plan;
+  plan.source = "verify: " + std::to_string(count) + " poses of the plan placed with the X of run " + against->id;
+  const std::size_t n = std::min<std::size_t>(static_cast<std::size_t>(count), full.poses.size());
+  for (std::size_t k = 0; k < n; ++k) plan.poses.push_back(full.poses[k * full.poses.size() / n]);
+  RunSetup setup;
+  setup.id = s.store.create_run();
+  auto lease = s.acquire(devices::Use::verify_run, "verify run " + setup.id + " is going", "calibration.verify");
+  setup.kind = RunKind::verify;
+  setup.config = s.config;
+  setup.plan = std::move(plan);
+  setup.plan_generated = false;
+  setup.stored = stored;
+  const auto id = s.start_run(std::move(setup), std::move(lease), caller);
+  return {{"run", id}, {"poses", n}, {"against_run", against->id}};
+}
+
+json calibration_cancel(ServiceCore& s, const rpc::Caller& caller) {
+  if (!s.running_run()) throw rpc::server_error(ServerError::not_found, "no run is going");
+  spdlog::info("calibration.cancel by {}", caller.describe());
+  s.run->cancel("cancelled by " + caller.describe());
+  return {{"run", s.run->id()}, {"state", "cancelling"}};
+}
+
+json calibration_result(const ServiceCore& s, const json& p) {
+  JsonObjectReader r(rpc::object_params(p), "params");
+  auto id = read_run_id(r);
+  r.finish();
+  if (!id) {
+    if (s.run) {
+      id = s.run->id();
+    } else {
+      const auto runs = s.store.list();
+      if (runs.empty()) throw rpc::server_error(ServerError::not_found, "no runs yet");
+      id = runs.front().id;
+    }
+  }
+  json j;
+  if (s.run && s.run->id() == *id) {
+    j["run"] = to_json(s.run->record());
+    if (!s.run->finished()) j["progress"] = s.run->progress();
+  } else {
+    const auto record = s.store.load(*id);
+    if (!record) throw rpc::server_error(ServerError::not_found, "no run " + *id, {{"field", "params.run"}});
+    j["run"] = to_json(*record);
+  }
+  const auto result = s.store.load_result(*id);
+  j["result"] = result ? *result : json(nullptr);
+  j["dir"] = s.store.run_dir(*id).string();
+  return j;
+}
+
+json runs_list(const ServiceCore& s, const json& p) {
+  JsonObjectReader r(rpc::object_params(p), "params");
+  int limit = 20;
+  r.read("limit", limit, 1, 10000);
+  r.finish();
+  json list = json::array();
+  for (const auto& record : s.store.list()) {
+    if (static_cast<int>(list.size()) >= limit) break;
+    list.push_back(s.run && s.run->id() == record.id ? to_json(s.run->record()) : to_json(record));
+  }
+  return {{"runs", list}};
+}
+
+}  // namespace
+
+void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>& shared) {
+  std::weak_ptr<ServiceCore> weak = shared;
+  // The handler holds the core while it runs; a call that arrives after the core is gone is refused.
+  auto core_of = [](const std::weak_ptr<ServiceCore>& w) {
+    auto core = w.lock();
+    if (!core || core->shut) throw rpc::server_error(ServerError::shutting_down, "handeyed is shutting down");
+    return core;
+  };
+  d.add("status", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    co_return s->status_json();
+  });
+  d.add("config.get", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    co_return to_json(s->config);
+  });
+  d.add("sensor.info", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    co_return s->devices.sensor()->info();
+  });
+  d.add("sensor.capture", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return co_await sensor_capture(*s, p);
+  });
+  d.add("robot.pose", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    s->require_devices(false, true);
+    auto robot = s->devices.robot();
+    // Named, not a temporary of the co_await: GCC 12 destroys those twice (here: the robot).
+    auto read_pose = [robot]() -> asio::awaitable<json> { co_return devices::to_json(co_await robot->pose()); };
+    auto pose = device_call("robot", read_pose);
+    co_return co_await std::move(pose);
+  });
+  d.add("robot.move", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return co_await robot_move(*s, p, c);
+  });
+  d.add("calibration.plan", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return calibration_plan(*s, p);
+  });
+  d.add("calibration.start", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return calibration_start(*s, p, c);
+  });
+  d.add("calibration.verify", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return calibration_verify(*s, p, c);
+  });
+  d.add("calibration.cancel", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    co_return calibration_cancel(*s, c);
+  });
+  d.add("calibration.result", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return calibration_result(*s, p);
+  });
+  d.add("runs.list", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return runs_list(*s, p);
+  });
+  d.add("subscribe", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    json rest = rpc::object_params(p);  // every key but topics goes through the reader
+    std::vector<std::string> topics;
+    if (rest.contains("topics")) {
+      const json t = rest["topics"];
+      rest.erase("topics");
+      if (!t.is_array()) throw rpc::invalid_params("params.topics", "expected an array of topic names");
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        if (!t[i].is_string()) throw rpc::invalid_params("params.topics[" + std::to_string(i) + "]", "expected a string");
+        topics.push_back(t[i].get<std::string>());
+      }
+    }
+    JsonObjectReader(rest, "params").finish();
+    co_return json{{"topics", s->server->subscribe(c.client_id, topics)}};
+  });
+  d.add("unsubscribe", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    JsonObjectReader(rpc::object_params(p), "params").finish();
+    s->server->unsubscribe(c.client_id);
+    co_return json{{"topics", json::array()}};
+  });
+}
+
+}  // namespace handeye

@@ -1,0 +1,311 @@
+#include "handeye/service/service.h"
+
+#include "control_api.h"
+#include "handeye/common/wake_signal.h"
+#include "handeye/io/logging.h"
+#include "service_core.h"
+
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/redirect_error.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/use_awaitable.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <unistd.h>
+
+namespace handeye {
+
+namespace asio = boost::asio;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+const char* version() { return HANDEYE_VERSION; }
+
+namespace {
+
+rpc::ServerOptions server_options(const Config& config) {
+  rpc::ServerOptions o;
+  o.max_line_bytes = config.daemon.max_request_bytes;
+  o.queue_capacity = config.daemon.client_queue_capacity;
+  o.max_clients = config.daemon.max_clients;
+  return o;
+}
+
+// The watchdog pings from the same loop that does the device I/O: a stuck loop stops the pings
+// and systemd restarts the service. Holds the core weakly between pings.
+asio::awaitable<void> watchdog_loop(std::weak_ptr<ServiceCore> weak, asio::any_io_executor executor,
+                                    std::chrono::microseconds interval) {
+  asio::steady_timer timer(executor);
+  while (true) {
+    {
+      auto core = weak.lock();
+      if (!core || core->stopped || core->shut) co_return;
+      core->notifier.watchdog();
+    }
+    timer.expires_after(interval);
+    boost::system::error_code ec;
+    co_await timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+  }
+}
+
+}  // namespace
+
+ServiceCore::ServiceCore(asio::io_context& io_context, Config cfg, ServiceOptions opts)
+    : io(io_context),
+      config(std::move(cfg)),
+      options(std::move(opts)),
+      store(config.daemon.state_dir),
+      devices(io.get_executor(), config.sensor, config.robot) {
+  server = std::make_unique<rpc::Server>(io, dispatcher, server_options(config));
+}
+
+void ServiceCore::start() {
+  for (const auto& id : store.recover_interrupted()) {
+    spdlog::warn("run {} was left running by an earlier handeyed; marked interrupted", id);
+  }
+  std::optional<int> activated;
+  if (options.use_activated_socket) activated = systemd::activated_socket();
+  if (activated) {
+    server->adopt(*activated);
+    spdlog::info("control socket {} (from systemd)", server->path());
+  } else {
+    server->bind(config.daemon.socket_path);
+    spdlog::info("control socket {}", server->path());
+  }
+  server->start();
+  std::weak_ptr<ServiceCore> weak = shared_from_this();
+  devices.on_state_change([weak](devices::Device device, const devices::Status& status) {
+    if (auto core = weak.lock()) core->broadcast_device_state(device, status);
+  });
+  devices.start();
+  notifier.ready("idle");
+  update_status();
+  if (const auto interval = notifier.watchdog_interval()) {
+    spdlog::info("systemd watchdog: WATCHDOG=1 every {} ms", interval->count() / 1000);
+    asio::co_spawn(io, watchdog_loop(weak, io.get_executor(), *interval),
+                   logging::log_escaped_exception("the systemd watchdog loop"));
+  }
+}
+
+void ServiceCore::broadcast_device_state(devices::Device device, const devices::Status& status) {
+  json params = devices::to_json(status);
+  params["device"] = devices::to_string(device);
+  if (status.state == devices::State::fault) spdlog::warn("{}: fault: {}", devices::to_string(device), status.reason);
+  else spdlog::info("{}: {}", devices::to_string(device), devices::to_string(status.state));
+  server->notify("device.state", params);
+  update_status();
+}
+
+void ServiceCore::update_status() {
+  std::string text;
+  if (stopping) {
+    text = "stopping: " + stop_reason;
+  } else if (running_run()) {
+    const auto p = run->progress();
+    text = fmt::format("{} run {}: pose {}/{} {}", to_string(run->kind()), run->id(), p.value("pose", 0),
+                       p.value("total", 0), p.value("stage", std::string()));
+  } else if (const auto holder = devices.holder()) {
+    text = *holder;
+  } else {
+    text = "idle";
+  }
+  if (const auto sensor = devices.sensor(); sensor && devices.robot()) {
+    text += fmt::format("; sensor {}, robot {}", devices::to_string(sensor->status().state),
+                        devices::to_string(devices.robot()->status().state));
+  }
+  notifier.status(text);
+}
+
+asio::awaitable<void> ServiceCore::off_loop(std::function<void()> work) {
+  // The inner coroutine runs on the solver thread; this one resumes on the loop when it is done.
+  // The lambda is named: GCC 12 destroys non-trivial temporaries of a co_await expression twice.
+  auto self = shared_from_this();
+  auto on_solver = [work = std::move(work)]() -> asio::awaitable<void> {
+    work();
+    co_return;
+  };
+  co_await asio::co_spawn(self->solver, std::move(on_solver), asio::use_awaitable);
+}
+
+void ServiceCore::request_stop(const std::string& reason) {
+  if (stopping) return;
+  stopping = true;
+  stop_reason = reason;
+  spdlog::info("stopping: {}", reason);
+  notifier.stopping("stopping: " + reason);
+  auto finish = [](std::shared_ptr<ServiceCore> core) -> asio::awaitable<void> {
+    // The run stops the robot and writes its files; it is given a bounded time, and its end
+    // (on_finished) wakes this wait.
+    if (auto run = core->run; run && !run->finished()) {
+      WakeSignal ended(core->io.get_executor());
+      run->on_finished([&ended, weak = std::weak_ptr<ServiceCore>(core)](const RunRecord& record) {
+        if (auto c = weak.lock()) c->server->notify("run.finished", to_json(record));
+        ended.notify_all();
+      });
+      run->cancel(core->stop_reason);
+      const auto until = std::chrono::steady_clock::now() + 20s;
+      while (!run->finished() && std::chrono::steady_clock::now() < until) {
+        co_await ended.wait_for(until - std::chrono::steady_clock::now());
+      }
+      run->on_finished({});
+      if (!run->finished()) spdlog::error("the run did not end within 20 s of the stop request");
+    }
+    if (core->shut) co_return;
+    core->server->stop();
+    core->devices.close();
+    core->stopped = true;
+    spdlog::info("stopped");
+    if (core->on_stopped) core->on_stopped();
+  };
+  asio::co_spawn(io, finish(shared_from_this()), logging::log_escaped_exception("the stop sequence"));
+}
+
+std::optional<std::string> ServiceCore::reload() {
+  if (options.config_file.empty()) return std::string("no configuration file to reload");
+  notifier.reloading();
+  Config fresh;
+  try {
+    fresh = load_config_file(options.config_file);
+  } catch (const Error& e) {
+    const std::string error = e.what();
+    spdlog::error("reload refused, keeping the running configuration: {}", error);
+    notifier.ready("reload refused: " + error);
+    update_status();
+    return error;
+  }
+  if (fresh.daemon.socket_path != config.daemon.socket_path || fresh.daemon.state_dir != config.daemon.state_dir) {
+    spdlog::warn("reload: daemon.socket_path and daemon.state_dir take effect after a restart");
+    fresh.daemon.socket_path = config.daemon.socket_path;
+    fresh.daemon.state_dir = config.daemon.state_dir;
+  }
+  const auto old_json = to_json(config);
+  const auto new_json = to_json(fresh);
+  const bool devices_changed = old_json["sensor"] != new_json["sensor"] || old_json["robot"] != new_json["robot"];
+  config = std::move(fresh);
+  if (const auto level = logging::parse_level(config.log_level)) spdlog::set_level(*level);
+  server->set_options(server_options(config));
+  if (devices_changed) {
+    if (devices.reconfigure(config.sensor, config.robot)) {
+      spdlog::info("reload: reconnecting the devices with the new settings");
+    } else {
+      spdlog::warn("reload: the device settings changed; they apply when the {} ends", *devices.holder());
+    }
+  }
+  spdlog::info("configuration reloaded from {}", options.config_file.string());
+  notifier.ready("reloaded");
+  update_status();
+  return std::nullopt;
+}
+
+void ServiceCore::shut_down() {
+  shut = true;
+  on_stopped = nullptr;
+  if (run) {
+    // The run may outlive the core's handle inside a suspended coroutine: it must not call back.
+    run->on_progress({});
+    run->on_finished({});
+    if (!run->finished()) run->cancel("handeyed is shutting down");
+  }
+  server->stop();
+  devices.close();
+}
+
+devices::DeviceOwner::Lease ServiceCore::acquire(devices::Use use, const std::string& holder, const std::string& what) {
+  if (stopping) throw rpc::server_error(rpc::ServerError::shutting_down, "handeyed is shutting down");
+  try {
+    return devices.acquire(use, holder);
+  } catch (const BusyError&) {
+    json extra = json::object();
+    if (running_run()) extra["run"] = run->id();
+    throw rpc::server_error(rpc::ServerError::busy, what + " refused: " + devices.holder().value_or("busy"), extra);
+  }
+}
+
+std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease lease, const rpc::Caller& caller) {
+  setup.run_off_loop = [weak = weak_from_this()](std::function<void()> work) -> asio::awaitable<void> {
+    auto core = weak.lock();
+    if (!core) throw NetworkError("handeyed is shutting down");
+    co_await core->off_loop(std::move(work));
+  };
+  setup.reconnect_wait = options.reconnect_wait;
+  const std::string id = setup.id;
+  spdlog::info("{} run {} started by {} ({} poses)", to_string(setup.kind), id, caller.describe(),
+               setup.plan.poses.size());
+  run = std::make_shared<CalibrationRun>(io.get_executor(), std::move(setup), std::move(lease), store);
+  std::weak_ptr<ServiceCore> weak = shared_from_this();
+  run->on_progress([weak](const json& progress) {
+    if (auto core = weak.lock()) {
+      core->server->notify("run.progress", progress);
+      core->update_status();
+    }
+  });
+  run->on_finished([weak](const RunRecord& record) {
+    spdlog::info("run {} {}{}", record.id, to_string(record.state), record.reason.empty() ? "" : ": " + record.reason);
+    if (auto core = weak.lock()) {
+      core->server->notify("run.finished", to_json(record));
+      core->update_status();
+    }
+  });
+  asio::co_spawn(io, run->run(), logging::log_escaped_exception("the calibration run"));
+  return id;
+}
+
+void ServiceCore::require_devices(bool need_sensor, bool need_robot) const {
+  auto check = [](devices::Device which, const devices::Status& s) {
+    if (s.usable()) return;
+    throw rpc::server_error(rpc::ServerError::device_unavailable,
+                            fmt::format("the {} is {}{}", devices::to_string(which), devices::to_string(s.state),
+                                        s.reason.empty() ? "" : ": " + s.reason),
+                            {{"device", devices::to_string(which)}});
+  };
+  if (need_sensor) check(devices::Device::sensor, devices.sensor()->status());
+  if (need_robot) check(devices::Device::robot, devices.robot()->status());
+}
+
+json ServiceCore::status_json() const {
+  const auto stats = server->stats();
+  const auto holder = devices.holder();
+  json j = {{"daemon",
+             {{"version", version()},
+              {"pid", ::getpid()},
+              {"uptime_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count()},
+              {"state", stopping ? "stopping" : running_run() ? "running" : holder ? "busy" : "idle"},
+              {"devices_held_by", holder ? json(*holder) : json(nullptr)},
+              {"socket", server->path()},
+              {"state_dir", config.daemon.state_dir},
+              {"config_file", options.config_file.string()},
+              {"manual_motion", config.robot.allow_manual_motion},
+              {"clients", stats.clients},
+              {"requests", stats.requests},
+              {"dropped_notifications", stats.dropped_lines},
+              {"systemd", {{"notify", notifier.enabled()}, {"status", notifier.last_status()}}}}},
+            {"sensor", devices.sensor()->info()},
+            {"robot", devices.robot()->info()},
+            {"run", running_run() ? run->progress() : json(nullptr)}};
+  if (run) j["last_run"] = to_json(run->record());
+  return j;
+}
+
+Service::Service(asio::io_context& io, Config config, ServiceOptions options)
+    : core_(std::make_shared<ServiceCore>(io, std::move(config), std::move(options))) {
+  register_control_api(core_->dispatcher, core_);
+}
+
+Service::~Service() {
+  core_->shut_down();
+  // Suspended work holds the core; what is left of it finds `shut` set. The solver thread is
+  // joined when the last holder lets go.
+}
+
+void Service::start() { core_->start(); }
+void Service::request_stop(const std::string& reason) { core_->request_stop(reason); }
+std::optional<std::string> Service::reload() { return core_->reload(); }
+void Service::on_stopped(std::function<void()> callback) { core_->on_stopped = std::move(callback); }
+const Config& Service::config() const { return core_->config; }
+const rpc::Server& Service::server() const { return *core_->server; }
+std::string Service::socket_path() const { return core_->server->path(); }
+bool Service::running_run() const { return core_->running_run(); }
+devices::DeviceOwner& Service::devices() { return core_->devices; }
+
+}  // namespace handeye

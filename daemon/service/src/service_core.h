@@ -1,0 +1,59 @@
+#pragma once
+// The state of handeyed behind the Service handle, shared by the control API's handlers, the
+// run's callbacks and the background loops (each holds it by shared_ptr or weak_ptr).
+#include "handeye/devices/device_owner.h"
+#include "handeye/rpc/dispatch.h"
+#include "handeye/rpc/server.h"
+#include "handeye/run/calibration_run.h"
+#include "handeye/run/run_store.h"
+#include "handeye/service/service.h"
+#include "handeye/service/systemd_notify.h"
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace handeye {
+
+struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
+  ServiceCore(boost::asio::io_context& io, Config config, ServiceOptions options);
+
+  void start();
+  void request_stop(const std::string& reason);
+  std::optional<std::string> reload();
+  void shut_down();  // the handle is going away: stop everything, call nobody back
+
+  void broadcast_device_state(devices::Device device, const devices::Status& status);
+  void update_status();
+  boost::asio::awaitable<void> off_loop(std::function<void()> work);
+  std::string start_run(RunSetup setup, devices::DeviceOwner::Lease lease, const rpc::Caller& caller);
+  nlohmann::json status_json() const;
+  bool running_run() const { return run && !run->finished(); }
+  // The guard: refused while stopping, or while the devices are held (a run, a move, a capture).
+  devices::DeviceOwner::Lease acquire(devices::Use use, const std::string& holder, const std::string& what);
+  void require_devices(bool sensor, bool robot) const;
+
+  boost::asio::io_context& io;
+  Config config;
+  ServiceOptions options;
+  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+  RunStore store;
+  rpc::Dispatcher dispatcher;
+  std::unique_ptr<rpc::Server> server;
+  systemd::Notifier notifier;
+  devices::DeviceOwner devices;
+  std::shared_ptr<CalibrationRun> run;
+  bool stopping = false;
+  bool stopped = false;
+  bool shut = false;
+  std::string stop_reason;
+  boost::asio::thread_pool solver{1};
+  std::function<void()> on_stopped;
+};
+
+}  // namespace handeye

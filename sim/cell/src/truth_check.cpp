@@ -1,0 +1,119 @@
+#include "handeye/sim/truth_check.h"
+
+#include "handeye/sim/profile_renderer.h"
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace handeye::sim {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+
+const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& path) {
+  if (!j.is_object() || !j.contains(key)) throw std::runtime_error("result: " + path + key + " is missing");
+  return j[key];
+}
+
+template <std::size_t N>
+std::array<double, N> numbers(const nlohmann::json& j, const std::string& path) {
+  if (!j.is_array() || j.size() != N) {
+    throw std::runtime_error("result: " + path + " is not an array of " + std::to_string(N) + " numbers");
+  }
+  std::array<double, N> out{};
+  for (std::size_t i = 0; i < N; ++i) {
+    if (!j[i].is_number()) throw std::runtime_error("result: " + path + "[" + std::to_string(i) + "] is not a number");
+    out[i] = j[i].get<double>();
+  }
+  return out;
+}
+
+double norm3(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+
+std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, f, a, b, c, d);
+  return buf;
+}
+
+}  // namespace
+
+TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& result) {
+  TruthComparison c;
+  const auto& hand_eye = field(result, "hand_eye", "");
+  const Pose estimate{numbers<3>(field(hand_eye, "position_mm", "hand_eye."), "hand_eye.position_mm"),
+                           numbers<4>(field(hand_eye, "quaternion", "hand_eye."), "hand_eye.quaternion")};
+  const Eigen::Isometry3d est = to_isometry(estimate);
+  const Eigen::Isometry3d truth = to_isometry(scene.true_hand_eye);
+  const Eigen::Vector3d dt = est.translation() - truth.translation();
+  c.translation_error_mm = {dt.x(), dt.y(), dt.z()};
+  c.translation_error_norm_mm = dt.norm();
+  const Eigen::AngleAxisd w(est.linear() * truth.linear().transpose());
+  const Eigen::Vector3d wv = w.axis() * w.angle() * kRadToDeg;
+  c.rotation_error_deg = {wv.x(), wv.y(), wv.z()};
+  c.rotation_error_deg_total = std::abs(w.angle()) * kRadToDeg;
+
+  const auto& u = field(result, "uncertainty", "");
+  const auto& ps = field(u, "position_std_mm", "uncertainty.");
+  const auto& rs = field(u, "rotation_std_deg", "uncertainty.");
+  if (ps.is_null() || rs.is_null()) throw std::runtime_error("result: the solver claimed no uncertainty (null)");
+  c.position_std_mm = numbers<3>(ps, "uncertainty.position_std_mm");
+  c.rotation_std_deg = numbers<3>(rs, "uncertainty.rotation_std_deg");
+  c.position_std_norm_mm = norm3(c.position_std_mm);
+  c.rotation_std_norm_deg = norm3(c.rotation_std_deg);
+
+  const auto centre = numbers<3>(field(result, "sphere_center_base_mm", ""), "sphere_center_base_mm");
+  c.sphere_center_error_mm = (Eigen::Vector3d(centre.data()) - Eigen::Vector3d(scene.sphere.center_base_mm.data())).norm();
+  const auto& cc = field(result, "center_consistency", "");
+  if (cc.contains("rms_mm") && cc["rms_mm"].is_number()) c.center_consistency_rms_mm = cc["rms_mm"].get<double>();
+  if (result.contains("residuals") && result["residuals"].contains("rms_mm") && result["residuals"]["rms_mm"].is_number()) {
+    c.residual_rms_mm = result["residuals"]["rms_mm"].get<double>();
+  }
+  if (result.contains("method") && result["method"].is_string()) c.method = result["method"].get<std::string>();
+  return c;
+}
+
+std::string describe(const TruthComparison& c, const Scene& scene, const nlohmann::json& result, double factor) {
+  const auto& p = result["hand_eye"]["position_mm"];
+  const auto& q = result["hand_eye"]["quaternion"];
+  const auto& tp = scene.true_hand_eye.position_mm;
+  const auto& tq = scene.true_hand_eye.quaternion;
+  std::string s;
+  s += "hand-eye X (flange <- sensor), method " + (c.method.empty() ? std::string("?") : c.method) + "\n";
+  s += fmt("  estimated  position [%9.3f %9.3f %9.3f] mm", p[0].get<double>(), p[1].get<double>(), p[2].get<double>()) +
+       fmt("  quaternion [%.6f %.6f %.6f", q[0].get<double>(), q[1].get<double>(), q[2].get<double>()) +
+       fmt(" %.6f]\n", q[3].get<double>());
+  s += fmt("  truth      position [%9.3f %9.3f %9.3f] mm", tp[0], tp[1], tp[2]) +
+       fmt("  quaternion [%.6f %.6f %.6f", tq[0], tq[1], tq[2]) + fmt(" %.6f]\n", tq[3]);
+  const auto& e = c.translation_error_mm;
+  const auto& w = c.rotation_error_deg;
+  s += fmt("  translation error %.4f mm (x %+.4f y %+.4f", c.translation_error_norm_mm, e[0], e[1]) +
+       fmt(" z %+.4f)   claimed 1-sigma %.4f mm", e[2], c.position_std_norm_mm) +
+       fmt(" (%.4f %.4f %.4f)\n", c.position_std_mm[0], c.position_std_mm[1], c.position_std_mm[2]);
+  s += fmt("  rotation error    %.4f deg (x %+.4f y %+.4f", c.rotation_error_deg_total, w[0], w[1]) +
+       fmt(" z %+.4f)   claimed 1-sigma %.4f deg", w[2], c.rotation_std_norm_deg) +
+       fmt(" (%.4f %.4f %.4f)\n", c.rotation_std_deg[0], c.rotation_std_deg[1], c.rotation_std_deg[2]);
+  s += fmt("  sphere centre error %.4f mm; centre consistency rms %.4f mm; point residual rms %.4f mm\n",
+           c.sphere_center_error_mm, c.center_consistency_rms_mm, c.residual_rms_mm);
+  s += fmt("  errors / claimed sigma: translation %.2f, rotation %.2f (limit %.1f): ",
+           c.translation_error_norm_mm / c.position_std_norm_mm, c.rotation_error_deg_total / c.rotation_std_norm_deg,
+           factor) +
+       (c.within(factor) ? "HONEST" : "ERROR EXCEEDS THE CLAIM") + "\n";
+  return s;
+}
+
+nlohmann::json to_json(const TruthComparison& c) {
+  return {{"translation_error_mm", c.translation_error_mm},
+          {"translation_error_norm_mm", c.translation_error_norm_mm},
+          {"rotation_error_deg", c.rotation_error_deg},
+          {"rotation_error_total_deg", c.rotation_error_deg_total},
+          {"position_std_mm", c.position_std_mm},
+          {"rotation_std_deg", c.rotation_std_deg},
+          {"sphere_center_error_mm", c.sphere_center_error_mm},
+          {"center_consistency_rms_mm", c.center_consistency_rms_mm},
+          {"residual_rms_mm", c.residual_rms_mm},
+          {"method", c.method}};
+}
+
+}  // namespace handeye::sim

@@ -1,0 +1,106 @@
+#pragma once
+// A Gocator that lives on loopback: control, data and health servers speaking the real wire
+// protocol (handeye::gocator codec), each bound to its own port (0 = ephemeral, read back with
+// the *_port() accessors). Single-threaded: construct, use and destroy it on the thread that runs
+// its io_context. Shipped with `handeye sim`, used by the driver tests and benchmarks.
+//
+// While started (Start command, or config.start_running) it streams one data set per frame:
+// stamp (type 1) + uniform profile (type 6, last of the set), rendered by the scene callback, at
+// config.rate_hz; in software-trigger mode one frame per Trigger command. Health (type 0) goes out
+// every config.health_interval. Faults can be switched on at any time (faults()).
+#include "handeye/gocator/control_codec.h"
+
+
+#include <boost/asio/any_io_executor.hpp>
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace handeye::mock {
+
+// One profile of the scene on a uniform x grid: z of point i at x_start_mm + i * x_step_mm.
+struct RenderedProfile {
+  double x_start_mm = 0.0;
+  double x_step_mm = 0.0;
+  std::vector<double> z_mm;  // NaN = no point
+};
+using GocatorScene = std::function<RenderedProfile(std::uint64_t frame_index, std::uint64_t timestamp_us)>;
+
+// A flat target at sensor-frame z across the Gocator 2340's 1280-point grid, points outside the
+// field of view at that range left out (the default scene).
+GocatorScene flat_scene(double z_mm = 0.0);
+
+struct MockGocatorConfig {
+  std::string bind_address = "127.0.0.1";
+  std::uint16_t control_port = 0;
+  std::uint16_t data_port = 0;
+  std::uint16_t health_port = 0;
+  double rate_hz = 200.0;  // frames per second while running; <= 0: as fast as the clients read
+  std::chrono::milliseconds health_interval{1000};
+  bool start_running = false;
+  bool software_trigger = false;  // frames only on Trigger commands
+  gocator::ProtocolVersion protocol{101, 11};
+  std::uint32_t serial_number = 40123;
+  std::string part_number = "312340B-3R-R-01-T";
+  std::array<std::uint8_t, 4> firmware{6, 1, 0, 30};
+  std::uint16_t stamp_size = 56;
+  std::uint16_t profile_attr_size = 48;
+  std::uint32_t z_scale_nm = 0;  // 0: per profile, as fine as the int16 range allows
+  std::size_t max_pending_bytes = 8u << 20;  // per data client; beyond it frames are dropped
+  double temperature_c = 41.0;
+};
+
+// Switch on at any time; each applies from the next message on.
+struct MockGocatorFaults {
+  bool split_writes = false;       // every byte goes out in its own write (all channels)
+  bool unknown_messages = false;   // each data set also carries types 99, 7 and 10 before the profile
+  std::uint16_t profile_attr_size = 0;  // non-zero: longer attribute blocks than the client knows
+  bool stall = false;              // answer nothing and stream nothing; sockets stay open
+  std::uint64_t skip_frames = 0;   // the next frame index jumps by this many (sensor-side loss)
+  bool wrong_reply_id = false;     // replies carry the id of another command
+  bool hold_data = false;          // frames are rendered and stamped but held back until cleared
+                                   // (a backlog in the network: they arrive late, all at once)
+  std::map<std::uint16_t, std::int32_t> refuse;  // command id -> status to answer with
+};
+
+class MockGocator {
+ public:
+  MockGocator(boost::asio::any_io_executor executor, MockGocatorConfig config = {}, GocatorScene scene = flat_scene());
+  ~MockGocator();
+  MockGocator(const MockGocator&) = delete;
+  MockGocator& operator=(const MockGocator&) = delete;
+
+  std::uint16_t port() const { return control_port(); }  // the control port
+  std::uint16_t control_port() const;
+  std::uint16_t data_port() const;
+  std::uint16_t health_port() const;
+
+  MockGocatorFaults& faults();
+  void drop_connections();                 // closes every client connection now
+  void send_garbage(std::size_t bytes);    // bytes that are no message, on every data connection
+  void send_garbage_on_control(std::size_t bytes);
+  void set_scene(GocatorScene scene);
+  void set_rate(double hz);
+  void close();  // stops serving: acceptors and connections closed
+
+  bool running() const;                    // acquisition started
+  std::uint64_t frames_sent() const;       // data sets written (to any client)
+  std::uint64_t frames_dropped() const;    // frames not sent to a slow client (health 21005)
+  std::uint64_t next_frame_index() const;
+  std::uint64_t commands(gocator::CommandId id) const;  // how many of this command arrived
+  std::uint64_t connections() const;       // control connections accepted
+  std::uint64_t last_watchdog_us() const;  // the watchdog of the last ping
+
+  struct Impl;
+
+ private:
+  std::shared_ptr<Impl> impl_;
+};
+
+}  // namespace handeye::mock
