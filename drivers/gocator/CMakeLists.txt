@@ -5,7 +5,8 @@ add_library(handeye_gocator_codec STATIC
   src/wire.cpp
   src/control_codec.cpp
   src/data_codec.cpp
-  src/data_encode.cpp)
+  src/data_encode.cpp
+  src/job_config.cpp)
 target_include_directories(handeye_gocator_codec
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/drivers/common/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

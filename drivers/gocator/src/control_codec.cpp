@@ -14,6 +14,9 @@ namespace {
 // System info lists the sensors the main one sees; GoSensorInfo_Read takes 56 bytes for each.
 constexpr std::size_t kRemoteSensorInfoSize = 56;
 constexpr std::uint32_t kKnownStateItems = 11;
+// Get System Info V2: the fields of one sensor before the optional names.
+constexpr std::uint16_t kSystemInfoV2Base = 52;
+constexpr std::size_t kNameSize = 32;
 
 std::vector<std::uint8_t> framed(std::uint16_t id, std::int32_t status, bool with_status,
                                  std::span<const std::uint8_t> payload) {
@@ -53,6 +56,30 @@ std::vector<std::uint8_t> encode_write_file(const std::string& name, std::span<c
   w.u32(static_cast<std::uint32_t>(bytes.size()));
   w.bytes(bytes);
   return encode_command(CommandId::write_file, payload);
+}
+
+std::vector<std::uint8_t> encode_log_in(std::int32_t user, const std::string& password) {
+  std::vector<std::uint8_t> payload;
+  ByteWriter w(payload);
+  w.s32(user);
+  w.text(password, kFileNameSize);
+  return encode_command(CommandId::log_in, payload);
+}
+
+std::vector<std::uint8_t> encode_legacy_probe() {
+  std::vector<std::uint8_t> out;
+  ByteWriter w(out);
+  w.u32(static_cast<std::uint32_t>(kLegacyProbeSize));
+  w.u32(0);
+  w.u16(kLegacyProtocolVersionCommand);
+  w.u16(0);
+  w.u16(0);
+  w.u16(0);
+  return out;
+}
+
+bool is_legacy_probe_reply(std::span<const std::uint8_t> frame) {
+  return frame.size() >= 4 && detail::load_u32(frame.data()) == kLegacyProbeReplySize;
 }
 
 std::optional<std::uint32_t> control_message_size(std::span<const std::uint8_t> prefix, std::size_t min_size) {
@@ -105,6 +132,7 @@ ProtocolVersion decode_protocol_version(std::span<const std::uint8_t> payload) {
 }
 
 std::string SystemInfo::model() const {
+  if (!model_number.empty()) return model_number;
   // GoSDK (GoSensorInfo_FillModelNumber): first token of the part number without its two-digit
   // class prefix, letters dropped: "312340B-3R-R-01-T" -> "2340".
   const std::string token = part_number.substr(0, part_number.find('-'));
@@ -143,6 +171,62 @@ SystemInfo decode_system_info(std::span<const std::uint8_t> payload) {
   return info;
 }
 
+SystemInfo decode_system_info_v2(std::span<const std::uint8_t> payload) {
+  ByteReader r(payload, "system info v2 reply");
+  SystemInfo info;
+  info.v2 = true;
+  const std::uint16_t local_size = r.u16("local info size");
+  if (local_size < kSystemInfoV2Base) {
+    r.fail("local info size " + std::to_string(local_size) + " is below the " + std::to_string(kSystemInfoV2Base) +
+               " bytes every sensor sends",
+           0);
+  }
+  const std::size_t local_end = r.position() + local_size;
+  info.serial_number = r.u32("device id");
+  for (auto& b : info.ip) b = r.u8("ip address");
+  info.part_number = r.text(kNameSize, "part number");
+  for (auto& b : info.firmware) b = r.u8("firmware version");
+  info.state = r.s32("state");
+  info.role = r.s32("role");
+  // GoSensorInfo_ReadV2: both names when there is room for them, the display name alone when
+  // exactly 32 bytes follow, nothing otherwise.
+  const std::size_t extra = local_size - kSystemInfoV2Base;
+  if (extra >= 2 * kNameSize) {
+    info.model_number = r.text(kNameSize, "model number");
+    info.display_name = r.text(kNameSize, "model display name");
+  } else if (extra == kNameSize) {
+    info.display_name = r.text(kNameSize, "model display name");
+  }
+  r.seek(local_end, "end of the local info");
+  const std::size_t remote_at = r.position();
+  const std::uint32_t remote = r.u32("remote sensor count");
+  const std::uint16_t remote_size = r.u16("remote info size");
+  if (static_cast<std::uint64_t>(remote) * remote_size > r.remaining()) {
+    r.fail("remote sensor count " + std::to_string(remote) + " x " + std::to_string(remote_size) +
+               " bytes runs past the end",
+           remote_at);
+  }
+  r.skip(static_cast<std::size_t>(remote) * remote_size, "remote sensor infos");
+  info.remote_sensor_count = remote;
+  const std::size_t buddy_at = r.position();
+  info.buddy_count = r.u32("buddy count");
+  const std::uint16_t buddy_size = r.u16("buddy info size");
+  if (info.buddy_count > 0 && buddy_size < 8) {
+    r.fail("buddy info size " + std::to_string(buddy_size) + " is below the 8 bytes of id and state", buddy_at);
+  }
+  if (static_cast<std::uint64_t>(info.buddy_count) * buddy_size > r.remaining()) {
+    r.fail("buddy count " + std::to_string(info.buddy_count) + " x " + std::to_string(buddy_size) +
+               " bytes runs past the end",
+           buddy_at);
+  }
+  if (info.buddy_count > 0) {
+    const std::size_t first = r.position();
+    info.buddy_id = static_cast<std::int32_t>(r.u32("buddy id"));
+    r.seek(first, "buddy infos");
+  }
+  return info;
+}
+
 SensorStates decode_states(std::span<const std::uint8_t> payload) {
   ByteReader r(payload, "states reply");
   SensorStates s;
@@ -161,6 +245,12 @@ SensorStates decode_states(std::span<const std::uint8_t> payload) {
   s.playback_position = r.u32("playback position");
   s.playback_count = r.u32("playback count");
   s.auto_start_enabled = r.u32("auto start") != 0;
+  // Items 12-17 only when the count includes them, as GoControl_GetStates reads them.
+  std::uint32_t* optional_items[] = {&s.accelerator, &s.voltage,  &s.cable_length,
+                                     &s.quick_edit,  &s.security, &s.branding};
+  static constexpr const char* names[] = {"accelerator", "voltage", "cable length",
+                                          "quick edit",  "security", "branding"};
+  for (std::uint32_t i = 0; i < 6 && kKnownStateItems + i < s.item_count; ++i) *optional_items[i] = r.u32(names[i]);
   return s;
 }
 
@@ -181,6 +271,24 @@ LoadedJob decode_loaded_job(std::span<const std::uint8_t> payload) {
   job.name = r.text(kFileNameSize, "job name");
   job.modified = r.u8("modified") != 0;
   return job;
+}
+
+std::int64_t decode_encoder(std::span<const std::uint8_t> payload) {
+  return ByteReader(payload, "encoder reply").s64("encoder");
+}
+
+std::vector<std::string> decode_file_list(std::span<const std::uint8_t> payload) {
+  ByteReader r(payload, "file list reply");
+  const std::uint32_t count = r.u32("file count");
+  if (static_cast<std::uint64_t>(count) * kFileNameSize > r.remaining()) {
+    r.fail("file count " + std::to_string(count) + " needs " + std::to_string(std::uint64_t{count} * kFileNameSize) +
+               " bytes, " + std::to_string(r.remaining()) + " left",
+           0);
+  }
+  std::vector<std::string> names;
+  names.reserve(count);
+  for (std::uint32_t i = 0; i < count; ++i) names.push_back(r.text(kFileNameSize, "file name"));
+  return names;
 }
 
 std::vector<std::uint8_t> encode_reply(std::uint16_t id, std::int32_t status, std::span<const std::uint8_t> payload) {
@@ -205,6 +313,33 @@ std::vector<std::uint8_t> encode_system_info_payload(const SystemInfo& info) {
   return out;
 }
 
+std::vector<std::uint8_t> encode_system_info_v2_payload(const SystemInfo& info) {
+  std::vector<std::uint8_t> out;
+  ByteWriter w(out);
+  w.u16(static_cast<std::uint16_t>(kSystemInfoV2Base + 2 * kNameSize));
+  w.u32(info.serial_number);
+  for (auto b : info.ip) w.u8(b);
+  w.text(info.part_number, kNameSize);
+  for (auto b : info.firmware) w.u8(b);
+  w.s32(info.state);
+  w.s32(info.role);
+  w.text(info.model_number, kNameSize);
+  w.text(info.display_name, kNameSize);
+  w.u32(0);  // no remote sensors
+  w.u16(kSystemInfoV2Base + 8);
+  w.u32(0);  // no buddies
+  w.u16(8);
+  return out;
+}
+
+std::vector<std::uint8_t> encode_file_list_payload(const std::vector<std::string>& names) {
+  std::vector<std::uint8_t> out;
+  ByteWriter w(out);
+  w.u32(static_cast<std::uint32_t>(names.size()));
+  for (const auto& n : names) w.text(n, kFileNameSize);
+  return out;
+}
+
 std::vector<std::uint8_t> encode_states_payload(const SensorStates& s) {
   std::vector<std::uint8_t> out;
   ByteWriter w(out);
@@ -220,7 +355,11 @@ std::vector<std::uint8_t> encode_states_payload(const SensorStates& s) {
   w.u32(s.playback_position);
   w.u32(s.playback_count);
   w.u32(s.auto_start_enabled ? 1 : 0);
-  for (std::uint32_t i = kKnownStateItems; i < s.item_count; ++i) w.u32(0);
+  const std::uint32_t optional_items[] = {s.accelerator, s.voltage, s.cable_length,
+                                          s.quick_edit,  s.security, s.branding};
+  for (std::uint32_t i = kKnownStateItems; i < s.item_count; ++i) {
+    w.u32(i - kKnownStateItems < 6 ? optional_items[i - kKnownStateItems] : 0);
+  }
   return out;
 }
 
@@ -234,6 +373,18 @@ Command parse_command(std::span<const std::uint8_t> frame) {
   c.id = r.u16("id");
   c.payload = frame.subspan(kCommandHeaderSize);
   return c;
+}
+
+std::string decode_file_name(std::span<const std::uint8_t> payload) {
+  return ByteReader(payload, "file name").text(kFileNameSize, "file name");
+}
+
+LogIn decode_log_in(std::span<const std::uint8_t> payload) {
+  ByteReader r(payload, "log in command");
+  LogIn l;
+  l.user = r.s32("user");
+  l.password = r.text(kFileNameSize, "password");
+  return l;
 }
 
 }  // namespace handeye::gocator

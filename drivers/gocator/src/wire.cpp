@@ -12,12 +12,16 @@ std::string command_name(std::uint16_t id) {
     case CommandId::get_time_stamp: return "get time stamp";
     case CommandId::start: return "start";
     case CommandId::ping: return "ping";
+    case CommandId::get_file_list: return "get file list";
+    case CommandId::get_encoder: return "get encoder";
     case CommandId::get_system_info: return "get system info";
     case CommandId::log_in: return "log in";
+    case CommandId::get_system_info_v2: return "get system info v2";
     case CommandId::trigger: return "trigger";
     case CommandId::get_protocol_version: return "get protocol version";
     case CommandId::get_loaded_job: return "get loaded job";
     case CommandId::get_states: return "get states";
+    case CommandId::set_date_time: return "set date/time";
     case CommandId::continue_reply: return "continue";
   }
   char buffer[16];

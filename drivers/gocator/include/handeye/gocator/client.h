@@ -73,8 +73,6 @@ struct StreamCounters {
   std::uint64_t reconnects = 0;        // successful handshakes after the first one
 };
 
-enum class TriggerMode { free, software };
-
 class Client {
  public:
   Client(boost::asio::any_io_executor executor, ClientConfig config);

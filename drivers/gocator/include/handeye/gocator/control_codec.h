@@ -28,6 +28,13 @@ std::vector<std::uint8_t> encode_command(CommandId id, std::span<const std::uint
 std::vector<std::uint8_t> encode_ping(std::uint64_t watchdog_us);
 std::vector<std::uint8_t> encode_read_file(const std::string& name);
 std::vector<std::uint8_t> encode_write_file(const std::string& name, std::span<const std::uint8_t> bytes);
+// Log in (GoControl_Login): user s32 (GoUser: 0 none, 1 admin, 2 technician), password char[64].
+std::vector<std::uint8_t> encode_log_in(std::int32_t user, const std::string& password);
+// The 16 bytes of GoSDK's legacy probe: size 16, u32 0, u16 0x1100, three u16 0.
+std::vector<std::uint8_t> encode_legacy_probe();
+// True when `frame` (a whole reply, size field included) is firmware 3.x's answer to the legacy
+// probe: GoSDK decides by the size alone (40 bytes).
+bool is_legacy_probe_reply(std::span<const std::uint8_t> frame);
 
 // --- replies --------------------------------------------------------------------------------
 // Length of the whole message whose first bytes are `prefix`, or nullopt while fewer than 4 bytes
@@ -61,10 +68,22 @@ struct SystemInfo {
   std::int32_t role = 0;                 // 0 main, 1 buddy
   std::int32_t buddy_id = 0;
   std::uint32_t remote_sensor_count = 0;
-  std::string model() const;             // "2340" from the part number (GoSDK's rule)
+  // Get System Info V2 only: model number and display name (empty from 0x4002 and from early
+  // 5.3 firmware), and the buddy list.
+  std::string model_number;
+  std::string display_name;
+  std::uint32_t buddy_count = 0;
+  bool v2 = false;                       // decoded from Get System Info V2
+  std::string model() const;             // the model number, else derived from the part number
   std::string firmware_string() const;   // "4.8.2.93"
 };
 SystemInfo decode_system_info(std::span<const std::uint8_t> payload);
+// Get System Info V2 (GoControl_GetSensorInfoV2): localInfoSize u16, local info (id u32, ip[4],
+// part number char[32], firmware u8[4], state s32, role s32 = 52 bytes, then model number
+// char[32] and display name char[32] when localInfoSize allows, the rest skipped), remote count
+// u32, remoteInfoSize u16, remote entries, buddy count u32, buddyInfoSize u16, buddy entries
+// {id u32, state s32, ...}.
+SystemInfo decode_system_info_v2(std::span<const std::uint8_t> payload);
 
 struct SensorStates {
   std::int32_t sensor_state = 0;  // -1 conflict, 0 ready, 1 running
@@ -78,9 +97,20 @@ struct SensorStates {
   std::uint32_t playback_position = 0;
   std::uint32_t playback_count = 0;
   bool auto_start_enabled = false;
-  std::uint32_t item_count = 0;  // as sent; newer firmware sends more than the 11 known here
+  // Optional items 12-17 (GoControl_GetStates reads each only when the count includes it).
+  std::uint32_t accelerator = 0;     // 12
+  std::uint32_t voltage = 0;         // 13
+  std::uint32_t cable_length = 0;    // 14
+  std::uint32_t quick_edit = 0;      // 15
+  std::uint32_t security = 0;        // 16: 0 none, 1 basic (only logged-in users may work)
+  std::uint32_t branding = 0;        // 17
+  std::uint32_t item_count = 0;      // as sent
   bool running() const { return sensor_state == 1; }
+  bool aligned() const { return alignment_state == 1; }      // points in system coordinates
+  bool in_playback() const { return playback_source != 0; }  // streams recorded frames
+  bool needs_log_in() const { return security != 0 && login_type == 0; }
 };
+inline constexpr std::uint32_t kStateItemsV6 = 17;
 SensorStates decode_states(std::span<const std::uint8_t> payload);
 
 std::uint64_t decode_time_stamp(std::span<const std::uint8_t> payload);
@@ -91,17 +121,29 @@ struct LoadedJob {
   bool modified = false;
 };
 LoadedJob decode_loaded_job(std::span<const std::uint8_t> payload);
+std::int64_t decode_encoder(std::span<const std::uint8_t> payload);  // Get Encoder: s64
+// Get File List: count u32, then count names char[64].
+std::vector<std::string> decode_file_list(std::span<const std::uint8_t> payload);
 
 // --- the sensor side (used by the mock sensor; also documents the layouts) ------------------
 std::vector<std::uint8_t> encode_reply(std::uint16_t id, std::int32_t status,
                                        std::span<const std::uint8_t> payload = {});
 std::vector<std::uint8_t> encode_protocol_version_payload(ProtocolVersion version);
 std::vector<std::uint8_t> encode_system_info_payload(const SystemInfo& info);
+std::vector<std::uint8_t> encode_system_info_v2_payload(const SystemInfo& info);
 std::vector<std::uint8_t> encode_states_payload(const SensorStates& states);
+std::vector<std::uint8_t> encode_file_list_payload(const std::vector<std::string>& names);
 struct Command {
   std::uint16_t id = 0;
   std::span<const std::uint8_t> payload;
 };
 Command parse_command(std::span<const std::uint8_t> frame);
+// Payloads of commands, as the sensor reads them.
+std::string decode_file_name(std::span<const std::uint8_t> payload);  // read file, file list filter
+struct LogIn {
+  std::int32_t user = 0;
+  std::string password;
+};
+LogIn decode_log_in(std::span<const std::uint8_t> payload);
 
 }  // namespace handeye::gocator

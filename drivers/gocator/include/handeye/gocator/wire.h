@@ -2,6 +2,7 @@
 // Numbers of the Gocator Ethernet protocol (firmware 4.x-6.x, GoSDK 6 "protocol 101"). Checked
 // against the GoSDK sources; docs/gocator-driver.md cites the file for each. Little-endian.
 #include <cstdint>
+#include <cstddef>
 #include <string>
 
 namespace handeye::gocator {
@@ -22,14 +23,32 @@ enum class CommandId : std::uint16_t {
   get_time_stamp = 0x100A,
   start = 0x100D,
   ping = 0x100E,
-  get_system_info = 0x4002,
+  get_file_list = 0x101A,
+  get_encoder = 0x101C,
+  get_system_info = 0x4002,  // deprecated from firmware 5.x; GoSDK uses it below protocol 101.9
   log_in = 0x4003,
+  get_system_info_v2 = 0x4010,
   trigger = 0x4510,
   get_protocol_version = 0x4511,
   get_loaded_job = 0x4512,
   get_states = 0x4525,
+  set_date_time = 0x4610,
   continue_reply = 0x5000,  // id of the follow-up replies of progressive commands
 };
+
+// GoSDK asks for Get System Info V2 from this protocol version on (GoSensor_ReadInfo).
+inline constexpr std::uint8_t kSystemInfoV2Minor = 9;
+
+// The legacy probe (GoControl_DetectProtocolVersion): a 16-byte command in firmware 3.x's 64-bit
+// framing, id 0x1100. Firmware 3.x answers with 40 bytes; later firmware reads the probe as a
+// command with id 0 and answers with an ordinary (refusing) reply.
+inline constexpr std::uint16_t kLegacyProtocolVersionCommand = 0x1100;
+inline constexpr std::size_t kLegacyProbeSize = 16;
+inline constexpr std::uint32_t kLegacyProbeReplySize = 40;
+
+// What the job's trigger and the capture have to agree on: free running (time trigger) or one
+// frame per software trigger.
+enum class TriggerMode { free, software };
 
 // Human name of a command id ("start", "0x1234" when unknown) for error messages.
 std::string command_name(std::uint16_t id);

@@ -1,0 +1,61 @@
+#pragma once
+// The live job (`_live.cfg`, read with the file-read command): the few settings that decide
+// whether a sensor streams what handeye needs. Pure: XML text in, settings out; no sockets.
+//
+// GoSDK reads the same file at connect (GoSensor_ReadConfig): root `Configuration` with
+// `version` 101, scan mode in `Setup/ScanMode` (GO_MODE_*: 0 video, 1 range, 2 profile,
+// 3 surface), trigger in `Setup/Trigger/Source` (GO_TRIGGER_SOURCE_*: 0 time, 1 encoder,
+// 2 input, 3 software) and `Setup/Trigger/FrameRate`, Ethernet output in `Output/Ethernet`:
+// `Protocol` (GO_ETHERNET_PROTOCOL_*: 0 Gocator, 1 Modbus, 2 EtherNet/IP, 3 ASCII, 4 Profinet)
+// and per data kind a comma-separated list of selected source ids (`Profiles`, `Surfaces`, ...;
+// empty: none selected), GoEthernet_Read.
+#include "handeye/gocator/wire.h"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace handeye::gocator {
+
+inline constexpr const char* kLiveConfigFile = "_live.cfg";     // GO_SENSOR_LIVE_CONFIG_NAME
+inline constexpr const char* kLiveTransformFile = "_live.tfm";  // GO_SENSOR_LIVE_TRANSFORM_NAME
+inline constexpr int kConfigSchemaVersion = 101;                // GO_SENSOR_CONFIG_SCHEMA_VERSION
+inline constexpr int kTransformSchemaVersion = 100;             // GO_SENSOR_TRANSFORM_SCHEMA_VERSION
+
+enum class ScanMode : int { video = 0, range = 1, profile = 2, surface = 3 };
+enum class TriggerSource : int { time = 0, encoder = 1, input = 2, software = 3 };
+enum class EthernetProtocol : int { gocator = 0, modbus = 1, ethernet_ip = 2, ascii = 3, profinet = 4 };
+
+struct JobConfig {
+  std::optional<int> version;           // root attribute
+  std::optional<int> scan_mode;         // Setup/ScanMode
+  std::optional<int> trigger_source;    // Setup/Trigger/Source
+  std::optional<double> frame_rate_hz;  // Setup/Trigger/FrameRate
+  std::optional<int> ethernet_protocol;  // Output/Ethernet/Protocol
+  std::vector<std::uint32_t> profile_outputs;  // Output/Ethernet/Profiles
+  std::vector<std::uint32_t> surface_outputs;  // Output/Ethernet/Surfaces
+};
+
+// Throws DecodeError for text that is not well-formed XML (of the subset a sensor writes) or
+// a field that is not a number. Missing fields stay empty.
+JobConfig parse_job_config(std::string_view xml);
+
+// What makes the job unusable for profile capture with `trigger`, each with what to change
+// (empty: usable).
+std::vector<std::string> job_problems(const JobConfig& job, TriggerMode trigger);
+
+// "Ethernet output: protocol Gocator, Profiles none, Surfaces 0; scan mode Surface" (for errors).
+std::string describe_job_output(const JobConfig& job);
+
+const char* scan_mode_name(int mode);
+const char* trigger_source_name(int source);
+const char* ethernet_protocol_name(int protocol);
+
+// The sensor side (the mock): a `_live.cfg` with these settings, and a `_live.tfm` with an
+// identity transformation.
+std::string encode_job_config(const JobConfig& job);
+std::string encode_live_transform();
+
+}  // namespace handeye::gocator
