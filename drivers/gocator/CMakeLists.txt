@@ -18,4 +18,7 @@ add_library(handeye::gocator_codec ALIAS handeye_gocator_codec)
 add_library(handeye_gocator STATIC src/client.cpp)
 target_link_libraries(handeye_gocator PUBLIC handeye_gocator_codec handeye::driver_common)
 handeye_warnings(handeye_gocator)
+# GCC 12 pairs Asio's awaitable frame operator new/delete wrongly in large coroutines (a false
+# positive, as in drivers/abb).
+target_compile_options(handeye_gocator PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
 add_library(handeye::gocator ALIAS handeye_gocator)

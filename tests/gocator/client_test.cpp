@@ -86,9 +86,16 @@ TEST(GocatorClient, HandshakeReadsVersionSystemInfoAndStates) {
   ASSERT_GE(seen.size(), 2u);
   EXPECT_EQ(seen.front(), go::ConnectionState::connecting);
   EXPECT_EQ(seen.back(), go::ConnectionState::ready);
+  EXPECT_EQ(rig.sensor->commands(static_cast<go::CommandId>(0)), 1u);  // the legacy probe, read as id 0
   EXPECT_EQ(rig.sensor->commands(go::CommandId::get_protocol_version), 1u);
-  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info), 1u);
+  // Protocol 101.11: Get System Info V2, not the deprecated 0x4002.
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info_v2), 1u);
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info), 0u);
   EXPECT_EQ(rig.sensor->commands(go::CommandId::get_states), 1u);
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::read_file), 1u);  // the live job
+  EXPECT_EQ(info.display_name, "Gocator 2340");
+  EXPECT_TRUE(rig.client->warnings().empty());
+  EXPECT_EQ(rig.client->job().scan_mode, 2);
 }
 
 TEST(GocatorClient, StartCaptureStop) {
@@ -173,7 +180,7 @@ TEST(GocatorClient, CaptureTakesOnlyProfilesAfterTheCall) {
 TEST(GocatorClient, SoftwareTriggerOneProfilePerTrigger) {
   mock::MockGocatorConfig mc;
   mc.software_trigger = true;
-  Rig rig(mc);
+  Rig rig(mc, [](go::ClientConfig& c) { c.trigger = go::TriggerMode::software; });  // the job's trigger
   rig.run(rig.client->connect());
   rig.run(rig.client->start());
   const auto profiles = rig.run(rig.client->capture(4, 3000ms, go::TriggerMode::software));

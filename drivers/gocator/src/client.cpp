@@ -4,6 +4,7 @@
 #include "handeye/common/deadline.h"
 #include "handeye/common/errors.h"
 #include "handeye/gocator/data_codec.h"
+#include "handeye/gocator/job_config.h"
 
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/connect.hpp>
@@ -20,6 +21,7 @@
 #include <deque>
 #include <list>
 #include <optional>
+#include <type_traits>
 
 namespace handeye::gocator {
 
@@ -63,6 +65,7 @@ struct Session {
   std::optional<DataStreamDecoder> health_decoder;
   Clock::time_point last_command = Clock::now();
   Clock::time_point last_health = Clock::now();
+  std::uint32_t owed_replies = 0;  // replies of timed-out commands still to come (Start)
 };
 
 struct CaptureRequest {
@@ -70,6 +73,7 @@ struct CaptureRequest {
   std::optional<std::int64_t> not_before_us;  // sensor time of "now" at the call
   std::vector<Profile> profiles;
   std::optional<std::string> failure;
+  bool setup_fault = false;  // the failure is the sensor's configuration, not the link
 };
 
 struct CommandWaiter {
@@ -103,6 +107,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   ProtocolVersion version;
   SystemInfo info;
   SensorStates states;
+  JobConfig job;
+  std::vector<std::string> warnings;
   StreamCounters counters;
   HealthIndicators health;
   BoundedQueue<Profile> queue;
@@ -171,7 +177,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   }
 
   // --- command channel ----------------------------------------------------------------------
-  awaitable<void> lock_commands(Clock::time_point deadline, CommandId id) {
+  awaitable<void> lock_commands(Clock::time_point deadline, const std::string& name) {
     if (!command_busy) {
       command_busy = true;
       co_return;
@@ -182,8 +188,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     co_await waiter->timer.async_wait(asio::redirect_error(use_awaitable, ec));
     if (waiter->granted) co_return;  // unlock_commands() handed the lock over
     std::erase(command_waiters, waiter);
-    throw TimeoutError("gocator " + command_name(static_cast<std::uint16_t>(id)) +
-                       ": timed out waiting for the previous command to finish");
+    throw TimeoutError("gocator " + name + ": timed out waiting for the previous command to finish");
   }
 
   void unlock_commands() {
@@ -197,48 +202,80 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     next->timer.cancel();
   }
 
-  // Sends one command and returns the payload of its reply. One command is outstanding at a
-  // time; the whole exchange, lock wait included, has config.command_timeout.
-  awaitable<std::vector<std::uint8_t>> transact(std::shared_ptr<Session> s, CommandId id,
-                                                std::vector<std::uint8_t> frame) {
-    const auto deadline_at = Clock::now() + config.command_timeout;
-    co_await lock_commands(deadline_at, id);
+  // Reads one whole control message from the session's stream buffer, reading more as needed.
+  // An aborted read loses nothing already received, so a cancelled wait leaves the stream intact.
+  awaitable<std::vector<std::uint8_t>> read_control_frame(const std::shared_ptr<Session>& s,
+                                                          boost::system::error_code& ec) {
+    while (true) {
+      if (s->control_rx.size() >= 4) {
+        const std::uint32_t size = *control_message_size(s->control_rx);  // ProtocolError: garbage
+        if (s->control_rx.size() >= size) {
+          std::vector<std::uint8_t> frame(s->control_rx.begin(), s->control_rx.begin() + size);
+          s->control_rx.erase(s->control_rx.begin(), s->control_rx.begin() + size);
+          co_return frame;
+        }
+      }
+      std::array<std::uint8_t, 4096> chunk;
+      const std::size_t n =
+          co_await s->control.async_read_some(asio::buffer(chunk), asio::redirect_error(use_awaitable, ec));
+      if (ec) co_return std::vector<std::uint8_t>{};
+      s->control_rx.insert(s->control_rx.end(), chunk.begin(), chunk.begin() + static_cast<std::ptrdiff_t>(n));
+    }
+  }
+
+  // Sends one command frame and returns the whole reply frame. One command is outstanding at a
+  // time; the whole exchange, lock wait included, has `timeout`. A reply still owed to an earlier
+  // command (a Start that timed out with keep_link) is read and dropped first, as GoSDK's
+  // GoControl_BeginCommand does. On a timeout the link is dropped, unless `keep_link`: then
+  // the reply is owed and the next command collects it.
+  awaitable<std::vector<std::uint8_t>> exchange(std::shared_ptr<Session> s, const std::string& name,
+                                                std::vector<std::uint8_t> frame, std::chrono::milliseconds timeout,
+                                                bool keep_link = false) {
+    const auto deadline_at = Clock::now() + timeout;
+    co_await lock_commands(deadline_at, name);
     struct Unlock {
       Impl* impl;
       ~Unlock() { impl->unlock_commands(); }
     } unlock{this};
-    const std::string name = command_name(static_cast<std::uint16_t>(id));
     if (!s->alive) throw NetworkError("gocator " + name + ": sensor link lost");
 
-    Deadline deadline(ex, deadline_at - Clock::now(), [s] {
+    bool sent = false;
+    Deadline deadline(ex, deadline_at - Clock::now(), [s, &sent, keep_link] {
       boost::system::error_code ignored;
-      s->control.close(ignored);
+      if (keep_link && sent) {
+        s->control.cancel(ignored);  // the reply is owed; the stream stays in step
+      } else {
+        s->control.close(ignored);
+      }
     });
     boost::system::error_code ec;
-    s->last_command = Clock::now();
-    co_await asio::async_write(s->control, asio::buffer(frame), asio::redirect_error(use_awaitable, ec));
-    if (!ec) {
-      s->control_rx.resize(4);
-      co_await asio::async_read(s->control, asio::buffer(s->control_rx.data(), 4),
-                                asio::redirect_error(use_awaitable, ec));
-    }
-    std::uint32_t size = 0;
-    if (!ec) {
-      try {
-        size = *control_message_size(std::span<const std::uint8_t>(s->control_rx.data(), 4));
-      } catch (const ProtocolError& e) {
-        lose_session(s, std::string("control channel: ") + e.what());
-        throw;
+    std::vector<std::uint8_t> reply;
+    try {
+      while (!ec && s->owed_replies > 0) {
+        co_await read_control_frame(s, ec);
+        if (!ec) --s->owed_replies;
       }
-      s->control_rx.resize(size);
-      co_await asio::async_read(s->control, asio::buffer(s->control_rx.data() + 4, size - 4),
-                                asio::redirect_error(use_awaitable, ec));
+      if (!ec) {
+        s->last_command = Clock::now();
+        co_await asio::async_write(s->control, asio::buffer(frame), asio::redirect_error(use_awaitable, ec));
+      }
+      if (!ec) {
+        sent = true;
+        reply = co_await read_control_frame(s, ec);
+      }
+    } catch (const ProtocolError& e) {
+      lose_session(s, std::string("control channel: ") + e.what());
+      throw;
     }
     deadline.disarm();
     if (ec) {
       if (deadline.expired()) {
         const std::string why =
-            "gocator " + name + ": no reply within " + ms(config.command_timeout) + " from " + endpoint(config.control_port);
+            "gocator " + name + ": no reply within " + ms(timeout) + " from " + endpoint(config.control_port);
+        if (keep_link && sent && s->alive) {
+          ++s->owed_replies;
+          throw TimeoutError(why);
+        }
         lose_session(s, why);
         throw TimeoutError(why);
       }
@@ -246,9 +283,19 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       lose_session(s, why);
       throw NetworkError(why);
     }
+    co_return reply;
+  }
+
+  // A command and the payload of its reply (CommandError when the sensor refused it).
+  awaitable<std::vector<std::uint8_t>> transact(std::shared_ptr<Session> s, CommandId id,
+                                                std::vector<std::uint8_t> frame,
+                                                std::optional<std::chrono::milliseconds> timeout = std::nullopt,
+                                                bool keep_link = false) {
+    const auto frame_bytes = co_await exchange(s, command_name(static_cast<std::uint16_t>(id)), std::move(frame),
+                                               timeout.value_or(config.command_timeout), keep_link);
     Reply reply;
     try {
-      reply = parse_reply(s->control_rx);
+      reply = parse_reply(frame_bytes);
       if (reply.id != static_cast<std::uint16_t>(id)) check_reply(reply, id);  // throws ProtocolError
     } catch (const ProtocolError& e) {
       lose_session(s, std::string("control channel: ") + e.what());
@@ -258,8 +305,52 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     co_return std::vector<std::uint8_t>(reply.payload.begin(), reply.payload.end());
   }
 
+  // Get System Info V2 from protocol 101.9 on (GoSensor_ReadInfo), the old command before that or
+  // when the sensor refuses V2.
+  awaitable<SystemInfo> read_system_info(const std::shared_ptr<Session>& s, ProtocolVersion v) {
+    if (v.minor >= kSystemInfoV2Minor) {
+      try {
+        const auto payload =
+            co_await transact(s, CommandId::get_system_info_v2, encode_command(CommandId::get_system_info_v2));
+        co_return decode_reply(s, payload, decode_system_info_v2);
+      } catch (const CommandError&) {
+        // Refused: fall back to the deprecated command below.
+      }
+    }
+    const auto payload = co_await transact(s, CommandId::get_system_info, encode_command(CommandId::get_system_info));
+    co_return decode_reply(s, payload, decode_system_info);
+  }
+
+  // The live job, read as GoSDK reads it (GoSensor_ReadConfig) and checked for what handeye needs.
+  awaitable<JobConfig> read_job(const std::shared_ptr<Session>& s) {
+    std::vector<std::uint8_t> bytes;
+    try {
+      const auto payload =
+          co_await transact(s, CommandId::read_file, encode_read_file(kLiveConfigFile), config.file_read_timeout);
+      bytes = decode_reply(s, payload, decode_read_file);
+    } catch (const CommandError& e) {
+      throw SetupError(std::string("gocator: cannot read the live job ") + kLiveConfigFile + " (" + e.what() +
+                       "): log in with a user that may read it");
+    }
+    JobConfig job;
+    try {
+      job = parse_job_config(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+    } catch (const ProtocolError& e) {
+      throw SetupError(std::string("gocator: the live job ") + kLiveConfigFile + " cannot be read: " + e.what());
+    }
+    const auto problems = job_problems(job, config.trigger);
+    if (!problems.empty()) {
+      std::string why = "gocator: the sensor's live job cannot stream profiles to handeye: ";
+      for (std::size_t i = 0; i < problems.size(); ++i) why += (i ? "; " : "") + problems[i];
+      throw SetupError(why);
+    }
+    co_return job;
+  }
+
   template <class Decode>
-  auto decode_reply(const std::shared_ptr<Session>& s, const std::vector<std::uint8_t>& payload, Decode decode) {
+  std::invoke_result_t<Decode, std::span<const std::uint8_t>> decode_reply(const std::shared_ptr<Session>& s,
+                                                                          const std::vector<std::uint8_t>& payload,
+                                                                          Decode decode) {
     try {
       return decode(std::span<const std::uint8_t>(payload));
     } catch (const ProtocolError& e) {
@@ -317,7 +408,14 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     set_state(ConnectionState::connecting, "connecting to " + endpoint(config.control_port));
     try {
       co_await connect_socket(s->control, co_await resolve(config.control_port), config.control_port, "control");
-      // The handshake runs on the new session before it becomes the current one.
+      // The handshake runs on the new session before it becomes the current one, in GoSDK's
+      // order (GoControl_Open, GoSensor_ReadInfo, GoSensor_Connect, GoSensor_ReadConfig).
+      const auto probe_reply = co_await exchange(s, "legacy probe", encode_legacy_probe(), config.command_timeout);
+      if (is_legacy_probe_reply(probe_reply)) {
+        throw SetupError("gocator: the sensor runs firmware 3.x (it answered the legacy protocol probe with " +
+                         std::to_string(kLegacyProbeReplySize) +
+                         " bytes); handeye speaks protocol 101 (firmware 4.x to 6.x): upgrade the sensor's firmware");
+      }
       auto payload = co_await transact(s, CommandId::get_protocol_version,
                                        encode_command(CommandId::get_protocol_version));
       const auto v = decode_reply(s, payload, decode_protocol_version);
@@ -326,10 +424,36 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
                             std::to_string(v.minor) + ", this driver needs major version " +
                             std::to_string(config.expected_protocol_major));
       }
-      payload = co_await transact(s, CommandId::get_system_info, encode_command(CommandId::get_system_info));
-      const auto sys = decode_reply(s, payload, decode_system_info);
+      const auto sys = co_await read_system_info(s, v);
       payload = co_await transact(s, CommandId::get_states, encode_command(CommandId::get_states));
-      const auto st = decode_reply(s, payload, decode_states);
+      auto st = decode_reply(s, payload, decode_states);
+      if (st.needs_log_in()) {
+        if (config.login_user == 0) {
+          throw SetupError("gocator: the sensor has security on (state item 16 = " + std::to_string(st.security) +
+                           ") and nobody is logged in: configure the sensor's user (1 admin, 2 technician) and "
+                           "password");
+        }
+        try {
+          co_await transact(s, CommandId::log_in, encode_log_in(config.login_user, config.login_password));
+        } catch (const CommandError& e) {
+          throw SetupError(std::string("gocator: log in as ") + (config.login_user == 1 ? "admin" : "technician") +
+                           " refused (" + e.what() + "): check the configured user and password");
+        }
+        payload = co_await transact(s, CommandId::get_states, encode_command(CommandId::get_states));
+        st = decode_reply(s, payload, decode_states);
+      }
+      std::vector<std::string> notes;
+      if (st.aligned()) {
+        notes.push_back("the sensor is aligned (alignment state 1): profiles come in system coordinates, with the "
+                        "alignment's offset and tilt applied, not in the sensor frame; clear the alignment for a "
+                        "hand-eye calibration");
+      }
+      if (st.in_playback()) {
+        notes.push_back("the sensor is in playback (playback source " + std::to_string(st.playback_source) +
+                        "): it streams recorded frames, not what the laser sees now");
+      }
+      JobConfig live_job;
+      if (config.check_job) live_job = co_await read_job(s);
 
       co_await connect_socket(s->data, co_await resolve(config.data_port), config.data_port, "data");
       if (config.use_health_channel) {
@@ -338,6 +462,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       version = v;
       info = sys;
       states = st;
+      job = live_job;
+      warnings = std::move(notes);
     } catch (const std::exception& e) {
       if (s->alive) {
         s->alive = false;
@@ -486,7 +612,21 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       apply_health(h, health);
       health.last_update = Clock::now();
     }
-    if (set.profiles.empty()) return;
+    if (set.profiles.empty()) {
+      if (set.stamps.empty()) return;
+      // A frame without a profile: the job streams something else. Waiting would only time out.
+      ++counters.data_sets_without_profiles;
+      for (auto& c : captures) {
+        if (!c->failure) {
+          c->failure = "the sensor sends data sets without profiles: its job does not output profiles (" +
+                       describe_job_output(job) +
+                       " at connect): select Profile scan mode and the Profile output in Output > Ethernet";
+          c->setup_fault = true;
+        }
+      }
+      profile_arrived.cancel();
+      return;
+    }
     const std::int64_t received_us = host_us();
     for (auto& p : set.profiles) {
       ++counters.profiles;
@@ -568,14 +708,28 @@ void Client::close() { impl_->close(); }
 awaitable<void> Client::start() {
   auto impl = impl_;
   auto s = impl->require_session("start");
-  co_await impl->transact(s, CommandId::start, encode_command(CommandId::start));
-  impl->states.sensor_state = 1;
+  std::string timed_out;
+  try {
+    co_await impl->transact(s, CommandId::start, encode_command(CommandId::start), impl->config.start_stop_timeout,
+                            /*keep_link=*/true);
+    impl->states.sensor_state = 1;
+    co_return;
+  } catch (const TimeoutError& e) {
+    if (!s->alive) throw;
+    timed_out = e.what();
+  }
+  // A sensor can take longer than the timeout to start: ask what it is doing instead of dropping
+  // the link (the states command first collects the late reply of the Start).
+  const auto st = co_await Client::states();
+  if (st.running()) co_return;  // it did start, late
+  throw TimeoutError(timed_out + "; the link stays up and the sensor reports state " +
+                     std::to_string(st.sensor_state) + " (0 ready, 1 running)");
 }
 
 awaitable<void> Client::stop() {
   auto impl = impl_;
   auto s = impl->require_session("stop");
-  co_await impl->transact(s, CommandId::stop, encode_command(CommandId::stop));
+  co_await impl->transact(s, CommandId::stop, encode_command(CommandId::stop), impl->config.start_stop_timeout);
   impl->states.sensor_state = 0;
 }
 
@@ -618,14 +772,15 @@ awaitable<LoadedJob> Client::loaded_job() {
 awaitable<std::vector<std::uint8_t>> Client::read_file(const std::string& name) {
   auto impl = impl_;
   auto s = impl->require_session("read file");
-  const auto payload = co_await impl->transact(s, CommandId::read_file, encode_read_file(name));
+  const auto payload =
+      co_await impl->transact(s, CommandId::read_file, encode_read_file(name), impl->config.file_read_timeout);
   co_return impl->decode_reply(s, payload, decode_read_file);
 }
 
 awaitable<void> Client::write_file(const std::string& name, const std::vector<std::uint8_t>& bytes) {
   auto impl = impl_;
   auto s = impl->require_session("write file");
-  co_await impl->transact(s, CommandId::write_file, encode_write_file(name, bytes));
+  co_await impl->transact(s, CommandId::write_file, encode_write_file(name, bytes), impl->config.file_write_timeout);
 }
 
 awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::milliseconds timeout, TriggerMode mode) {
@@ -644,7 +799,10 @@ awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::mill
   Deadline deadline(impl->ex, timeout, [impl] { impl->profile_arrived.cancel(); });
   std::size_t triggered = 0;
   while (request->profiles.size() < n) {
-    if (request->failure) throw NetworkError("gocator capture: " + *request->failure);
+    if (request->failure) {
+      if (request->setup_fault) throw SetupError("gocator capture: " + *request->failure);
+      throw NetworkError("gocator capture: " + *request->failure);
+    }
     if (deadline.expired()) {
       throw TimeoutError("gocator capture: " + std::to_string(request->profiles.size()) + " of " + std::to_string(n) +
                          " profiles within " + ms(timeout) +
@@ -683,6 +841,8 @@ void Client::on_state_change(std::function<void(const ClientStatus&)> callback) 
 ProtocolVersion Client::protocol_version() const { return impl_->version; }
 SystemInfo Client::system_info() const { return impl_->info; }
 SensorStates Client::last_states() const { return impl_->states; }
+JobConfig Client::job() const { return impl_->job; }
+std::vector<std::string> Client::warnings() const { return impl_->warnings; }
 StreamCounters Client::counters() const {
   auto c = impl_->counters;
   c.queue_dropped = impl_->queue.dropped();

@@ -50,6 +50,7 @@ std::string status_name(std::int32_t status) {
     case Status::network_error: name = "network error"; break;
     case Status::busy: name = "busy"; break;
     case Status::conflict: name = "conflict"; break;
+    case Status::authentication: name = "not logged in / not authorised"; break;
   }
   if (name == nullptr) return "status " + std::to_string(status);
   return std::string(name) + " (" + std::to_string(status) + ")";

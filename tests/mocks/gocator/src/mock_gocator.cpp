@@ -51,6 +51,7 @@ struct Connection {
   std::size_t pending_bytes = 0;
   bool writing = false;
   bool open = true;
+  std::int32_t login = 0;  // control connections: the user logged in (GoUser)
 };
 using ConnectionPtr = std::shared_ptr<Connection>;
 
@@ -71,7 +72,27 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     open(health_acceptor, config.health_port);
     running = config.start_running;
     if (running) run_started = Clock::now();
+    job = config.job ? *config.job : default_job();
   }
+
+  gocator::JobConfig default_job() const {
+    go::JobConfig j;
+    j.version = go::kConfigSchemaVersion;
+    j.scan_mode = static_cast<int>(go::ScanMode::profile);
+    j.ethernet_protocol = static_cast<int>(go::EthernetProtocol::gocator);
+    j.profile_outputs = {0};  // the top sensor's profile
+    j.trigger_source = static_cast<int>(config.software_trigger ? go::TriggerSource::software : go::TriggerSource::time);
+    j.frame_rate_hz = config.rate_hz > 0 ? config.rate_hz : 5000.0;
+    return j;
+  }
+
+  // What the job makes the sensor send over the Gocator protocol.
+  bool sends_gocator_data() const { return job.ethernet_protocol == static_cast<int>(go::EthernetProtocol::gocator); }
+  bool sends_profiles() const {
+    return sends_gocator_data() && job.scan_mode == static_cast<int>(go::ScanMode::profile) && !job.profile_outputs.empty();
+  }
+  bool software_triggered() const { return job.trigger_source == static_cast<int>(go::TriggerSource::software); }
+  bool time_triggered() const { return job.trigger_source == static_cast<int>(go::TriggerSource::time); }
 
   void open(tcp::acceptor& acceptor, std::uint16_t port) {
     const tcp::endpoint endpoint(asio::ip::make_address(config.bind_address), port);
@@ -85,6 +106,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
   MockGocatorConfig config;
   GocatorScene scene;
   MockGocatorFaults faults;
+  go::JobConfig job;
+  std::int64_t last_date_time = 0;
   tcp::acceptor control_acceptor, data_acceptor, health_acceptor;
   std::list<ConnectionPtr> control_clients, data_clients, health_clients;
   asio::steady_timer wake_stream;  // cancelled when running starts, a trigger comes or a write drains
@@ -106,7 +129,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
 
   std::uint64_t now_us() const {
     return static_cast<std::uint64_t>(
-        std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - started_at).count());
+        (config.uptime_at_start + std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - started_at))
+            .count());
   }
 
   // --- writing ------------------------------------------------------------------------------
@@ -245,35 +269,97 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         co_await pause.async_wait(asio::redirect_error(use_awaitable, ec));
       }
       if (!c->open) co_return;
-      self->enqueue(c, std::make_shared<const Bytes>(self->answer(go::parse_command(frame))));
+      const auto command = go::parse_command(frame);
+      if (command.id == static_cast<std::uint16_t>(go::CommandId::start) && self->config.start_latency.count() > 0) {
+        pause.expires_after(self->config.start_latency);  // starting takes the sensor a while
+        co_await pause.async_wait(asio::redirect_error(use_awaitable, ec));
+        if (!c->open) co_return;
+      }
+      self->enqueue(c, std::make_shared<const Bytes>(self->answer(command, *c)));
     }
   }
 
-  Bytes answer(const go::Command& command) {
+  // Firmware 3.x's answer to the legacy probe (GoControl_DetectProtocolVersion reads it): size
+  // u32 40, reserved u32, command id u64, status s64, major u64, minor u64.
+  static Bytes legacy_probe_reply() {
+    Bytes out;
+    auto put = [&out](std::uint64_t v, int n) {
+      for (int i = 0; i < n; ++i) out.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+    };
+    put(go::kLegacyProbeReplySize, 4);
+    put(0, 4);
+    put(go::kLegacyProtocolVersionCommand, 8);
+    put(1, 8);
+    put(3, 8);
+    put(0, 8);
+    return out;
+  }
+
+  std::vector<std::string> files() const { return {"handeye.job", go::kLiveConfigFile, go::kLiveTransformFile}; }
+  std::optional<std::string> file(const std::string& name) const {
+    // A job file and the live job hold the same configuration here (the live copy is unmodified).
+    if (name == go::kLiveConfigFile || name == "handeye.job") return go::encode_job_config(job);
+    if (name == go::kLiveTransformFile) return go::encode_live_transform();
+    return std::nullopt;
+  }
+
+  // With security on and nobody logged in, only the handshake and the log-in are answered.
+  bool allowed_without_log_in(std::uint16_t id) const {
+    switch (static_cast<go::CommandId>(id)) {
+      case go::CommandId::get_protocol_version:
+      case go::CommandId::get_system_info:
+      case go::CommandId::get_system_info_v2:
+      case go::CommandId::get_states:
+      case go::CommandId::log_in:
+      case go::CommandId::ping: return true;
+      default: return id == 0;  // the legacy probe, read as id 0
+    }
+  }
+
+  go::SystemInfo system_info() const {
+    go::SystemInfo info;
+    info.serial_number = config.serial_number;
+    info.ip = {127, 0, 0, 1};
+    info.part_number = config.part_number;
+    info.firmware = config.firmware;
+    info.state = running ? 1 : 0;
+    info.model_number = "2340";
+    info.display_name = "Gocator 2340";
+    return info;
+  }
+
+  Bytes answer(const go::Command& command, Connection& connection) {
     ++command_counts[command.id];
+    if (config.legacy_firmware_3x) {
+      if (command.id == 0) return legacy_probe_reply();
+      return go::encode_reply(command.id, static_cast<std::int32_t>(go::Status::invalid_command));
+    }
     auto reply = [&](std::int32_t status, std::span<const std::uint8_t> payload = {}) {
       const std::uint16_t id = faults.wrong_reply_id ? static_cast<std::uint16_t>(command.id ^ 0x0100) : command.id;
       return go::encode_reply(id, status, payload);
     };
     constexpr auto ok = static_cast<std::int32_t>(go::Status::ok);
     if (auto refusal = faults.refuse.find(command.id); refusal != faults.refuse.end()) return reply(refusal->second);
+    if (config.security != 0 && connection.login == 0 && !allowed_without_log_in(command.id)) {
+      return reply(static_cast<std::int32_t>(go::Status::authentication));
+    }
     try {
       switch (static_cast<go::CommandId>(command.id)) {
         case go::CommandId::get_protocol_version:
           return reply(ok, go::encode_protocol_version_payload(config.protocol));
-        case go::CommandId::get_system_info: {
-          go::SystemInfo info;
-          info.serial_number = config.serial_number;
-          info.ip = {127, 0, 0, 1};
-          info.part_number = config.part_number;
-          info.firmware = config.firmware;
-          info.state = running ? 1 : 0;
-          return reply(ok, go::encode_system_info_payload(info));
-        }
+        case go::CommandId::get_system_info:
+          return reply(ok, go::encode_system_info_payload(system_info()));
+        case go::CommandId::get_system_info_v2:
+          return reply(ok, go::encode_system_info_v2_payload(system_info()));
         case go::CommandId::get_states: {
           go::SensorStates s;
-          s.item_count = 17;  // as firmware 6 sends: more than the 11 a 4.x client knows
+          s.item_count = go::kStateItemsV6;  // as firmware 6 sends: more than the 11 a 4.x client knows
           s.sensor_state = running ? 1 : 0;
+          s.login_type = connection.login;
+          s.alignment_state = config.alignment_state;
+          s.alignment_reference = 0;
+          s.playback_source = config.playback_source;
+          s.security = config.security;
           const auto up = now_us();
           s.uptime_s = static_cast<std::uint32_t>(up / 1000000);
           s.uptime_us = static_cast<std::uint32_t>(up % 1000000);
@@ -291,13 +377,13 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
           pending_triggers = 0;
           return reply(ok);
         case go::CommandId::trigger:
-          if (!running || !config.software_trigger) return reply(static_cast<std::int32_t>(go::Status::invalid_state));
+          if (!running || !software_triggered()) return reply(static_cast<std::int32_t>(go::Status::invalid_state));
           ++pending_triggers;
           wake_stream.cancel();
           return reply(ok);
         case go::CommandId::get_time_stamp: {
           Bytes payload(8);
-          const auto t = now_us();
+          const auto t = go::us_to_stamp_ticks(now_us());  // the unit of the stamps
           for (int i = 0; i < 8; ++i) payload[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(t >> (8 * i));
           return reply(ok, payload);
         }
@@ -314,11 +400,55 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
           std::copy(name.begin(), name.end(), payload.begin());
           return reply(ok, payload);
         }
-        case go::CommandId::read_file:
-        case go::CommandId::write_file:
-          return reply(static_cast<std::int32_t>(go::Status::not_found));
-        case go::CommandId::log_in:
+        case go::CommandId::read_file: {
+          const auto contents = file(go::decode_file_name(command.payload));
+          if (!contents) return reply(static_cast<std::int32_t>(go::Status::not_found));
+          Bytes payload;
+          const auto n = static_cast<std::uint32_t>(contents->size());
+          for (int i = 0; i < 4; ++i) payload.push_back(static_cast<std::uint8_t>(n >> (8 * i)));
+          payload.insert(payload.end(), contents->begin(), contents->end());
+          return reply(ok, payload);
+        }
+        case go::CommandId::write_file: {
+          // The live job can be written (GoSDK writes it back when its setup was changed).
+          const auto name = go::decode_file_name(command.payload);
+          if (name != go::kLiveConfigFile) return reply(static_cast<std::int32_t>(go::Status::not_supported));
+          const auto rest = command.payload.subspan(go::kFileNameSize);
+          if (rest.size() < 4) return reply(static_cast<std::int32_t>(go::Status::invalid_parameter));
+          const std::uint32_t n = static_cast<std::uint32_t>(rest[0]) | (static_cast<std::uint32_t>(rest[1]) << 8) |
+                                  (static_cast<std::uint32_t>(rest[2]) << 16) | (static_cast<std::uint32_t>(rest[3]) << 24);
+          if (n != rest.size() - 4) return reply(static_cast<std::int32_t>(go::Status::invalid_parameter));
+          const std::string text(rest.begin() + 4, rest.end());
+          job = go::parse_job_config(text);  // malformed: invalid parameter (below)
+          if (job.frame_rate_hz && *job.frame_rate_hz > 0) set_rate(*job.frame_rate_hz);
           return reply(ok);
+        }
+        case go::CommandId::log_in: {
+          const auto l = go::decode_log_in(command.payload);
+          const bool admin = l.user == 1 && l.password == config.admin_password;
+          const bool technician = l.user == 2 && l.password == config.technician_password;
+          if (!admin && !technician) return reply(static_cast<std::int32_t>(go::Status::error));
+          connection.login = l.user;
+          return reply(ok);
+        }
+        case go::CommandId::set_date_time: {
+          if (command.payload.size() < 8) return reply(static_cast<std::int32_t>(go::Status::invalid_parameter));
+          std::uint64_t v = 0;
+          for (int i = 7; i >= 0; --i) v = (v << 8) | command.payload[static_cast<std::size_t>(i)];
+          last_date_time = static_cast<std::int64_t>(v);
+          return reply(ok);
+        }
+        case go::CommandId::get_encoder:
+          return reply(ok, Bytes(8, 0));  // no encoder here: the stamps say 0 too
+        case go::CommandId::get_file_list: {
+          const auto filter = go::decode_file_name(command.payload);
+          std::vector<std::string> names;
+          for (const auto& n : files()) {
+            const auto dot = n.rfind('.');
+            if (filter.empty() || (dot != std::string::npos && n.substr(dot + 1) == filter)) names.push_back(n);
+          }
+          return reply(ok, go::encode_file_list_payload(names));
+        }
         default:
           return reply(static_cast<std::int32_t>(go::Status::invalid_command));
       }
@@ -336,6 +466,13 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     const std::uint64_t time_us = now_us();
     stamp.timestamp = go::us_to_stamp_ticks(time_us);  // the sensor counts us x 1.024
     stamp.serial_number = config.serial_number;
+    stamp.ptp_time = 0;  // PTP is off in the job
+    if (!sends_profiles()) {
+      // Video or surface mode, or no profile output selected: the data set is the stamp alone.
+      auto out = std::make_shared<Bytes>();
+      go::append_stamp_message(*out, 0, std::span<const go::Stamp>(&stamp, 1), true, config.stamp_size);
+      return out;
+    }
     RenderedProfile rendered = scene ? scene(stamp.frame_index, time_us) : RenderedProfile{};
 
     go::ProfileAttributes a;
@@ -396,7 +533,13 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     return out;
   }
 
-  void broadcast_frame() { send_frame(render_frame()); }
+  void broadcast_frame() {
+    if (!sends_gocator_data()) {
+      ++frame_index;  // the sensor runs; its output speaks another protocol
+      return;
+    }
+    send_frame(render_frame());
+  }
 
   void send_frame(std::shared_ptr<const Bytes> frame) {
     if (faults.hold_data) {
@@ -430,8 +573,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         self->held.clear();
         for (auto& frame : held) self->send_frame(std::move(frame));
       }
-      if (self->running && !self->faults.stall) {
-        if (self->config.software_trigger) {
+      if (self->running && !self->faults.stall && (self->software_triggered() || self->time_triggered())) {
+        if (self->software_triggered()) {
           while (self->pending_triggers > 0) {
             --self->pending_triggers;
             self->broadcast_frame();
@@ -451,11 +594,11 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         }
       }
       auto next = Clock::now() + std::chrono::milliseconds(1);
-      if (self->running && !self->config.software_trigger && self->config.rate_hz > 0) {
+      if (self->running && self->time_triggered() && self->config.rate_hz > 0) {
         const auto at = self->run_started + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
                                                 static_cast<double>(self->frames_in_run) / self->config.rate_hz));
         next = std::max(Clock::now(), std::min(at, Clock::now() + std::chrono::milliseconds(50)));
-      } else if (!self->running || self->config.software_trigger) {
+      } else if (!self->running || !self->time_triggered()) {
         next = Clock::now() + std::chrono::milliseconds(50);
       }
       wake.expires_at(next);
@@ -506,6 +649,14 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     return bytes;
   }
 
+  void set_rate(double hz) {
+    config.rate_hz = hz;
+    if (hz > 0) job.frame_rate_hz = hz;
+    run_started = Clock::now();
+    frames_in_run = 0;
+    wake_stream.cancel();
+  }
+
   void close() {
     if (closed) return;
     closed = true;
@@ -548,12 +699,9 @@ void MockGocator::send_garbage_on_control(std::size_t bytes) {
 }
 
 void MockGocator::set_scene(GocatorScene scene) { impl_->scene = std::move(scene); }
-void MockGocator::set_rate(double hz) {
-  impl_->config.rate_hz = hz;
-  impl_->run_started = Clock::now();
-  impl_->frames_in_run = 0;
-  impl_->wake_stream.cancel();
-}
+void MockGocator::set_rate(double hz) { impl_->set_rate(hz); }
+gocator::JobConfig& MockGocator::job() { return impl_->job; }
+std::int64_t MockGocator::last_date_time() const { return impl_->last_date_time; }
 void MockGocator::close() { impl_->close(); }
 bool MockGocator::running() const { return impl_->running; }
 std::uint64_t MockGocator::frames_sent() const { return impl_->frames_sent; }

@@ -17,6 +17,7 @@
 // only a reconnect resynchronises), CommandError (the sensor refused: code() is its status).
 #include "handeye/common/backoff.h"
 #include "handeye/gocator/control_codec.h"
+#include "handeye/gocator/job_config.h"
 #include "handeye/gocator/profile.h"
 #include "handeye/gocator/wire.h"
 
@@ -40,7 +41,13 @@ struct ClientConfig {
   std::uint16_t data_port = kDefaultDataPort;
   std::uint16_t health_port = kDefaultHealthPort;
   std::chrono::milliseconds connect_timeout{3000};
-  std::chrono::milliseconds command_timeout{3000};   // per command, reply included
+  std::chrono::milliseconds command_timeout{3000};   // per command, reply included (the others)
+  // GoSDK's timeouts of the slow commands (GoControl.x.h): Start and Stop 15 s (a sensor can take
+  // seconds to start; a Start that times out re-reads the states instead of dropping the link),
+  // file read 15 s, file write 300 s.
+  std::chrono::milliseconds start_stop_timeout{15000};
+  std::chrono::milliseconds file_read_timeout{15000};
+  std::chrono::milliseconds file_write_timeout{300000};
   std::chrono::milliseconds keepalive_interval{2000};  // ping when the control link is idle
   // Sent with every ping: the sensor drops the control connection when no command arrives within
   // this time (0 = no watchdog). Keep it well above keepalive_interval.
@@ -52,6 +59,23 @@ struct ClientConfig {
   BackoffPolicy reconnect{};                 // used by keep_connected()
   std::size_t queue_capacity = 2048;         // profiles buffered for next_profile()
   std::uint8_t expected_protocol_major = kExpectedProtocolMajor;
+  // At connect the live job (_live.cfg) is read and must be in Profile mode with the Gocator
+  // protocol, Profile selected for Ethernet output and the trigger source this mode needs (Time
+  // for free running, Software for software triggers); otherwise connect fails with SetupError
+  // saying what to change.
+  bool check_job = true;
+  TriggerMode trigger = TriggerMode::free;
+  // With security on (state item 16) the client logs in as this user (1 admin, 2 technician;
+  // 0: nobody, and such a sensor is refused).
+  std::int32_t login_user = 0;
+  std::string login_password;
+};
+
+// The sensor is reachable but set up so that handeye cannot use it (its job, its security, its
+// firmware); the message says what to change. Reconnecting does not help until someone does.
+class SetupError : public ProtocolError {
+ public:
+  using ProtocolError::ProtocolError;
 };
 
 enum class ConnectionState { disconnected, connecting, ready, fault };
@@ -71,6 +95,7 @@ struct StreamCounters {
   std::uint64_t unknown_messages = 0;  // messages of types the driver skips by size
   std::uint64_t bytes = 0;             // data channel bytes received
   std::uint64_t reconnects = 0;        // successful handshakes after the first one
+  std::uint64_t data_sets_without_profiles = 0;  // frames whose data set carried a stamp and no profile
 };
 
 class Client {
@@ -93,8 +118,11 @@ class Client {
   void close();
 
   // Control commands; each throws NetworkError when not ready.
-  boost::asio::awaitable<void> start();    // start acquisition
-  boost::asio::awaitable<void> stop();     // stop acquisition
+  // Acquisition (the laser runs while started; stop it when nothing captures). start() waits
+  // start_stop_timeout; when that runs out it re-reads the states and returns if the sensor is
+  // running after all (TimeoutError otherwise, the link stays up).
+  boost::asio::awaitable<void> start();
+  boost::asio::awaitable<void> stop();
   boost::asio::awaitable<void> trigger();  // one software trigger (sensor in software-trigger mode)
   boost::asio::awaitable<SensorStates> states();
   boost::asio::awaitable<std::uint64_t> time_stamp();
@@ -104,7 +132,8 @@ class Client {
   boost::asio::awaitable<void> write_file(const std::string& name, const std::vector<std::uint8_t>& bytes);
 
   // The next N profiles decoded after this call, with their stamps (independent of the queue).
-  // In software mode it sends one trigger per profile. TimeoutError says how many had arrived.
+  // In software mode it sends one trigger per profile. TimeoutError says how many had arrived;
+  // SetupError as soon as a data set arrives without a profile (it names the job's output).
   boost::asio::awaitable<std::vector<Profile>> capture(std::size_t n, std::chrono::milliseconds timeout,
                                                        TriggerMode mode = TriggerMode::free);
   // The oldest queued profile, waiting up to `timeout` for one.
@@ -120,6 +149,9 @@ class Client {
   ProtocolVersion protocol_version() const;
   SystemInfo system_info() const;
   SensorStates last_states() const;
+  JobConfig job() const;                   // the live job read at connect (empty with check_job off)
+  // What the last handshake found worth telling an operator: aligned sensor, playback.
+  std::vector<std::string> warnings() const;
 
   StreamCounters counters() const;
   HealthIndicators health() const;

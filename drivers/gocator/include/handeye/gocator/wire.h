@@ -73,6 +73,7 @@ enum class Status : std::int32_t {
   network_error = -986,
   busy = -981,
   conflict = -980,
+  authentication = -2001,  // GO_ERROR_AUTHENTICATION (GoSdkDef.h): the user lacks the privileges
 };
 
 // "invalid state (-1000)" and the like; unknown codes print as "status N".

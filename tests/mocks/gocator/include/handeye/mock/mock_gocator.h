@@ -8,7 +8,15 @@
 // stamp (type 1) + uniform profile (type 6, last of the set), rendered by the scene callback, at
 // config.rate_hz; in software-trigger mode one frame per Trigger command. Health (type 0) goes out
 // every config.health_interval. Faults can be switched on at any time (faults()).
+//
+// The live job (job(), served as `_live.cfg`) decides what streams, as on a sensor: profiles only
+// in Profile mode with the Gocator protocol and Profile selected for Ethernet output (otherwise
+// data sets carry the stamp alone, or nothing when the protocol is not Gocator); frames at the
+// job's frame rate with the Time trigger, one per Trigger command with the Software trigger,
+// none with Encoder or Input (nothing moves here). It answers the commands GoSDK sends on connect,
+// start, receive and stop (docs/simulated-cell.md lists them).
 #include "handeye/gocator/control_codec.h"
+#include "handeye/gocator/job_config.h"
 
 #include <utility>  // before Boost 1.74's awaitable.hpp, which uses std::exchange without it
 
@@ -20,6 +28,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -50,11 +59,29 @@ struct MockGocatorConfig {
   std::uint32_t serial_number = 40123;
   std::string part_number = "312340B-3R-R-01-T";
   std::array<std::uint8_t, 4> firmware{6, 1, 0, 30};
-  std::uint16_t stamp_size = 56;
+  std::uint16_t stamp_size = 64;  // firmware 6.x: 56 bytes + the PTP time (0: PTP off)
   std::uint16_t profile_attr_size = 48;
   std::uint32_t z_scale_nm = 0;  // 0: per profile, as fine as the int16 range allows
   std::size_t max_pending_bytes = 8u << 20;  // per data client; beyond it frames are dropped
   double temperature_c = 41.0;
+  // The sensor clock at construction (the sensor has been on this long): stamps, Get Timestamp
+  // and the uptimes count from here.
+  std::chrono::microseconds uptime_at_start{0};
+  // The live job at construction; empty: Profile mode, Gocator protocol, Profile (top) selected,
+  // Time trigger at rate_hz (Software when software_trigger).
+  std::optional<gocator::JobConfig> job;
+  // The Start command's reply comes this late (a real sensor takes up to seconds to start);
+  // commands after it wait, as on the sensor's one control connection.
+  std::chrono::milliseconds start_latency{0};
+  // Security (state item 16): with 1, a control connection must log in (user 1 admin with
+  // admin_password, 2 technician with technician_password) before anything but the handshake.
+  std::uint32_t security = 0;
+  std::string admin_password = "admin";
+  std::string technician_password = "tech";
+  std::int32_t alignment_state = 0;  // 1: aligned (points in system coordinates)
+  std::int32_t playback_source = 0;  // 1: streams recorded frames
+  // Firmware 3.x: answers GoSDK's legacy probe with its 40-byte reply and nothing else.
+  bool legacy_firmware_3x = false;
 };
 
 // Switch on at any time; each applies from the next message on.
@@ -83,6 +110,8 @@ class MockGocator {
   std::uint16_t health_port() const;
 
   MockGocatorFaults& faults();
+  gocator::JobConfig& job();               // the live job; changes apply from the next frame
+  std::int64_t last_date_time() const;     // the value of the last Set Date/Time (0: none)
   void drop_connections();                 // closes every client connection now
   void send_garbage(std::size_t bytes);    // bytes that are no message, on every data connection
   void send_garbage_on_control(std::size_t bytes);
