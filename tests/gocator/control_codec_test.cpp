@@ -231,3 +231,141 @@ TEST(GocatorControlCodec, StatusAndCommandNames) {
   EXPECT_EQ(go::command_name(0x100D), "start");
   EXPECT_EQ(go::command_name(0x1234), "0x1234");
 }
+
+namespace {
+void le16(Bytes& b, std::uint16_t v) {
+  b.push_back(static_cast<std::uint8_t>(v));
+  b.push_back(static_cast<std::uint8_t>(v >> 8));
+}
+}  // namespace
+
+TEST(GocatorControlCodec, LegacyProbeIsGoSdksSixteenBytes) {
+  // GoControl_DetectProtocolVersion: size 16 (counting itself), u32 0, u16 0x1100, three u16 0.
+  EXPECT_EQ(go::encode_legacy_probe(), (Bytes{0x10, 0, 0, 0, 0, 0, 0, 0, 0x00, 0x11, 0, 0, 0, 0, 0, 0}));
+  // Firmware 3.x answers with 40 bytes (size 40, reserved, id u64, status s64, major u64, minor u64).
+  Bytes legacy;
+  le32(legacy, 40);
+  legacy.resize(40, 0);
+  EXPECT_TRUE(go::is_legacy_probe_reply(legacy));
+  // A later firmware refuses the unknown id 0 with an ordinary 10-byte reply.
+  EXPECT_FALSE(go::is_legacy_probe_reply(reply_frame(0, -998, {})));
+}
+
+TEST(GocatorControlCodec, NewCommandIdsAndLogIn) {
+  EXPECT_EQ(go::encode_command(go::CommandId::get_system_info_v2), (Bytes{0x06, 0, 0, 0, 0x10, 0x40}));
+  EXPECT_EQ(go::encode_command(go::CommandId::get_encoder), (Bytes{0x06, 0, 0, 0, 0x1C, 0x10}));
+  const auto login = go::encode_log_in(1, "secret");
+  ASSERT_EQ(login.size(), 6u + 4u + 64u);
+  EXPECT_EQ(login[0], 74);
+  EXPECT_EQ(login[4], 0x03);
+  EXPECT_EQ(login[5], 0x40);
+  EXPECT_EQ((Bytes{login.begin() + 6, login.begin() + 10}), (Bytes{1, 0, 0, 0}));
+  EXPECT_EQ(std::string(login.begin() + 10, login.begin() + 16), "secret");
+  EXPECT_EQ(login[16], 0);
+  const auto parsed = go::decode_log_in(std::span<const std::uint8_t>(login).subspan(6));
+  EXPECT_EQ(parsed.user, 1);
+  EXPECT_EQ(parsed.password, "secret");
+}
+
+// Get System Info V2 as GoControl_GetSensorInfoV2 and GoSensorInfo_ReadV2 read it.
+Bytes system_info_v2_fixture(std::uint16_t local_size, std::uint32_t buddies) {
+  Bytes p;
+  le16(p, local_size);
+  le32(p, 40123);                   // id (serial)
+  p.insert(p.end(), {192, 168, 1, 10});
+  text(p, "312340B-3R-R-01-T", 32);  // part number
+  p.insert(p.end(), {6, 1, 0, 30});  // firmware
+  le32(p, 1);                        // state: running
+  le32(p, 0);                        // role: main
+  if (local_size >= 116) {
+    text(p, "2340B", 32);
+    text(p, "Gocator 2340B", 32);
+  }
+  for (std::size_t i = p.size(); i < 2u + local_size; ++i) p.push_back(0xEE);  // a newer firmware's extra bytes
+  le32(p, 1);   // one remote sensor
+  le16(p, 64);  // of 64 bytes
+  for (int i = 0; i < 64; ++i) p.push_back(0xAA);
+  le32(p, buddies);
+  le16(p, 12);  // buddy entries of 12 bytes: id, state, 4 more
+  for (std::uint32_t i = 0; i < buddies; ++i) {
+    le32(p, 50000 + i);
+    le32(p, 0);
+    le32(p, 0xFFFFFFFF);
+  }
+  return p;
+}
+
+TEST(GocatorControlCodec, SystemInfoV2Reply) {
+  const auto info = go::decode_system_info_v2(system_info_v2_fixture(124, 1));
+  EXPECT_TRUE(info.v2);
+  EXPECT_EQ(info.serial_number, 40123u);
+  EXPECT_EQ(info.ip, (std::array<std::uint8_t, 4>{192, 168, 1, 10}));
+  EXPECT_EQ(info.part_number, "312340B-3R-R-01-T");
+  EXPECT_EQ(info.firmware_string(), "6.1.0.30");
+  EXPECT_EQ(info.state, 1);
+  EXPECT_EQ(info.model_number, "2340B");
+  EXPECT_EQ(info.model(), "2340B");
+  EXPECT_EQ(info.display_name, "Gocator 2340B");
+  EXPECT_EQ(info.remote_sensor_count, 1u);
+  EXPECT_EQ(info.buddy_count, 1u);
+  EXPECT_EQ(info.buddy_id, 50000);
+
+  // Early 5.3 firmware: 52 bytes, no names; the model comes from the part number.
+  const auto early = go::decode_system_info_v2(system_info_v2_fixture(52, 0));
+  EXPECT_EQ(early.model_number, "");
+  EXPECT_EQ(early.model(), "2340");
+  EXPECT_EQ(early.buddy_count, 0u);
+}
+
+TEST(GocatorControlCodec, SystemInfoV2Malformed) {
+  EXPECT_THROW(go::decode_system_info_v2(system_info_v2_fixture(40, 0)), go::DecodeError);  // below 52
+  auto cut = system_info_v2_fixture(116, 2);
+  cut.resize(cut.size() - 5);  // the last buddy entry cut short
+  EXPECT_THROW(go::decode_system_info_v2(cut), go::DecodeError);
+  auto huge = system_info_v2_fixture(116, 0);
+  huge[2 + 116] = 0xFF;  // remote count 0x...FF x 64 bytes runs past the end
+  EXPECT_THROW(go::decode_system_info_v2(huge), go::DecodeError);
+}
+
+TEST(GocatorControlCodec, StatesItemsTwelveToSeventeen) {
+  Bytes p;
+  le32(p, 17);
+  const std::uint32_t values[] = {0, 1, 0, 1, 0, 1, 100, 5, 0, 0, 0, /*12-17*/ 1, 2, 3, 1, 1, 7};
+  for (auto v : values) le32(p, v);
+  const auto s = go::decode_states(p);
+  EXPECT_EQ(s.login_type, 1);
+  EXPECT_TRUE(s.aligned());
+  EXPECT_TRUE(s.in_playback());
+  EXPECT_EQ(s.accelerator, 1u);
+  EXPECT_EQ(s.voltage, 2u);
+  EXPECT_EQ(s.cable_length, 3u);
+  EXPECT_EQ(s.quick_edit, 1u);
+  EXPECT_EQ(s.security, 1u);
+  EXPECT_EQ(s.branding, 7u);
+  EXPECT_FALSE(s.needs_log_in());  // logged in as admin
+
+  // 15 items: security (16) is not sent and stays 0, as GoControl_GetStates leaves it.
+  Bytes q;
+  le32(q, 15);
+  for (int i = 0; i < 15; ++i) le32(q, i < 11 ? 0u : 9u);
+  const auto t = go::decode_states(q);
+  EXPECT_EQ(t.quick_edit, 9u);
+  EXPECT_EQ(t.security, 0u);
+  // A count that promises item 16 but the reply ends first.
+  Bytes r;
+  le32(r, 16);
+  for (int i = 0; i < 15; ++i) le32(r, 0);
+  EXPECT_THROW(go::decode_states(r), go::DecodeError);
+}
+
+TEST(GocatorControlCodec, FileListAndEncoderReplies) {
+  Bytes p;
+  le32(p, 2);
+  text(p, "handeye.job", 64);
+  text(p, "_live.cfg", 64);
+  EXPECT_EQ(go::decode_file_list(p), (std::vector<std::string>{"handeye.job", "_live.cfg"}));
+  p.resize(p.size() - 1);
+  EXPECT_THROW(go::decode_file_list(p), go::DecodeError);
+  Bytes e{0xFE, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF};
+  EXPECT_EQ(go::decode_encoder(e), -2);
+}
