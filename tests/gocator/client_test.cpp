@@ -5,6 +5,7 @@
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/gocator/client.h"
+#include "handeye/gocator/data_codec.h"
 #include "handeye/mock/mock_gocator.h"
 
 #include <gtest/gtest.h>
@@ -469,4 +470,236 @@ TEST(GocatorClient, CloseFailsPendingWaitsAndStopsReconnecting) {
   rig.spin(100ms);
   EXPECT_EQ(rig.sensor->connections(), 1u);
   EXPECT_THROW(rig.run(rig.client->start()), handeye::NetworkError);
+}
+
+// --- the sensor's setup: job, security, firmware, alignment, playback ------------------------
+
+namespace {
+
+// connect() fails with SetupError whose message contains every one of `what`.
+void expect_setup_refusal(Rig& rig, std::initializer_list<const char*> what) {
+  try {
+    rig.run(rig.client->connect());
+    FAIL() << "connect succeeded";
+  } catch (const go::SetupError& e) {
+    for (const char* w : what) EXPECT_NE(std::string(e.what()).find(w), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(rig.client->state(), go::ConnectionState::fault);
+}
+
+mock::MockGocatorConfig with_job(const std::function<void(go::JobConfig&)>& change) {
+  mock::MockGocatorConfig mc;
+  go::JobConfig job;
+  job.version = 101;
+  job.scan_mode = 2;
+  job.ethernet_protocol = 0;
+  job.profile_outputs = {0};
+  job.trigger_source = 0;
+  job.frame_rate_hz = 200;
+  change(job);
+  mc.job = job;
+  return mc;
+}
+
+}  // namespace
+
+TEST(GocatorSetup, JobWithoutProfileOutputIsRefusedAtConnect) {
+  Rig rig(with_job([](go::JobConfig& j) { j.profile_outputs.clear(); }));
+  expect_setup_refusal(rig, {"live job", "select the Profile (Top) output in Output > Ethernet"});
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::read_file), 1u);
+}
+
+TEST(GocatorSetup, JobInSurfaceModeIsRefusedAtConnect) {
+  Rig rig(with_job([](go::JobConfig& j) { j.scan_mode = 3; }));
+  expect_setup_refusal(rig, {"scan mode is Surface (3): set Scan Mode to Profile"});
+}
+
+TEST(GocatorSetup, JobWithAnotherEthernetProtocolIsRefused) {
+  Rig rig(with_job([](go::JobConfig& j) { j.ethernet_protocol = 1; }));
+  expect_setup_refusal(rig, {"protocol is Modbus (1): set Output > Ethernet > Protocol to Gocator"});
+}
+
+TEST(GocatorSetup, JobTriggerMustSuitTheCaptureMode) {
+  Rig encoder(with_job([](go::JobConfig& j) { j.trigger_source = 1; }));
+  expect_setup_refusal(encoder, {"trigger source is Encoder (1): set Trigger > Source to Time"});
+  Rig software(with_job([](go::JobConfig& j) { j.trigger_source = 0; }),
+               [](go::ClientConfig& c) { c.trigger = go::TriggerMode::software; });
+  expect_setup_refusal(software, {"trigger source is Time (0): set Trigger > Source to Software"});
+}
+
+TEST(GocatorSetup, DataSetsWithoutProfilesEndTheCaptureNamingTheJobOutput) {
+  Rig rig;
+  rig.run(rig.client->connect());
+  rig.run(rig.client->start());
+  ASSERT_EQ(rig.run(rig.client->capture(1, 3000ms)).size(), 1u);
+  rig.sensor->job().profile_outputs.clear();  // someone changes the job: stamps only from now on
+  try {
+    rig.run(rig.client->capture(5, 60000ms));
+    FAIL() << "capture returned";
+  } catch (const go::SetupError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("data sets without profiles"), std::string::npos) << what;
+    EXPECT_NE(what.find("Ethernet output: protocol Gocator, Profiles 0"), std::string::npos) << what;
+    EXPECT_NE(what.find("select Profile scan mode and the Profile output"), std::string::npos) << what;
+  }
+  EXPECT_GE(rig.client->counters().data_sets_without_profiles, 1u);
+  EXPECT_EQ(rig.client->state(), go::ConnectionState::ready);  // the link is fine
+}
+
+TEST(GocatorSetup, SystemInfoV2FromProtocol101Point9AndTheOldCommandRefused) {
+  mock::MockGocatorConfig mc;
+  mc.protocol = {101, 9};
+  Rig rig(mc);
+  rig.sensor->faults().refuse[static_cast<std::uint16_t>(go::CommandId::get_system_info)] = -998;  // 6.x
+  rig.run(rig.client->connect());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info_v2), 1u);
+  EXPECT_EQ(rig.client->system_info().serial_number, 40123u);
+  EXPECT_TRUE(rig.client->system_info().v2);
+}
+
+TEST(GocatorSetup, SystemInfoFallsBackWhenV2IsRefused) {
+  Rig rig;
+  rig.sensor->faults().refuse[static_cast<std::uint16_t>(go::CommandId::get_system_info_v2)] = -998;
+  rig.run(rig.client->connect());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info_v2), 1u);
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info), 1u);
+  EXPECT_FALSE(rig.client->system_info().v2);
+  EXPECT_EQ(rig.client->system_info().model(), "2340");
+}
+
+TEST(GocatorSetup, ProtocolBelow101Point9UsesTheOldSystemInfo) {
+  mock::MockGocatorConfig mc;
+  mc.protocol = {101, 8};
+  Rig rig(mc);
+  rig.run(rig.client->connect());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info_v2), 0u);
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_system_info), 1u);
+}
+
+TEST(GocatorSetup, SecurityOnWithoutAUserIsRefusedClearly) {
+  mock::MockGocatorConfig mc;
+  mc.security = 1;
+  Rig rig(mc);
+  expect_setup_refusal(rig, {"security on", "nobody is logged in", "password"});
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::read_file), 0u);
+}
+
+TEST(GocatorSetup, SecurityOnLogsInWithTheConfiguredUser) {
+  mock::MockGocatorConfig mc;
+  mc.security = 1;
+  mc.admin_password = "cell-7";
+  Rig rig(mc, [](go::ClientConfig& c) {
+    c.login_user = 1;
+    c.login_password = "cell-7";
+  });
+  rig.run(rig.client->connect());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::log_in), 1u);
+  EXPECT_EQ(rig.client->last_states().login_type, 1);
+  EXPECT_EQ(rig.client->last_states().security, 1u);
+  EXPECT_EQ(rig.client->job().scan_mode, 2);  // the job could be read after logging in
+  rig.run(rig.client->start());
+  EXPECT_TRUE(rig.sensor->running());
+}
+
+TEST(GocatorSetup, SecurityOnWithAWrongPasswordIsRefused) {
+  mock::MockGocatorConfig mc;
+  mc.security = 1;
+  Rig rig(mc, [](go::ClientConfig& c) {
+    c.login_user = 1;
+    c.login_password = "wrong";
+  });
+  expect_setup_refusal(rig, {"log in as admin refused", "check the configured user and password"});
+}
+
+TEST(GocatorSetup, Firmware3xIsRefusedByName) {
+  mock::MockGocatorConfig mc;
+  mc.legacy_firmware_3x = true;
+  Rig rig(mc);
+  expect_setup_refusal(rig, {"firmware 3.x", "upgrade the sensor's firmware"});
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_protocol_version), 0u);
+}
+
+TEST(GocatorSetup, AlignedAndPlaybackAreWarnedAbout) {
+  mock::MockGocatorConfig mc;
+  mc.alignment_state = 1;
+  mc.playback_source = 1;
+  Rig rig(mc);
+  rig.run(rig.client->connect());
+  const auto w = rig.client->warnings();
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_NE(w[0].find("aligned"), std::string::npos);
+  EXPECT_NE(w[0].find("system coordinates"), std::string::npos);
+  EXPECT_NE(w[1].find("playback"), std::string::npos);
+  EXPECT_TRUE(rig.client->last_states().aligned());
+}
+
+// --- timeouts of the slow commands ------------------------------------------------------------
+
+TEST(GocatorTimeouts, DefaultsAreGoSdks) {
+  const go::ClientConfig c;
+  EXPECT_EQ(c.start_stop_timeout, 15000ms);
+  EXPECT_EQ(c.file_read_timeout, 15000ms);
+  EXPECT_EQ(c.file_write_timeout, 300000ms);
+  EXPECT_EQ(c.command_timeout, 3000ms);
+}
+
+TEST(GocatorTimeouts, StartHasItsOwnTimeoutLongerThanOtherCommands) {
+  mock::MockGocatorConfig mc;
+  mc.start_latency = 300ms;
+  Rig rig(mc, [](go::ClientConfig& c) {
+    c.command_timeout = 100ms;
+    c.start_stop_timeout = 5000ms;
+  });
+  rig.run(rig.client->connect());
+  rig.run(rig.client->start());
+  EXPECT_TRUE(rig.sensor->running());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_states), 1u);  // no re-read was needed
+}
+
+TEST(GocatorTimeouts, StartTimeoutRereadsTheStatesAndKeepsTheLink) {
+  mock::MockGocatorConfig mc;
+  mc.start_latency = 400ms;
+  Rig rig(mc, [](go::ClientConfig& c) { c.start_stop_timeout = 100ms; });
+  rig.run(rig.client->connect());
+  rig.run(rig.client->start());  // late, but the re-read states say running
+  EXPECT_TRUE(rig.sensor->running());
+  EXPECT_EQ(rig.sensor->commands(go::CommandId::get_states), 2u);
+  EXPECT_EQ(rig.client->state(), go::ConnectionState::ready);
+  EXPECT_EQ(rig.sensor->connections(), 1u);
+  EXPECT_TRUE(rig.run(rig.client->states()).running());  // the control stream is still in step
+  EXPECT_EQ(rig.run(rig.client->capture(2, 3000ms)).size(), 2u);
+}
+
+TEST(GocatorTimeouts, StartTimeoutOfAStartThatFailsSaysSoAndKeepsTheLink) {
+  mock::MockGocatorConfig mc;
+  mc.start_latency = 400ms;
+  Rig rig(mc, [](go::ClientConfig& c) { c.start_stop_timeout = 100ms; });
+  rig.run(rig.client->connect());
+  rig.sensor->faults().refuse[static_cast<std::uint16_t>(go::CommandId::start)] = -1000;
+  try {
+    rig.run(rig.client->start());
+    FAIL() << "start returned";
+  } catch (const handeye::TimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("the link stays up and the sensor reports state 0"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(rig.client->state(), go::ConnectionState::ready);
+  EXPECT_FALSE(rig.run(rig.client->states()).running());
+  EXPECT_EQ(rig.sensor->connections(), 1u);
+}
+
+// --- clocks -----------------------------------------------------------------------------------
+
+TEST(GocatorClock, GetTimestampCountsInTheUnitsOfTheStamps) {
+  mock::MockGocatorConfig mc;
+  mc.uptime_at_start = std::chrono::hours(1);  // 0.024 x 3600 s apart if the units differed
+  Rig rig(mc);
+  rig.run(rig.client->connect());
+  rig.run(rig.client->start());
+  const auto p = rig.run(rig.client->capture(1, 3000ms));
+  const auto now_ticks = rig.run(rig.client->time_stamp());
+  ASSERT_EQ(p.size(), 1u);
+  const auto now_us = go::stamp_ticks_to_us(now_ticks);
+  EXPECT_GE(now_us, p[0].timestamp_us);
+  EXPECT_LT(now_us - p[0].timestamp_us, 5'000'000u) << "stamp " << p[0].timestamp_us << " us, clock " << now_us << " us";
 }
