@@ -5,6 +5,11 @@ handeye_add_test(gocator_codec_test
 handeye_add_test(gocator_client_test
   SOURCES client_test.cpp
   LIBS handeye::gocator handeye::mock_gocator)
+# The mock driven with GoSDK's own connect/start/receive/stop sequence (raw sockets, the mock on
+# a thread).
+handeye_add_test(gocator_gosdk_sequence_test
+  SOURCES gosdk_sequence_test.cpp
+  LIBS handeye::gocator handeye::mock_gocator Threads::Threads)
 # `handeye profile` end to end: the subcommand's own source in a small binary (the same code as
 # the real `handeye`, without the rest of the daemon), run against the mock on a thread.
 add_executable(gocator_profile_cli profile_cli_main.cpp ${PROJECT_SOURCE_DIR}/daemon/cli/profile_command.cpp)
