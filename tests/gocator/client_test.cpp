@@ -181,7 +181,7 @@ TEST(GocatorClient, CaptureTakesOnlyProfilesAfterTheCall) {
 TEST(GocatorClient, SoftwareTriggerOneProfilePerTrigger) {
   mock::MockGocatorConfig mc;
   mc.software_trigger = true;
-  Rig rig(mc, [](go::ClientConfig& c) { c.trigger = go::TriggerMode::software; });  // the job's trigger
+  Rig rig(mc);
   rig.run(rig.client->connect());
   rig.run(rig.client->start());
   const auto profiles = rig.run(rig.client->capture(4, 3000ms, go::TriggerMode::software));
@@ -522,9 +522,21 @@ TEST(GocatorSetup, JobWithAnotherEthernetProtocolIsRefused) {
 TEST(GocatorSetup, JobTriggerMustSuitTheCaptureMode) {
   Rig encoder(with_job([](go::JobConfig& j) { j.trigger_source = 1; }));
   expect_setup_refusal(encoder, {"trigger source is Encoder (1): set Trigger > Source to Time"});
-  Rig software(with_job([](go::JobConfig& j) { j.trigger_source = 0; }),
-               [](go::ClientConfig& c) { c.trigger = go::TriggerMode::software; });
-  expect_setup_refusal(software, {"trigger source is Time (0): set Trigger > Source to Software"});
+  // A software-triggered job and a free-running capture would wait for frames that never come.
+  mock::MockGocatorConfig mc;
+  mc.software_trigger = true;
+  Rig software(mc);
+  software.run(software.client->connect());
+  software.run(software.client->start());
+  try {
+    software.run(software.client->capture(1, 60000ms, go::TriggerMode::free));
+    FAIL() << "capture returned";
+  } catch (const go::SetupError& e) {
+    EXPECT_NE(std::string(e.what()).find("trigger source is Software (3) but the capture is free running"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(software.run(software.client->capture(1, 3000ms, go::TriggerMode::software)).size(), 1u);
 }
 
 TEST(GocatorSetup, DataSetsWithoutProfilesEndTheCaptureNamingTheJobOutput) {

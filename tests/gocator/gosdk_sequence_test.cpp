@@ -366,7 +366,8 @@ TEST(GoSdkSequence, ConnectStartReceiveStopAsTheReceiveProfileSample) {
   }
   // The same file, read by handeye's job parser: what the driver checks.
   const auto job = go::parse_job_config(con.config);
-  EXPECT_TRUE(go::job_problems(job, go::TriggerMode::free).empty());
+  EXPECT_TRUE(go::job_problems(job).empty());
+  EXPECT_FALSE(go::trigger_mismatch(job, go::TriggerMode::free));
   EXPECT_EQ(job.frame_rate_hz, 200.0);  // the scene's rate
   // GoSensor_ReadTransform: root Transform version 100 (GO_SENSOR_TRANSFORM_SCHEMA_VERSION).
   EXPECT_TRUE(has(con.transform, "<Transform version=\"100\">"));

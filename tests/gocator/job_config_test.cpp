@@ -52,7 +52,7 @@ TEST(GocatorJobConfig, ParsesTheSettingsThatDecideWhatStreams) {
   EXPECT_EQ(job.ethernet_protocol, 0);
   EXPECT_EQ(job.profile_outputs, (std::vector<std::uint32_t>{0, 1}));
   EXPECT_TRUE(job.surface_outputs.empty());
-  EXPECT_TRUE(go::job_problems(job, go::TriggerMode::free).empty());
+  EXPECT_TRUE(go::job_problems(job).empty());
   EXPECT_EQ(go::describe_job_output(job), "Ethernet output: protocol Gocator, Profiles 0,1, Surfaces none; scan mode Profile");
 }
 
@@ -62,19 +62,24 @@ TEST(GocatorJobConfig, EachProblemSaysWhatToChange) {
   job.ethernet_protocol = 3;
   job.profile_outputs.clear();
   job.trigger_source = 1;
-  const auto problems = go::job_problems(job, go::TriggerMode::free);
+  const auto problems = go::job_problems(job);
   ASSERT_EQ(problems.size(), 4u);
   EXPECT_TRUE(mentions(problems, "scan mode is Surface (3): set Scan Mode to Profile"));
   EXPECT_TRUE(mentions(problems, "protocol is ASCII (3): set Output > Ethernet > Protocol to Gocator"));
   EXPECT_TRUE(mentions(problems, "select the Profile (Top) output"));
-  EXPECT_TRUE(mentions(problems, "trigger source is Encoder (1): set Trigger > Source to Time"));
+  EXPECT_TRUE(mentions(problems, "trigger source is Encoder (1): set Trigger > Source to Time (free running) or Software"));
 
   go::JobConfig software = go::parse_job_config(kProfileJob);
-  EXPECT_TRUE(mentions(go::job_problems(software, go::TriggerMode::software), "set Trigger > Source to Software"));
+  EXPECT_FALSE(go::trigger_mismatch(software, go::TriggerMode::free));
+  EXPECT_EQ(*go::trigger_mismatch(software, go::TriggerMode::software),
+            "the job's trigger source is Time (0) but the capture is software-triggered: set Trigger > Source to "
+            "Software in the job, or capture with the other trigger mode");
   software.trigger_source = 3;
-  EXPECT_TRUE(go::job_problems(software, go::TriggerMode::software).empty());
+  EXPECT_TRUE(go::job_problems(software).empty());
+  EXPECT_FALSE(go::trigger_mismatch(software, go::TriggerMode::software));
+  EXPECT_TRUE(go::trigger_mismatch(software, go::TriggerMode::free));
 
-  const auto empty = go::job_problems(go::JobConfig{}, go::TriggerMode::free);
+  const auto empty = go::job_problems(go::JobConfig{});
   EXPECT_TRUE(mentions(empty, "scan mode is not set"));
 }
 
@@ -104,7 +109,7 @@ TEST(GocatorJobConfig, SensorSideFilesReadBack) {
   EXPECT_EQ(back.trigger_source, 3);
   EXPECT_EQ(back.frame_rate_hz, 200.0);
   EXPECT_EQ(back.profile_outputs, (std::vector<std::uint32_t>{0}));
-  EXPECT_TRUE(go::job_problems(back, go::TriggerMode::software).empty());
+  EXPECT_TRUE(go::job_problems(back).empty());
   // The transformation file parses as XML with GoSDK's schema version 100 (GoSensor_ReadTransform).
   const auto tfm = go::encode_live_transform();
   EXPECT_NE(tfm.find("<Transform version=\"100\">"), std::string::npos);

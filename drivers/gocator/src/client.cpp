@@ -338,7 +338,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     } catch (const ProtocolError& e) {
       throw SetupError(std::string("gocator: the live job ") + kLiveConfigFile + " cannot be read: " + e.what());
     }
-    const auto problems = job_problems(job, config.trigger);
+    const auto problems = job_problems(job);
     if (!problems.empty()) {
       std::string why = "gocator: the sensor's live job cannot stream profiles to handeye: ";
       for (std::size_t i = 0; i < problems.size(); ++i) why += (i ? "; " : "") + problems[i];
@@ -786,6 +786,9 @@ awaitable<void> Client::write_file(const std::string& name, const std::vector<st
 awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::milliseconds timeout, TriggerMode mode) {
   auto impl = impl_;
   impl->require_session("capture");
+  if (impl->config.check_job) {
+    if (auto why = trigger_mismatch(impl->job, mode)) throw SetupError("gocator capture: " + *why);
+  }
   auto request = std::make_shared<CaptureRequest>();
   request->wanted = n;
   request->not_before_us = impl->sensor_time_now();

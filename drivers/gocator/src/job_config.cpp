@@ -296,7 +296,7 @@ std::string describe_job_output(const JobConfig& job) {
   return out;
 }
 
-std::vector<std::string> job_problems(const JobConfig& job, TriggerMode trigger) {
+std::vector<std::string> job_problems(const JobConfig& job) {
   std::vector<std::string> problems;
   auto with_value = [](const char* name, int v) { return std::string(name) + " (" + std::to_string(v) + ")"; };
   if (job.version && *job.version != kConfigSchemaVersion) {
@@ -318,15 +318,24 @@ std::vector<std::string> job_problems(const JobConfig& job, TriggerMode trigger)
     problems.push_back("no profile is selected for Ethernet output (Output/Ethernet/Profiles is empty): select the "
                        "Profile (Top) output in Output > Ethernet");
   }
-  const int wanted = static_cast<int>(trigger == TriggerMode::software ? TriggerSource::software : TriggerSource::time);
-  if (job.trigger_source != wanted) {
+  if (job.trigger_source != static_cast<int>(TriggerSource::time) &&
+      job.trigger_source != static_cast<int>(TriggerSource::software)) {
     problems.push_back(
         "trigger source is " +
         (job.trigger_source ? with_value(trigger_source_name(*job.trigger_source), *job.trigger_source) : "not set") +
-        ": set Trigger > Source to " + trigger_source_name(wanted) +
-        (trigger == TriggerMode::software ? " (handeye triggers each frame)" : " (handeye captures a free-running sensor)"));
+        ": set Trigger > Source to Time (free running) or Software (handeye triggers each frame)");
   }
   return problems;
+}
+
+std::optional<std::string> trigger_mismatch(const JobConfig& job, TriggerMode mode) {
+  if (!job.trigger_source) return std::nullopt;
+  const int wanted = static_cast<int>(mode == TriggerMode::software ? TriggerSource::software : TriggerSource::time);
+  if (*job.trigger_source == wanted) return std::nullopt;
+  return std::string("the job's trigger source is ") + trigger_source_name(*job.trigger_source) + " (" +
+         std::to_string(*job.trigger_source) + ") but the capture is " +
+         (mode == TriggerMode::software ? "software-triggered" : "free running") + ": set Trigger > Source to " +
+         trigger_source_name(wanted) + " in the job, or capture with the other trigger mode";
 }
 
 std::string encode_job_config(const JobConfig& job) {

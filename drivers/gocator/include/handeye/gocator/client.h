@@ -60,11 +60,10 @@ struct ClientConfig {
   std::size_t queue_capacity = 2048;         // profiles buffered for next_profile()
   std::uint8_t expected_protocol_major = kExpectedProtocolMajor;
   // At connect the live job (_live.cfg) is read and must be in Profile mode with the Gocator
-  // protocol, Profile selected for Ethernet output and the trigger source this mode needs (Time
-  // for free running, Software for software triggers); otherwise connect fails with SetupError
-  // saying what to change.
+  // protocol, Profile selected for Ethernet output and the Time or Software trigger; otherwise
+  // connect fails with SetupError saying what to change. capture() then refuses a trigger mode
+  // the job does not have (Time: free, Software: software).
   bool check_job = true;
-  TriggerMode trigger = TriggerMode::free;
   // With security on (state item 16) the client logs in as this user (1 admin, 2 technician;
   // 0: nobody, and such a sensor is refused).
   std::int32_t login_user = 0;

@@ -42,9 +42,12 @@ struct JobConfig {
 // a field that is not a number. Missing fields stay empty.
 JobConfig parse_job_config(std::string_view xml);
 
-// What makes the job unusable for profile capture with `trigger`, each with what to change
-// (empty: usable).
-std::vector<std::string> job_problems(const JobConfig& job, TriggerMode trigger);
+// What makes the job unusable for profile capture, each with what to change (empty: usable).
+// The trigger must be Time (free running) or Software; Encoder and Input never fire while the
+// robot holds a pose.
+std::vector<std::string> job_problems(const JobConfig& job);
+// Why the job's trigger does not suit a capture in `mode` (empty when it does, or is unknown).
+std::optional<std::string> trigger_mismatch(const JobConfig& job, TriggerMode mode);
 
 // "Ethernet output: protocol Gocator, Profiles none, Surfaces 0; scan mode Surface" (for errors).
 std::string describe_job_output(const JobConfig& job);
