@@ -6,3 +6,6 @@ handeye_add_fuzzer(gocator_data_fuzzer
 handeye_add_fuzzer(gocator_control_fuzzer
   SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/gocator_control_fuzzer.cpp
   LIBS handeye::gocator_codec)
+handeye_add_fuzzer(gocator_job_fuzzer
+  SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/gocator_job_fuzzer.cpp
+  LIBS handeye::gocator_codec)

@@ -29,6 +29,18 @@ void decode_payload(std::span<const std::uint8_t> payload) {
     if (file.size() > payload.size()) std::abort();
   } catch (const handeye::ProtocolError&) {}
   try { go::decode_loaded_job(payload); } catch (const handeye::ProtocolError&) {}
+  try {
+    const auto info = go::decode_system_info_v2(payload);
+    (void)info.model();
+  } catch (const handeye::ProtocolError&) {}
+  try {
+    const auto names = go::decode_file_list(payload);
+    if (names.size() * go::kFileNameSize > payload.size()) std::abort();
+  } catch (const handeye::ProtocolError&) {}
+  try { go::decode_encoder(payload); } catch (const handeye::ProtocolError&) {}
+  try { go::decode_file_name(payload); } catch (const handeye::ProtocolError&) {}
+  try { go::decode_log_in(payload); } catch (const handeye::ProtocolError&) {}
+  (void)go::is_legacy_probe_reply(payload);
 }
 
 }  // namespace
