@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cstdio>
 #include <map>
+#include <utility>
 #include <memory>
 
 namespace handeye::gocator {
@@ -338,52 +339,152 @@ std::optional<std::string> trigger_mismatch(const JobConfig& job, TriggerMode mo
          trigger_source_name(wanted) + " in the job, or capture with the other trigger mode";
 }
 
+// A Gocator 2340 live job in the structure GoSDK 6 reads at connect (GoSensor_ReadConfig:
+// GoSetup_ReadConfig with its filters, trigger, layout, alignment, device, surface generation and
+// part detection; GoTools_Read; GoOutput_Read with Ethernet, Serial, Analog, Digital0/1). Every
+// element GoSDK requires is here (checked by connecting GoSDK's own library to the mock); only
+// the settings of JobConfig carry live values, the rest are plausible defaults.
+constexpr std::string_view kLiveJobTemplate = R"(<?xml version="1.0" encoding="UTF-8"?>
+<Configuration version="@VERSION@">
+  <Setup>
+    <TemperatureSafetyEnabled used="0">0</TemperatureSafetyEnabled>
+    <ScanMode options="0,2,3">@SCAN@</ScanMode>
+    <UniformSpacingEnabled used="1" value="1">1</UniformSpacingEnabled>
+    <IntensityEnabled used="1" value="0">0</IntensityEnabled>
+    <OcclusionReductionEnabled used="1" value="1">1</OcclusionReductionEnabled>
+    <Filters>
+      <XGapFilling used="1"><Enabled>0</Enabled><Window min="0" max="100">1</Window></XGapFilling>
+      <YGapFilling used="0"><Enabled>0</Enabled><Window min="0" max="100">1</Window></YGapFilling>
+      <XMedian used="1"><Enabled>0</Enabled><Window min="0" max="100">1</Window></XMedian>
+      <YMedian used="0"><Enabled>0</Enabled><Window min="0" max="100">1</Window></YMedian>
+      <XSmoothing used="1"><Enabled>0</Enabled><Window min="0" max="100">1</Window></XSmoothing>
+      <YSmoothing used="0"><Enabled>0</Enabled><Window min="0" max="100">1</Window></YSmoothing>
+      <XDecimation used="1"><Enabled>0</Enabled><Window min="0" max="100">1</Window></XDecimation>
+      <YDecimation used="0"><Enabled>0</Enabled><Window min="0" max="100">1</Window></YDecimation>
+    </Filters>
+    <Trigger>
+      <Source options="0,1,2,3">@SOURCE@</Source>
+      <Units options="0,1">0</Units>
+      <FrameRate min="10" max="5000" maxSource="0">@RATE@</FrameRate>
+      <MaxFrameRateEnabled>0</MaxFrameRateEnabled>
+      <EncoderSpacing min="0.001" max="1000" minSource="0">1</EncoderSpacing>
+      <EncoderTriggerMode>0</EncoderTriggerMode>
+      <Delay min="0" max="1000000">0</Delay>
+      <GateEnabled used="0" value="0">0</GateEnabled>
+    </Trigger>
+    <Layout>
+      <XSpacingCount>1280</XSpacingCount>
+      <YSpacingCount>1</YSpacingCount>
+      <TransformedDataRegion><X>-97</X><Y>0</Y><Z>-105</Z><Width>194</Width><Length>0</Length><Height>210</Height></TransformedDataRegion>
+      <Grid><ColumnCount value="1">1</ColumnCount></Grid>
+      <Orientation>0</Orientation>
+      <MultiplexBuddyEnabled>0</MultiplexBuddyEnabled>
+      <MultiplexSingleEnabled>0</MultiplexSingleEnabled>
+      <MultiplexSingleDelay>0</MultiplexSingleDelay>
+      <MultiplexSingleExposureDuration>0</MultiplexSingleExposureDuration>
+      <MultiplexSinglePeriod min="0">0</MultiplexSinglePeriod>
+    </Layout>
+    <Alignment used="1">
+      <InputTriggerEnabled used="0" value="0">0</InputTriggerEnabled>
+      <Type options="0,1">0</Type>
+      <StationaryTarget options="0,1,2,3">0</StationaryTarget>
+      <MovingTarget options="1,2">1</MovingTarget>
+      <EncoderCalibrateEnabled>0</EncoderCalibrateEnabled>
+      <Disk><Diameter>50</Diameter><Height>10</Height></Disk>
+      <Bar><Width>50</Width><Height>10</Height><HoleCount>2</HoleCount><HoleDistance>25</HoleDistance><HoleDiameter>5</HoleDiameter></Bar>
+      <Plate><Height>10</Height><HoleCount>1</HoleCount><RefHoleDiameter>10</RefHoleDiameter><SecHoleDiameter>5</SecHoleDiameter></Plate>
+    </Alignment>
+    <Devices>
+      <Device role="0" index="0">
+        <ActiveArea>
+          <X min="-97" max="97">-97</X><Y min="0" max="0">0</Y><Z min="-105" max="105">-105</Z>
+          <Width min="1" max="194">194</Width><Length min="0" max="0">0</Length><Height min="1" max="210">210</Height>
+        </ActiveArea>
+        <TransformedDataRegion><X>-97</X><Y>0</Y><Z>-105</Z><Width>194</Width><Length>0</Length><Height>210</Height></TransformedDataRegion>
+        <FrontCamera><X>0</X><Y>0</Y><Width>1280</Width><Height>1024</Height></FrontCamera>
+        <BackCamera used="0"><X>0</X><Y>0</Y><Width>0</Width><Height>0</Height></BackCamera>
+        <ExposureMode options="0,1,2">0</ExposureMode>
+        <Exposure min="15" max="5000">250</Exposure>
+        <DynamicExposureMin>15</DynamicExposureMin>
+        <DynamicExposureMax>5000</DynamicExposureMax>
+        <ExposureSteps>250</ExposureSteps>
+        <IntensityStepIndex>0</IntensityStepIndex>
+        <XSubsampling options="1,2,4">1</XSubsampling>
+        <ZSubsampling options="1,2,4">1</ZSubsampling>
+        <SpacingInterval min="0.1517" max="10" used="1" value="0.1517">0.1517</SpacingInterval>
+        <SpacingIntervalType used="1">0</SpacingIntervalType>
+        <XSpacingCount>1280</XSpacingCount>
+        <YSpacingCount>1</YSpacingCount>
+        <Tracking><Enabled used="0">0</Enabled><SearchThreshold>10</SearchThreshold><Height min="0" max="210">20</Height></Tracking>
+      </Device>
+    </Devices>
+    <SurfaceGeneration>
+      <Type>0</Type>
+      <FixedLength><StartTrigger>0</StartTrigger><Length min="0.001" max="10000">100</Length></FixedLength>
+      <VariableLength><MaxLength min="0.001" max="10000">100</MaxLength></VariableLength>
+      <Rotational><Circumference min="0.001" max="10000">100</Circumference></Rotational>
+    </SurfaceGeneration>
+    <PartDetection>
+      <Enabled used="0" value="0">0</Enabled>
+      <Threshold min="-105" max="105">0</Threshold>
+      <ThresholdDirection>0</ThresholdDirection>
+      <GapWidth used="0" min="0" max="1000">1</GapWidth>
+      <GapLength used="0" min="0" max="1000">1</GapLength>
+      <PaddingWidth used="0" min="0" max="1000">0</PaddingWidth>
+      <PaddingLength used="0" min="0" max="1000">0</PaddingLength>
+      <MaxLength used="0" min="0" max="10000">10000</MaxLength>
+      <MinArea used="0" min="0" max="100000">1</MinArea>
+      <FrameOfReference used="0">0</FrameOfReference>
+      <EdgeFiltering used="0"><Enabled>0</Enabled><PreserveInteriorEnabled>0</PreserveInteriorEnabled>
+        <ElementLength min="0" max="100">1</ElementLength><ElementWidth min="0" max="100">1</ElementWidth></EdgeFiltering>
+    </PartDetection>
+  </Setup>
+  <Tools options=""/>
+  <Output>
+    <Ethernet>
+      <Protocol>@PROTOCOL@</Protocol>
+      <Videos options="0"></Videos>
+      <Ranges options=""></Ranges>
+      <Profiles options="0">@PROFILES@</Profiles>
+      <Surfaces options="0">@SURFACES@</Surfaces>
+      <ProfileIntensities options="0"></ProfileIntensities>
+      <Measurements options=""></Measurements>
+    </Ethernet>
+    <Serial used="1">
+      <Protocol options="0,1">0</Protocol>
+      <Measurements options=""></Measurements>
+      <Selcom><Rate options="115200">115200</Rate><Format options="0">0</Format><DataScaleMin>0</DataScaleMin><DataScaleMax>1</DataScaleMax></Selcom>
+      <Ascii><Delimiter>,</Delimiter><Terminator>%r%n</Terminator><InvalidValue>INVALID</InvalidValue><CustomDataFormat></CustomDataFormat><CustomFormatEnabled>0</CustomFormatEnabled></Ascii>
+    </Serial>
+    <Analog used="1">
+      <Measurement options=""></Measurement><Event>0</Event><ScheduleEnabled>0</ScheduleEnabled>
+      <CurrentMin min="4" max="20">4</CurrentMin><CurrentMax min="4" max="20">20</CurrentMax>
+      <CurrentInvalidEnabled>0</CurrentInvalidEnabled><CurrentInvalid min="4" max="20">4</CurrentInvalid>
+      <DataScaleMin>0</DataScaleMin><DataScaleMax>1</DataScaleMax><Delay>0</Delay><DelayDomain>0</DelayDomain>
+    </Analog>
+    <Digital0 used="1"><Measurements options=""></Measurements><Event>0</Event><SignalType>0</SignalType><ScheduleEnabled>0</ScheduleEnabled><PulseWidth min="1" max="1000000">5</PulseWidth><PassMode>0</PassMode><Delay>0</Delay><DelayDomain>0</DelayDomain></Digital0>
+    <Digital1 used="1"><Measurements options=""></Measurements><Event>0</Event><SignalType>0</SignalType><ScheduleEnabled>0</ScheduleEnabled><PulseWidth min="1" max="1000000">5</PulseWidth><PassMode>0</PassMode><Delay>0</Delay><DelayDomain>0</DelayDomain></Digital1>
+  </Output>
+</Configuration>
+)";
+
 std::string encode_job_config(const JobConfig& job) {
-  // The structure of a Gocator 2300 live job as GoSDK reads it (GoSetup_ReadConfig,
-  // GoOutput_Read, GoEthernet_Read); only the elements that matter here carry real values.
-  std::string x;
-  x += "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-  x += "<Configuration version=\"" + std::to_string(job.version.value_or(kConfigSchemaVersion)) + "\">\n";
-  x += "  <Setup>\n";
-  x += "    <TemperatureSafetyEnabled used=\"0\">0</TemperatureSafetyEnabled>\n";
-  x += "    <ScanMode options=\"0,2,3\">" + std::to_string(job.scan_mode.value_or(2)) + "</ScanMode>\n";
-  x += "    <UniformSpacingEnabled used=\"1\" value=\"1\">1</UniformSpacingEnabled>\n";
-  x += "    <IntensityEnabled used=\"1\" value=\"0\">0</IntensityEnabled>\n";
-  x += "    <OcclusionReductionEnabled used=\"1\" value=\"1\">1</OcclusionReductionEnabled>\n";
-  x += "    <Trigger>\n";
-  x += "      <Source options=\"0,1,2,3\">" + std::to_string(job.trigger_source.value_or(0)) + "</Source>\n";
-  x += "      <Units options=\"0,1\">0</Units>\n";
   char rate[32];
   std::snprintf(rate, sizeof rate, "%.6g", job.frame_rate_hz.value_or(200.0));
-  x += "      <FrameRate min=\"10\" max=\"5000\">" + std::string(rate) + "</FrameRate>\n";
-  x += "      <EncoderSpacing min=\"0.001\" max=\"1000\">1</EncoderSpacing>\n";
-  x += "      <Delay>0</Delay>\n";
-  x += "      <GateEnabled used=\"0\" value=\"0\">0</GateEnabled>\n";
-  x += "    </Trigger>\n";
-  x += "    <Devices>\n";
-  x += "      <Device role=\"0\">\n";
-  x += "        <XSpacingCount>1280</XSpacingCount>\n";
-  x += "        <FrontCamera><X>0</X><Y>0</Y><Width>1280</Width><Height>1024</Height></FrontCamera>\n";
-  x += "      </Device>\n";
-  x += "    </Devices>\n";
-  x += "  </Setup>\n";
-  x += "  <Tools options=\"\"/>\n";
-  x += "  <Output>\n";
-  x += "    <Ethernet>\n";
-  x += "      <Protocol>" + std::to_string(job.ethernet_protocol.value_or(0)) + "</Protocol>\n";
-  x += "      <Videos options=\"0\"></Videos>\n";
-  x += "      <Ranges options=\"\"></Ranges>\n";
-  x += "      <Profiles options=\"0\">" + csv(job.profile_outputs) + "</Profiles>\n";
-  x += "      <Surfaces options=\"0\">" + csv(job.surface_outputs) + "</Surfaces>\n";
-  x += "      <ProfileIntensities options=\"0\"></ProfileIntensities>\n";
-  x += "      <Measurements options=\"\"></Measurements>\n";
-  x += "    </Ethernet>\n";
-  x += "    <Serial/>\n";
-  x += "    <Analog/>\n";
-  x += "    <Digital0/>\n";
-  x += "    <Digital1/>\n";
-  x += "  </Output>\n";
-  x += "</Configuration>\n";
+  const std::pair<std::string_view, std::string> values[] = {
+      {"@VERSION@", std::to_string(job.version.value_or(kConfigSchemaVersion))},
+      {"@SCAN@", std::to_string(job.scan_mode.value_or(static_cast<int>(ScanMode::profile)))},
+      {"@SOURCE@", std::to_string(job.trigger_source.value_or(static_cast<int>(TriggerSource::time)))},
+      {"@RATE@", rate},
+      {"@PROTOCOL@", std::to_string(job.ethernet_protocol.value_or(static_cast<int>(EthernetProtocol::gocator)))},
+      {"@PROFILES@", csv(job.profile_outputs)},
+      {"@SURFACES@", csv(job.surface_outputs)},
+  };
+  std::string x(kLiveJobTemplate);
+  for (const auto& [key, value] : values) {
+    const auto at = x.find(key);
+    x.replace(at, key.size(), value);
+  }
   return x;
 }
 
