@@ -361,7 +361,13 @@ TEST(GoSdkSequence, ConnectStartReceiveStopAsTheReceiveProfileSample) {
                               "<UniformSpacingEnabled used=\"1\" value=\"1\">1<", "<IntensityEnabled",
                               "<OcclusionReductionEnabled", "<Source options=\"0,1,2,3\">0</Source>", "<FrameRate",
                               "<XSpacingCount>1280<", "<Output>", "<Ethernet>", "<Protocol>0</Protocol>",
-                              "<Profiles options=\"0\">0</Profiles>", "<Serial", "<Analog", "<Digital0", "<Digital1"}) {
+                              "<Profiles options=\"0\">0</Profiles>", "<Serial", "<Analog", "<Digital0", "<Digital1",
+                              // found missing by running GoSDK's own library against the mock:
+                              "<XGapFilling used=", "<Window min=", "<MaxFrameRateEnabled>", "<EncoderTriggerMode>",
+                              "<GateEnabled used=", "<Layout>", "<TransformedDataRegion>", "<Alignment used=",
+                              "<Device role=\"0\" index=\"0\">", "<ActiveArea>", "<ExposureSteps>", "<SpacingInterval ",
+                              "<Tracking>", "<SurfaceGeneration>", "<PartDetection>", "<Selcom>", "<CurrentInvalid ",
+                              "<PulseWidth "}) {
     EXPECT_TRUE(has(con.config, element)) << element;
   }
   // The same file, read by handeye's job parser: what the driver checks.
