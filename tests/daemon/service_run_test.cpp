@@ -11,6 +11,7 @@
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/post.hpp>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <spdlog/spdlog.h>
 
@@ -422,4 +423,100 @@ TEST_F(ServiceRun, MethodErrors) {
 }
 
 }  // namespace
+// Waits (bounded) until `done(status)` holds; the daemon's status is the event source here.
+bool wait_status(rpc::Client& c, const std::function<bool(const json&)>& done, std::chrono::seconds limit = 30s) {
+  const auto until = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < until) {
+    if (done(c.call("status"))) return true;
+    std::this_thread::sleep_for(10ms);
+  }
+  return false;
+}
+
+std::string held_by(const json& status) {
+  const auto& h = status["daemon"]["devices_held_by"];
+  return h.is_string() ? h.get<std::string>() : std::string();
+}
+
+TEST_F(ServiceRun, AReloadDuringACaptureKeepsTheSensorTheCaptureUses) {
+  // Before one owner held the devices, a reload that changed the sensor's settings destroyed the
+  // sensor a capture was still writing into (a use after free under ASan).
+  const fs::path cfg = dir / "reload.json";
+  std::ofstream(cfg) << to_json(config).dump();
+  start();
+  on_loop([&] {
+    service.reset();
+    ServiceOptions so;
+    so.use_activated_socket = false;
+    so.config_file = cfg;
+    service = std::make_unique<Service>(io, config, so);
+    service->start();
+    return 0;
+  });
+  rpc::Client c(config.daemon.socket_path);
+  ASSERT_TRUE(wait_status(c, [](const json& s) { return s["sensor"]["state"] == "ready"; }));
+  rpc::Client capturing(config.daemon.socket_path, 60s);
+  capturing.send_line(R"({"jsonrpc":"2.0","id":7,"method":"sensor.capture","params":{"count":200,"points":false}})");
+  ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("sensor.capture") != std::string::npos; }));
+  Config changed = config;
+  changed.sensor.keepalive_interval_ms = 1500;
+  std::ofstream(cfg) << to_json(changed, true).dump();
+  EXPECT_FALSE(on_loop([&] { return service->reload(); }).has_value());
+  // The capture ends on the sensor it started with, with every profile it asked for.
+  std::optional<json> reply;
+  while (!reply) {
+    auto m = capturing.next_message(60s);
+    ASSERT_TRUE(m.has_value()) << "no reply to the capture";
+    if (m->contains("id")) reply = *m;
+  }
+  ASSERT_TRUE(reply->contains("result")) << reply->dump();
+  EXPECT_EQ((*reply)["result"]["profiles"].size(), 200u);
+  // Then the new settings apply and the new sensor comes up.
+  EXPECT_EQ(c.call("config.get")["sensor"]["keepalive_interval_ms"], 1500);
+  EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty() && s["sensor"]["state"] == "ready"; }));
+}
+
+TEST_F(ServiceRun, ACalibrationStartDuringAManualMoveIsRefusedNamingTheMove) {
+  config.robot.allow_manual_motion = true;
+  start(2.0);  // a slow cell: the move lasts seconds
+  rpc::Client c(config.daemon.socket_path);
+  rpc::Client mover(config.daemon.socket_path, 60s);
+  mover.send_line(R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,150,430],"quaternion":[0,0,1,0],"speed_mm_s":20}})");
+  ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("manual move") != std::string::npos; }));
+  try {
+    c.call("calibration.start");
+    ADD_FAILURE() << "a run was started during a manual move";
+  } catch (const rpc::CallError& e) {
+    EXPECT_EQ(e.code(), -32000);
+    EXPECT_THAT(e.what(), testing::HasSubstr("calibration.start refused: a manual move by"));
+  }
+  try {
+    c.call("sensor.capture", {{"count", 1}});
+    ADD_FAILURE() << "a capture was started during a manual move";
+  } catch (const rpc::CallError& e) {
+    EXPECT_EQ(e.code(), -32000);
+  }
+  EXPECT_TRUE(c.call("runs.list")["runs"].empty());  // nothing was started, nothing half-recorded
+  std::optional<json> reply;
+  while (!reply) {
+    auto m = mover.next_message(60s);
+    ASSERT_TRUE(m.has_value()) << "no reply to the move";
+    if (m->contains("id")) reply = *m;
+  }
+  EXPECT_TRUE(reply->contains("result")) << reply->dump();
+  EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty(); }));
+}
+
+TEST_F(ServiceRun, TheSensorStopsAcquiringWhenNothingCaptures) {
+  config.sensor.idle_stop_ms = 200;
+  start();
+  rpc::Client c(config.daemon.socket_path);
+  EXPECT_EQ(c.call("sensor.capture", {{"count", 2}, {"points", false}})["profiles"].size(), 2u);
+  EXPECT_TRUE(on_loop([&] { return cell->sensor().running(); }));
+  ASSERT_TRUE(wait_status(c, [](const json& s) { return s["sensor"]["acquisition"] == "stopped"; }));
+  EXPECT_FALSE(on_loop([&] { return cell->sensor().running(); }));
+  // The next capture starts it again.
+  EXPECT_EQ(c.call("sensor.capture", {{"count", 1}, {"points", false}})["profiles"].size(), 1u);
+}
+
 }  // namespace handeye

@@ -2,6 +2,10 @@
 #include "handeye/devices/devices.h"
 #include "handeye/gocator/client.h"
 
+#include "handeye/io/logging.h"
+
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <spdlog/spdlog.h>
 
 namespace handeye::devices {
@@ -11,7 +15,9 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
  public:
   GocatorSensor(boost::asio::any_io_executor executor, const SensorConfig& config)
       : trigger_(config.trigger == "software" ? gocator::TriggerMode::software : gocator::TriggerMode::free),
-        client_(executor, client_config(config)) {}
+        idle_stop_(config.idle_stop_ms),
+        client_(executor, client_config(config)),
+        idle_timer_(executor) {}
   ~GocatorSensor() override { client_.close(); }
 
   void start() override {
@@ -25,7 +31,10 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     });
     client_.keep_connected();
   }
-  void close() override { client_.close(); }
+  void close() override {
+    idle_timer_.cancel();
+    client_.close();
+  }
 
   Status status() const override {
     const auto s = client_.status();
@@ -64,6 +73,8 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     if (h.internal_temperature_c) health["temperature_c"] = *h.internal_temperature_c;
     if (h.speed_hz) health["speed_hz"] = *h.speed_hz;
     j["health"] = health;
+    j["acquisition"] = acquisition_started_ ? "running" : "stopped";
+    j["warnings"] = client_.warnings();  // aligned (points in system coordinates), playback
     return j;
   }
 
@@ -84,12 +95,23 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
         s.publish();
       }
     } busy(*this);
+    idle_timer_.cancel();
+    ++captures_started_;
     if (!acquisition_started_) {
       const auto states = co_await client_.states();
       if (states.sensor_state != 1) co_await client_.start();  // 1: running
       acquisition_started_ = true;
     }
-    co_return co_await client_.capture(n, timeout, trigger_);
+    auto captured = client_.capture(n, timeout, trigger_);
+    std::vector<gocator::Profile> profiles;
+    try {
+      profiles = co_await std::move(captured);
+    } catch (...) {
+      arm_idle_stop();
+      throw;
+    }
+    arm_idle_stop();
+    co_return profiles;
   }
 
   void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
@@ -106,8 +128,33 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     g.keepalive_interval = std::chrono::milliseconds(c.keepalive_interval_ms);
     g.reconnect = backoff_policy(c.reconnect);
     g.queue_capacity = 0;  // the daemon captures (capture()); a queue nobody drains would only grow drops
+    g.login_user = c.login_user == "admin" ? 1 : c.login_user == "technician" ? 2 : 0;
+    g.login_password = c.login_password;
     return g;
   }
+  // Stops acquisition once no capture has started for idle_stop_ (a run's captures come every
+  // few seconds, so it stops after the run). Holds the sensor weakly while it waits.
+  void arm_idle_stop() {
+    if (idle_stop_.count() <= 0) return;
+    idle_timer_.expires_after(idle_stop_);
+    idle_timer_.async_wait([weak = weak_from_this(), started = captures_started_](const boost::system::error_code& ec) {
+      auto self = weak.lock();
+      if (ec || !self || self->capturing_ || self->captures_started_ != started || !self->acquisition_started_) return;
+      boost::asio::co_spawn(self->idle_timer_.get_executor(), stop_idle(self),
+                            logging::log_escaped_exception("the sensor's idle stop"));
+    });
+  }
+  static boost::asio::awaitable<void> stop_idle(std::shared_ptr<GocatorSensor> self) {
+    try {
+      co_await self->client_.stop();
+      self->acquisition_started_ = false;
+      spdlog::info("sensor: acquisition stopped after {} s without a capture", self->idle_stop_.count() / 1000.0);
+    } catch (const Error& e) {
+      // The link is gone or the sensor refused: a new connection reads the states again anyway.
+      spdlog::warn("sensor: stopping the idle acquisition failed: {}", e.what());
+    }
+  }
+
   void publish() {
     const Status now = status();
     if (now.state == last_.state && now.reason == last_.reason) return;
@@ -116,7 +163,10 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
   }
 
   gocator::TriggerMode trigger_;
+  std::chrono::milliseconds idle_stop_;
   gocator::Client client_;
+  boost::asio::steady_timer idle_timer_;
+  std::uint64_t captures_started_ = 0;
   bool acquisition_started_ = false;
   bool capturing_ = false;
   Status last_;

@@ -30,6 +30,9 @@ void read_sensor(JsonObjectReader r, SensorConfig& s) {
   r.read("keepalive_interval_ms", s.keepalive_interval_ms, 100, 600000);
   read_reconnect(r.object("reconnect"), s.reconnect);
   r.read_choice("trigger", s.trigger, {"free", "software"});
+  r.read_choice("login_user", s.login_user, {"none", "admin", "technician"});
+  r.read("login_password", s.login_password);
+  r.read("idle_stop_ms", s.idle_stop_ms, 0, 24 * 3600 * 1000);
   r.finish();
 }
 
@@ -120,7 +123,7 @@ Config load_config_file(const std::filesystem::path& file) {
   return parse_json_file(file, "configuration file", parse_config);
 }
 
-nlohmann::json to_json(const Config& c) {
+nlohmann::json to_json(const Config& c, bool with_secrets) {
   return {
       {"log_level", c.log_level},
       {"daemon",
@@ -137,7 +140,10 @@ nlohmann::json to_json(const Config& c) {
         {"command_timeout_ms", c.sensor.command_timeout_ms},
         {"keepalive_interval_ms", c.sensor.keepalive_interval_ms},
         {"reconnect", reconnect_json(c.sensor.reconnect)},
-        {"trigger", c.sensor.trigger}}},
+        {"trigger", c.sensor.trigger},
+        {"login_user", c.sensor.login_user},
+        {"login_password", with_secrets || c.sensor.login_password.empty() ? c.sensor.login_password : "(set)"},
+        {"idle_stop_ms", c.sensor.idle_stop_ms}}},
       {"robot",
        {{"host", c.robot.host},
         {"port", c.robot.port},

@@ -179,8 +179,8 @@ std::optional<std::string> ServiceCore::reload() {
     fresh.daemon.socket_path = config.daemon.socket_path;
     fresh.daemon.state_dir = config.daemon.state_dir;
   }
-  const auto old_json = to_json(config);
-  const auto new_json = to_json(fresh);
+  const auto old_json = to_json(config, true);
+  const auto new_json = to_json(fresh, true);
   const bool devices_changed = old_json["sensor"] != new_json["sensor"] || old_json["robot"] != new_json["robot"];
   config = std::move(fresh);
   if (const auto level = logging::parse_level(config.log_level)) spdlog::set_level(*level);

@@ -27,6 +27,13 @@ struct SensorConfig {
   int keepalive_interval_ms = 2000;
   ReconnectConfig reconnect;
   std::string trigger = "free";        // "free" (time/encoder) or "software"
+  // With the sensor's security on: log in as this user ("admin" or "technician"; "none": a
+  // sensor with security on is refused, naming these keys).
+  std::string login_user = "none";
+  std::string login_password;
+  // Acquisition is stopped when no capture has run for this long (the laser does not run all
+  // day between calibrations); 0 keeps it running.
+  int idle_stop_ms = 30000;
 };
 
 struct WorkspaceConfig {
@@ -91,7 +98,9 @@ struct Config {
 Config parse_config(const nlohmann::json& json);
 // Throws JsonError (with the file name as the path prefix for I/O and syntax errors).
 Config load_config_file(const std::filesystem::path& file);
-nlohmann::json to_json(const Config& config);
+// The configuration as JSON. The sensor's login password is given as "(set)" unless
+// `with_secrets` (for comparing two configurations, never for a client).
+nlohmann::json to_json(const Config& config, bool with_secrets = false);
 
 // The drivers' reconnect backoff from a device's `reconnect` section (factor and jitter keep the
 // driver defaults: the config exposes only the delays an operator tunes).
