@@ -179,15 +179,12 @@ TEST_F(ClientAgainstMock, TruePoseIsInterpolatedDuringAMove) {
   bool finished = false;
   asio::co_spawn(io, client->move(FlangePose{{460.0, 0.0, 400.0}, kDown}, MoveKind::linear, 200.0),
                  [&](std::exception_ptr, FlangePose) { finished = true; });
-  sleep(150ms);
-  EXPECT_TRUE(mock->moving());
-  const double x = mock->true_pose().position_mm[0];
-  EXPECT_GT(x, 410.0);
-  EXPECT_LT(x, 455.0);
+  ASSERT_TRUE(run_until([&] { return mock->moving() && mock->true_pose().position_mm[0] > 410.0; }, 3000ms));
+  EXPECT_LT(mock->true_pose().position_mm[0], 455.0);
   const auto during = run(client->pose());  // POSE is answered during a motion
   EXPECT_GT(during.position_mm[0], 400.0);
   ASSERT_TRUE(run_until([&] { return finished; }, 3000ms));
-  EXPECT_NEAR(mock->true_pose().position_mm[0], 460.0, 1e-9);
+  EXPECT_NEAR(mock->true_pose().position_mm[0], 460.0, 1e-4);  // float32 at 460 mm: 3e-5
 }
 
 TEST_F(ClientAgainstMock, TargetsOutsideTheLimitsAreRefusedBeforeSending) {
@@ -273,22 +270,93 @@ TEST_F(ClientAgainstMock, NeverReplyingControllerTimesOutAndTheConnectionCloses)
   EXPECT_THROW(run(client->ping()), NetworkError);  // no silent reuse of a dead connection
 }
 
-TEST_F(ClientAgainstMock, MoveTimeoutFollowsDistanceAndSpeedAndStopsTheRobot) {
+// The module gives up on a move after twice its planned time plus its slack (HELLO says how
+// much) and answers ERR 6; the client waits request_timeout longer, so it hears that answer
+// instead of timing out and dropping the link.
+TEST_F(ClientAgainstMock, ModuleGivesUpOnASlowMoveBeforeTheClientDoes) {
   MockAbbOptions o;
-  o.time_scale = 0.05;  // a controller 20 times slower than promised
+  o.time_scale = 0.05;     // a robot 20 times slower than planned
+  o.move_slack = 500ms;    // more than the client's request timeout
   start_mock(o);
   ClientOptions co = options();
   co.request_timeout = 300ms;
   auto client = connected_client(co);
-  // 10 mm at 100 mm/s: 0.1 s promised, timeout 0.3 + 2 x 0.1 s; the mock needs 2 s.
-  const auto start = std::chrono::steady_clock::now();
-  EXPECT_THROW(run(client->move(FlangePose{{410.0, 0.0, 400.0}, kDown}, MoveKind::linear, 100.0)), TimeoutError);
-  const auto elapsed = std::chrono::steady_clock::now() - start;
-  EXPECT_GT(elapsed, 450ms);
-  EXPECT_LT(elapsed, 1500ms);
-  ASSERT_TRUE(run_until([&] { return !mock->moving(); }, 1000ms));
+  EXPECT_DOUBLE_EQ(client->server().move_slack_s, 0.5);
+  // 10 mm at 100 mm/s: 0.1 s planned; the module gives up at 2 x 0.1 + 0.5 s, the client at 1.0 s.
+  try {
+    run(client->move(FlangePose{{410.0, 0.0, 400.0}, kDown}, MoveKind::linear, 100.0));
+    FAIL() << "the move did not fail";
+  } catch (const TimeoutError& e) {
+    FAIL() << "the client gave up first: " << e.what();
+  } catch (const CommandError& e) {
+    EXPECT_EQ(e.code(), static_cast<int>(ErrorCode::motion));
+    EXPECT_THAT(e.what(), testing::HasSubstr("not in position in time"));
+  }
+  EXPECT_FALSE(mock->moving());
   EXPECT_TRUE(mock->stopped());
+  EXPECT_EQ(mock->stop_reason(), "not in position in time");
   EXPECT_LT(mock->true_pose().position_mm[0], 410.0);
+  EXPECT_EQ(client->state(), ClientState::ready);  // a refused move is not a lost link
+  EXPECT_EQ(mock->sessions(), 1u);
+}
+
+TEST(MoveDeadline, LiesRequestTimeoutBeyondTheModulesOwnLimit) {
+  handeye::abb::protocol::HelloInfo server;
+  server.orientation_speed_deg_s = 60.0;
+  server.move_slack_s = 10.0;
+  // 100 mm at 50 mm/s (2 s) against 30 deg at 60 deg/s (0.5 s): 2 x 2 s + 10 s + 5 s.
+  EXPECT_EQ(handeye::abb::move_deadline(server, 100.0, 30.0, 50.0, 5s), 19s);
+  // A pure reorientation: 2 x 1 s + 10 s + 5 s.
+  EXPECT_EQ(handeye::abb::move_deadline(server, 0.0, 60.0, 50.0, 5s), 17s);
+}
+
+TEST_F(ClientAgainstMock, MotionErrorEndsTheMoveWithErr6AndTheSessionGoesOn) {
+  MockAbbOptions o;
+  o.time_scale = 2.0;
+  start_mock(o);
+  auto client = connected_client();
+  MockAbbFaults faults;
+  faults.motion_error_mid_move = true;
+  mock->set_faults(faults);
+  try {
+    run(client->move(FlangePose{{480.0, 0.0, 400.0}, kDown}, MoveKind::linear, 100.0));
+    FAIL() << "the move did not fail";
+  } catch (const CommandError& e) {
+    EXPECT_EQ(e.code(), static_cast<int>(ErrorCode::motion));
+    EXPECT_THAT(e.what(), testing::HasSubstr("ERR 6 motion error: collision stop"));
+  }
+  EXPECT_TRUE(mock->stopped());
+  EXPECT_EQ(mock->stop_reason(), "motion error: collision stop");
+  const double x = mock->true_pose().position_mm[0];
+  EXPECT_GT(x, 420.0);  // stopped about halfway
+  EXPECT_LT(x, 460.0);
+  EXPECT_EQ(client->state(), ClientState::ready);
+  mock->set_faults({});
+  run(client->move(FlangePose{{405.0, 0.0, 400.0}, kDown}, MoveKind::linear, 250.0));
+  EXPECT_EQ(mock->moves_completed(), 1u);
+  EXPECT_EQ(mock->sessions(), 1u);  // one connection throughout
+  EXPECT_EQ(client->disconnects(), 0u);
+}
+
+TEST_F(ClientAgainstMock, OnlyAllowedClientAddressesAreServed) {
+  MockAbbOptions o;
+  o.allowed_clients = {"192.0.2.7"};  // not this machine's loopback address
+  start_mock(o);
+  Client client(io.get_executor(), options());
+  EXPECT_THROW(run(client.connect()), NetworkError);
+  EXPECT_EQ(mock->rejected_clients(), 1u);
+  EXPECT_EQ(mock->sessions(), 0u);
+  EXPECT_EQ(mock->requests(), 0u);
+}
+
+TEST_F(ClientAgainstMock, HelloReportsTheToolLoadTheModuleMovesWith) {
+  MockAbbOptions o;
+  o.tool_mass_kg = 1.62;
+  start_mock(o);
+  auto client = connected_client();
+  ASSERT_TRUE(client->server().tool_mass_kg.has_value());
+  EXPECT_DOUBLE_EQ(*client->server().tool_mass_kg, 1.62);
+  EXPECT_DOUBLE_EQ(client->server().move_slack_s, 10.0);  // the module's MOVE_SLACK
 }
 
 TEST_F(ClientAgainstMock, SplitRepliesAreReassembled) {
@@ -315,7 +383,7 @@ TEST_F(ClientAgainstMock, MergedRepliesAreSeparated) {
   FlangePose during{};
   asio::co_spawn(io, client->move(FlangePose{{405.0, 0.0, 400.0}, kDown}, MoveKind::linear, 250.0),
                  [&](std::exception_ptr e, FlangePose) { done += e ? 100 : 1; });
-  sleep(30ms);
+  ASSERT_TRUE(run_until([&] { return mock->moves_started() == 1; }, 3000ms));
   asio::co_spawn(io, client->pose(), [&](std::exception_ptr e, FlangePose p) {
     during = p;
     done += e ? 100 : 1;
@@ -359,8 +427,7 @@ TEST_F(ClientAgainstMock, ClientGoingAwayMidMoveStopsTheRobot) {
                    failure = e;
                    finished = true;
                  });
-  sleep(200ms);
-  ASSERT_TRUE(mock->moving());
+  ASSERT_TRUE(run_until([&] { return mock->moving() && mock->true_pose().position_mm[0] > 401.0; }, 3000ms));
   client->close();
   ASSERT_TRUE(run_until([&] { return finished && !mock->moving(); }, 1000ms));
   EXPECT_TRUE(failure != nullptr);
@@ -385,7 +452,7 @@ TEST_F(ClientAgainstMock, StopEndsTheMoveWithAMotionError) {
                    } catch (...) {
                    }
                  });
-  sleep(150ms);
+  ASSERT_TRUE(run_until([&] { return mock->moving(); }, 3000ms));
   EXPECT_EQ(client->state(), ClientState::busy);
   run(client->stop());
   ASSERT_TRUE(run_until([&] { return move_code >= 0; }, 1000ms));
@@ -406,7 +473,7 @@ TEST_F(ClientAgainstMock, OneCommandAtATime) {
   bool finished = false;
   asio::co_spawn(io, client->move(FlangePose{{440.0, 0.0, 400.0}, kDown}, MoveKind::linear, 100.0),
                  [&](std::exception_ptr, FlangePose) { finished = true; });
-  sleep(50ms);
+  ASSERT_TRUE(run_until([&] { return mock->moving(); }, 3000ms));
   EXPECT_EQ(code_of([&] { run(client->reachable(FlangePose{{420.0, 0.0, 400.0}, kDown})); }),
             static_cast<int>(ErrorCode::busy));
   EXPECT_EQ(code_of([&] { run(client->move(FlangePose{{420.0, 0.0, 400.0}, kDown}, MoveKind::linear, 10.0)); }),

@@ -13,6 +13,7 @@
 #include <boost/asio/write.hpp>
 
 #include <gmock/gmock.h>
+#include <functional>
 #include <gtest/gtest.h>
 
 namespace asio = boost::asio;
@@ -22,12 +23,40 @@ using testing::StartsWith;
 
 namespace {
 
+asio::awaitable<void> sleep_for(std::chrono::milliseconds d) {
+  asio::steady_timer t(co_await asio::this_coro::executor);
+  t.expires_after(d);
+  co_await t.async_wait(asio::use_awaitable);
+}
+
+// Runs the io_context (the mock) for a while.
+void run_for(asio::io_context& io, std::chrono::milliseconds d) { handeye::run_blocking(io, sleep_for(d)); }
+
+// Runs the io_context until `done`, at most `guard` (a guard against a hang, not a time bound).
+bool run_until(asio::io_context& io, const std::function<bool()>& done, std::chrono::milliseconds guard = 5000ms) {
+  const auto end = std::chrono::steady_clock::now() + guard;
+  while (!done() && std::chrono::steady_clock::now() < end) run_for(io, 1ms);
+  return done();
+}
+
 class RawSession {
  public:
   RawSession(asio::io_context& io, std::uint16_t port) : io_(io), socket_(io) {
     socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
   }
   void send(const std::string& bytes) { asio::write(socket_, asio::buffer(bytes)); }
+  // Bytes the mock sent that nobody read yet; a closed connection counts as such bytes.
+  bool anything_arrived() {
+    if (!lines_.empty()) return true;
+    socket_.non_blocking(true);
+    char byte;
+    boost::system::error_code ec;
+    const auto n = socket_.receive(asio::buffer(&byte, 1), tcp::socket::message_peek, ec);
+    socket_.non_blocking(false);
+    return n > 0 || (ec && ec != asio::error::would_block);
+  }
+  void close() { socket_.close(); }
+  tcp::socket& socket() { return socket_; }
   // The next line from the mock (the io_context runs the mock meanwhile).
   std::string line() {
     return handeye::run_blocking(io_, read_line());
@@ -65,7 +94,7 @@ TEST(MockWire, AnswersMergedAndSplitRequests) {
   s.send("1 POSE\n");
   EXPECT_EQ(s.line(), "1 ERR 1 bad request: hello first");
   s.send("2 HELLO 1\n3 PING\n");
-  EXPECT_EQ(s.line(), "2 OK HANDEYE 1 250.0 60.0");
+  EXPECT_EQ(s.line(), "2 OK HANDEYE 1 250.0 60.0 10.0 1.500");
   EXPECT_EQ(s.line(), "3 OK");
   s.send("4 PI");
   s.send("NG\r\n");
@@ -116,4 +145,119 @@ TEST(MockWire, TargetAndMoveFollowTheDocument) {
   EXPECT_EQ(s.line(), "13 ERR 5 speed limit");
   EXPECT_EQ(s.line(), "14 OK 80");
   EXPECT_THAT(s.line(), StartsWith("15 OK "));
+}
+
+// One framing rule (docs/robot-protocol.md section 1) in module, codec and mock.
+TEST(MockWire, FramingRuleOfTheDocument) {
+  asio::io_context io;
+  handeye::mock::MockAbbController mock(io.get_executor());
+  RawSession s(io, mock.port());
+  s.send("1 HELLO 1.0\n");
+  EXPECT_EQ(s.line(), "1 ERR 1 bad request: bad number 1");  // the version is digits, like an id
+  s.send("1 HELLO 1\n");
+  s.line();
+  s.send("     \n2 PING\n");  // a line of spaces: no request, no reply
+  EXPECT_EQ(s.line(), "2 OK");
+  s.send("1.0 PING\n");
+  EXPECT_EQ(s.line(), "0 ERR 1 bad request: bad id");
+  const std::string ping79 = "3 PING" + std::string(79 - 6, ' ');
+  s.send(ping79 + "\r\n");  // 79 characters and CR LF: the longest line
+  EXPECT_EQ(s.line(), "3 OK");
+  s.send(ping79 + " \n4 PING\n");  // 80 characters
+  EXPECT_EQ(s.line(), "0 ERR 1 bad request: line too long");
+  EXPECT_EQ(s.line(), "4 OK");
+  s.send("5 PI\tNG\n6 P\xc9NG\n");
+  EXPECT_EQ(s.line(), "0 ERR 1 bad request: bad bytes");  // a control byte
+  EXPECT_EQ(s.line(), "0 ERR 1 bad request: bad bytes");  // a byte >= 0x80
+  s.send("7 TARGET 1 2 3 4 5 6 7 8 9\n");
+  EXPECT_EQ(s.line(), "7 ERR 1 bad request: too many arguments");  // the module keeps 8
+}
+
+// Where the module computes in num, so does the mock: 600.00001 is 600, inside the box.
+TEST(MockWire, TargetNumbersAreFloat32) {
+  asio::io_context io;
+  handeye::mock::MockAbbController mock(io.get_executor());
+  RawSession s(io, mock.port());
+  s.send("1 HELLO 1\n2 TARGET 600.00001 0 500 1 0 0 0\n3 TARGET 600.0001 0 500 1 0 0 0\n");
+  s.line();
+  EXPECT_EQ(s.line(), "2 OK");
+  EXPECT_EQ(s.line(), "3 ERR 4 outside workspace");
+}
+
+// Replies leave late (up to reply_lag_max) but in the order of the requests.
+TEST(MockWire, RepliesLagButKeepTheirOrder) {
+  asio::io_context io;
+  handeye::mock::MockAbbOptions options;
+  options.reply_lag_max = 200ms;
+  handeye::mock::MockAbbController mock(io.get_executor(), options);
+  RawSession s(io, mock.port());
+  std::string burst = "1 HELLO 1\n";
+  for (int id = 2; id <= 12; ++id) burst += std::to_string(id) + " PING\n";
+  s.send(burst);
+  ASSERT_TRUE(run_until(io, [&] { return mock.requests() == 12; }));
+  EXPECT_FALSE(s.anything_arrived());  // handled, not yet answered
+  EXPECT_THAT(s.line(), StartsWith("1 OK HANDEYE"));
+  for (int id = 2; id <= 12; ++id) EXPECT_EQ(s.line(), std::to_string(id) + " OK");
+}
+
+// WaitRob \InPos: while the axes settle nothing is read; the MOVE's reply comes first.
+TEST(MockWire, QuietWhileTheAxesSettle) {
+  asio::io_context io;
+  handeye::mock::MockAbbOptions options;
+  options.reply_lag_max = 0ms;
+  options.settle_time = 500ms;
+  handeye::mock::MockAbbController mock(io.get_executor(), options);
+  RawSession s(io, mock.port());
+  s.send("1 HELLO 1\n2 TARGET 380 0 630 0.707107 0 0.707107 0\n3 MOVE L 250\n");
+  s.line();
+  EXPECT_EQ(s.line(), "2 OK");
+  ASSERT_TRUE(run_until(io, [&] { return mock.settling(); }));
+  s.send("4 PING\n");
+  run_until(io, [&] { return !mock.settling(); });
+  EXPECT_EQ(s.line(), "3 + 380.000 0.000 630.000 0 0 0 0");
+  EXPECT_THAT(s.line(), StartsWith("3 OK "));
+  EXPECT_EQ(s.line(), "4 OK");  // read only after the move's reply
+}
+
+// One client at a time: a second connection waits in the listen queue, unanswered, until the
+// first one is gone; then it is served.
+TEST(MockWire, SecondClientWaitsInTheListenQueue) {
+  asio::io_context io;
+  handeye::mock::MockAbbOptions options;
+  options.reply_lag_max = 0ms;
+  handeye::mock::MockAbbController mock(io.get_executor(), options);
+  RawSession first(io, mock.port());
+  first.send("1 HELLO 1\n");
+  EXPECT_THAT(first.line(), StartsWith("1 OK HANDEYE"));
+  RawSession second(io, mock.port());  // the kernel completes the handshake
+  second.send("1 HELLO 1\n");
+  first.send("2 PING\n");
+  EXPECT_EQ(first.line(), "2 OK");
+  EXPECT_FALSE(second.anything_arrived());  // neither answered nor closed
+  EXPECT_EQ(mock.sessions(), 1u);
+  first.close();
+  EXPECT_THAT(second.line(), StartsWith("1 OK HANDEYE"));
+  EXPECT_EQ(mock.sessions(), 2u);
+  EXPECT_EQ(mock.rejected_clients(), 0u);
+}
+
+// The silence clock restarts on a complete line only: bytes trickling in without an LF do not
+// keep a session alive.
+TEST(MockWire, HeartbeatRestartsOnlyOnACompleteLine) {
+  asio::io_context io;
+  handeye::mock::MockAbbOptions options;
+  options.heartbeat_timeout = 300ms;
+  handeye::mock::MockAbbController mock(io.get_executor(), options);
+  RawSession s(io, mock.port());
+  s.send("1 HELLO 1\n");
+  s.line();
+  s.send("2 PI");
+  int trickled = 0;
+  for (; trickled < 40 && mock.client_connected(); ++trickled) {
+    run_for(io, 50ms);
+    boost::system::error_code ec;
+    asio::write(s.socket(), asio::buffer(std::string(" ")), ec);
+  }
+  EXPECT_FALSE(mock.client_connected());
+  EXPECT_LT(trickled, 40);
 }

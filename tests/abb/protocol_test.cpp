@@ -160,12 +160,52 @@ TEST(Replies, ServerRepliesFitAndRoundTrip) {
   const auto j = proto::decode_joints(proto::parse_reply_line(joints.substr(0, joints.size() - 1)));
   EXPECT_DOUBLE_EQ(j[5], -400.0);
 
-  const auto hello = proto::hello_reply(1, 250.0, 60.0);
-  EXPECT_EQ(hello, "1 OK HANDEYE 1 250.0 60.0\n");
-  const auto info = proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0"));
+  const auto hello = proto::hello_reply(1, 250.0, 60.0, 10.0, 1.5);
+  EXPECT_EQ(hello, "1 OK HANDEYE 1 250.0 60.0 10.0 1.500\n");
+  const auto info = proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 4.5 1.250"));
   EXPECT_EQ(info.name, "HANDEYE");
   EXPECT_EQ(info.version, 1);
   EXPECT_DOUBLE_EQ(info.orientation_speed_deg_s, 60.0);
+  EXPECT_DOUBLE_EQ(info.move_slack_s, 4.5);
+  EXPECT_EQ(info.tool_mass_kg, 1.25);
+  // A server without the appended fields: the module's former slack, no load known.
+  const auto old = proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0"));
+  EXPECT_DOUBLE_EQ(old.move_slack_s, proto::kDefaultMoveSlackS);
+  EXPECT_FALSE(old.tool_mass_kg.has_value());
+  EXPECT_THROW(proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 -1 1.5")), handeye::ProtocolError);
+  EXPECT_THROW(proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 10 0")), handeye::ProtocolError);
+}
+
+// The framing rule of docs/robot-protocol.md section 1, which the module and the mock follow too.
+TEST(Framing, OneRuleForIdsLengthBytesAndBlankLines) {
+  EXPECT_EQ(proto::parse_id("7"), 7);
+  EXPECT_EQ(proto::parse_id("0042"), 42);
+  EXPECT_EQ(proto::parse_id("9999"), 9999);
+  for (const char* bad : {"1.0", "+1", "-1", "1E0", "10000", "", " 1", "0x1"}) EXPECT_FALSE(proto::parse_id(bad)) << bad;
+  std::string error;
+  EXPECT_FALSE(proto::parse_request("1.0 PING", &error));
+  EXPECT_EQ(error, "bad id");
+  EXPECT_FALSE(proto::parse_request("0 PING", &error));
+  EXPECT_EQ(error, "bad id");
+  EXPECT_FALSE(proto::parse_request("     ", &error));
+  EXPECT_EQ(error, "empty line");  // a line of spaces is no request: no reply
+  EXPECT_THROW(proto::parse_reply_line("1.0 OK"), handeye::ProtocolError);
+
+  proto::LineFramer framer;
+  std::vector<proto::LineFramer::Line> lines;
+  const std::string longest(proto::kMaxLineBytes - 1, 'a');
+  framer.feed(longest + "\n" + longest + "\r\n" + longest + "a\n", lines);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0].text, longest);  // 79 characters + LF: 80 bytes
+  EXPECT_EQ(lines[1].text, longest);  // a CR before the LF does not count
+  EXPECT_TRUE(lines[2].too_long);     // 80 characters
+  lines.clear();
+  framer.feed("1 PI\x01NG\n1 P\xc3\xa9\n1 P\rING\n1 PING\n", lines);
+  ASSERT_EQ(lines.size(), 4u);
+  EXPECT_TRUE(lines[0].bad_bytes);  // a control byte
+  EXPECT_TRUE(lines[1].bad_bytes);  // bytes >= 0x80
+  EXPECT_TRUE(lines[2].bad_bytes);  // a CR not just before the LF
+  EXPECT_FALSE(lines[3].bad_bytes);
 }
 
 TEST(Replies, ErrorLinesCarryCodeAndText) {

@@ -425,6 +425,17 @@ FlangePose checked_target(const FlangePose& target, const MotionLimits& limits) 
 
 }  // namespace
 
+Clock::duration move_deadline(const protocol::HelloInfo& server, double distance_mm, double angle_deg,
+                              double speed_mm_s, Clock::duration request_timeout) {
+  // The module's own limit is 2 x max(distance / v, angle / VORI) + SLACK (a MoveJ's TCP path is
+  // longer than the straight line, hence the factor 2); the client waits request_timeout beyond
+  // it, so that the module's "not in position in time" arrives before the client gives up.
+  const double seconds =
+      std::max(distance_mm / speed_mm_s, angle_deg / std::max(1.0, server.orientation_speed_deg_s));
+  return request_timeout + std::chrono::duration_cast<Clock::duration>(
+                               std::chrono::duration<double>(2.0 * seconds + server.move_slack_s));
+}
+
 Client::Client(boost::asio::any_io_executor executor, ClientOptions options)
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(options))) {}
 
@@ -502,13 +513,8 @@ asio::awaitable<RobotPose> Client::move_with_configuration(FlangePose target, Mo
   const auto here = co_await Impl::request(self, protocol::pose_request, timeout, "POSE");
   const FlangePose start = protocol::decode_pose(here.data, here.final_line).flange;
   co_await Impl::request(self, [&pose](int id) { return protocol::target_request(id, pose); }, timeout, "TARGET");
-  // The controller's own time is max(distance / v, angle / v_ori); a MoveJ's TCP path is longer
-  // than the straight line, hence the factor 2 on top of the request timeout.
-  const double seconds = std::max(distance_mm(start, pose) / speed_mm_s,
-                                  rotation_angle_deg(start.quaternion, pose.quaternion) /
-                                      std::max(1.0, self->hello.orientation_speed_deg_s));
-  const auto move_timeout =
-      timeout + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(2.0 * seconds));
+  const auto move_timeout = move_deadline(self->hello, distance_mm(start, pose),
+                                          rotation_angle_deg(start.quaternion, pose.quaternion), speed_mm_s, timeout);
   const auto reply = co_await Impl::request(
       self, [kind, speed_mm_s](int id) { return protocol::move_request(id, kind, speed_mm_s); }, move_timeout,
       "MOVE");

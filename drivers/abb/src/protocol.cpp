@@ -162,6 +162,16 @@ std::optional<int> parse_integer(std::string_view field) {
   return value;
 }
 
+std::optional<int> parse_id(std::string_view field) {
+  if (field.empty() || field.size() > 4) return std::nullopt;
+  int value = 0;
+  for (const char c : field) {
+    if (c < '0' || c > '9') return std::nullopt;
+    value = value * 10 + (c - '0');
+  }
+  return value;
+}
+
 std::string format_number(double value, int decimals) {
   std::string out = fixed(value, decimals);
   if (out.find('.') != std::string::npos) {
@@ -203,8 +213,8 @@ std::optional<Request> parse_request(std::string_view line, std::string* error) 
     if (error) *error = "empty line";
     return std::nullopt;
   }
-  const auto id = parse_integer(fields[0]);
-  if (!id || *id < 1 || *id > kMaxId) {
+  const auto id = parse_id(fields[0]);
+  if (!id || *id < 1) {
     if (error) *error = "bad id";
     return std::nullopt;
   }
@@ -247,9 +257,11 @@ std::string joints_reply(int id, const JointAngles& joints) {
   return ok_reply(id, fields);
 }
 
-std::string hello_reply(int id, double max_speed_mm_s, double orientation_speed_deg_s) {
+std::string hello_reply(int id, double max_speed_mm_s, double orientation_speed_deg_s, double move_slack_s,
+                        double tool_mass_kg) {
   return ok_reply(id, "HANDEYE " + std::to_string(kVersion) + " " + fixed(max_speed_mm_s, 1) + " " +
-                          fixed(orientation_speed_deg_s, 1));
+                          fixed(orientation_speed_deg_s, 1) + " " + fixed(move_slack_s, 1) + " " +
+                          fixed(tool_mass_kg, 3));
 }
 
 // ---- replies (client side) ----------------------------------------------------------------------
@@ -261,8 +273,8 @@ ReplyLine parse_reply_line(std::string_view line) {
       throw ProtocolError("reply line with a control or non-ASCII byte: " + quoted(line));
   const auto fields = split_fields(line);
   if (fields.size() < 2) throw ProtocolError("reply line without id and status: " + quoted(line));
-  const auto id = parse_integer(fields[0]);
-  if (!id || *id < 0 || *id > kMaxId) throw ProtocolError("reply line with a bad id: " + quoted(line));
+  const auto id = parse_id(fields[0]);
+  if (!id) throw ProtocolError("reply line with a bad id: " + quoted(line));
   ReplyLine reply;
   reply.id = *id;
   const std::string status(fields[1]);
@@ -294,6 +306,16 @@ HelloInfo decode_hello(const ReplyLine& final_line) {
   info.orientation_speed_deg_s = number_field(final_line, 3, "the orientation speed VORI");
   if (info.max_speed_mm_s <= 0.0 || info.orientation_speed_deg_s <= 0.0)
     throw ProtocolError("HELLO reply with a speed that is not positive");
+  // Fields appended to HELLO keep version 1: a server that does not send them gets the defaults.
+  if (final_line.fields.size() > 4) {
+    info.move_slack_s = number_field(final_line, 4, "the move slack SLACK");
+    if (info.move_slack_s < 0.0 || info.move_slack_s > 600.0)
+      throw ProtocolError("HELLO reply with a move slack outside 0..600 s");
+  }
+  if (final_line.fields.size() > 5) {
+    info.tool_mass_kg = number_field(final_line, 5, "the tool load LOAD");
+    if (*info.tool_mass_kg <= 0.0) throw ProtocolError("HELLO reply with a tool load that is not positive");
+  }
   return info;
 }
 

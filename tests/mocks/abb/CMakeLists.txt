@@ -1,5 +1,5 @@
 # The mock IRC5 (robot protocol server over a simulated robot). Shipped: `handeye sim` uses it.
-add_library(handeye_mock_abb STATIC src/abb_controller.cpp src/arm_model.cpp)
+add_library(handeye_mock_abb STATIC src/abb_controller.cpp src/arm_model.cpp src/rapid_num.cpp)
 target_include_directories(handeye_mock_abb PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(handeye_mock_abb PUBLIC handeye::abb handeye::driver_common)
 handeye_warnings(handeye_mock_abb)

@@ -1,8 +1,9 @@
+#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 #include "handeye/mock/abb_controller.h"
 
 #include "arm_model.h"
 #include "handeye/abb/protocol.h"
-#include "handeye/common/deadline.h"
+#include "handeye/mock/rapid_num.h"
 
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/detached.hpp>
@@ -14,6 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <random>
 
 namespace handeye::mock {
@@ -25,6 +27,7 @@ using tcp = asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
 constexpr auto kMergeWindow = std::chrono::milliseconds(20);
+constexpr std::size_t kMaxArgs = 8;  // the module's args{8}
 
 }  // namespace
 
@@ -34,9 +37,11 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
         options(std::move(opts)),
         acceptor(ex),
         move_timer(ex),
+        heartbeat_timer(ex),
         out_signal(ex, Clock::time_point::max()),
+        free_signal(ex, Clock::time_point::max()),
         rng(options.seed),
-        resting_pose(abb::normalized(options.start_pose)),
+        resting_pose(rapid::normalised(options.start_pose)),
         reported(resting_pose) {}
 
   asio::any_io_executor executor;
@@ -44,25 +49,35 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   MockAbbFaults faults;
   tcp::acceptor acceptor;
   asio::steady_timer move_timer;
-  asio::steady_timer out_signal;  // never expires; cancelled when replies are queued
+  asio::steady_timer heartbeat_timer;
+  asio::steady_timer out_signal;   // never expires; cancelled when replies are queued
+  asio::steady_timer free_signal;  // never expires; cancelled when a session ends
   std::mt19937 rng;
   bool closed = false;
 
   // The session (one client at a time, like the module).
+  struct Outgoing {
+    Clock::time_point due;
+    std::string bytes;
+  };
   std::shared_ptr<tcp::socket> client;
   std::uint64_t session = 0;  // bumped per session and when one ends
   bool hello_done = false;
   std::optional<abb::FlangePose> staged_target;
   double speed_mm_s = 0.0;
-  std::string outgoing;
+  std::deque<Outgoing> outgoing;
+  Clock::time_point last_line{};                  // the heartbeat restarts on every complete line
+  std::vector<proto::LineFramer::Line> held;      // read while settling, handled afterwards
 
   // The robot.
   abb::FlangePose resting_pose;  // true pose when not moving
   abb::FlangePose reported;      // what POSE says when not moving
   bool is_moving = false;
+  bool is_settling = false;
   abb::FlangePose move_from, move_to;
   Clock::time_point move_start{};
   Clock::duration move_duration{};
+  Clock::duration move_limit{};
   std::uint64_t move_seq = 0;  // bumped when a move ends, so its coroutine knows it is stale
   int move_request_id = 0;
   bool was_stopped = false;
@@ -70,15 +85,22 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   std::uint64_t stop_count = 0, completed = 0, started = 0, session_count = 0, rejected = 0, request_count = 0;
   double last_speed = 0.0;
 
+  // Controller time to wall time: the speed-up divides it. A time_scale below 1 models a robot
+  // slower than planned, not a slower RAPID task: reply lag and settling stay as they are then.
+  Clock::duration scaled(std::chrono::duration<double> controller_time) const {
+    return std::chrono::duration_cast<Clock::duration>(controller_time / std::max(1.0, options.time_scale));
+  }
+
   abb::FlangePose true_pose() const {
-    if (!is_moving) return resting_pose;
+    if (!is_moving || is_settling) return is_moving ? move_to : resting_pose;
     const double t = move_duration.count() > 0
                          ? std::chrono::duration<double>(Clock::now() - move_start) / move_duration
                          : 1.0;
     return arm::interpolate(move_from, move_to, t);
   }
 
-  abb::RobotPose pose_now() const { return {is_moving ? true_pose() : reported, {0, 0, 0, 0}}; }
+  // CRobT: a robtarget of nums.
+  abb::RobotPose pose_now() const { return {rapid::as_num(is_moving ? true_pose() : reported), {0, 0, 0, 0}}; }
 
   // StopMove + ClearPath: the robot stays where it is now.
   void halt(const std::string& why) {
@@ -86,6 +108,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     resting_pose = true_pose();
     reported = resting_pose;
     is_moving = false;
+    is_settling = false;
     ++move_seq;
     was_stopped = true;
     why_stopped = why;
@@ -93,9 +116,16 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     move_timer.cancel();
   }
 
+  // Queues a reply; it leaves after a random lag, never before the replies queued earlier.
   void send(std::uint64_t sess, std::string text) {
     if (sess != session || !client || faults.never_reply) return;
-    outgoing += text;
+    auto due = Clock::now();
+    if (options.reply_lag_max.count() > 0) {
+      std::uniform_real_distribution<double> lag(0.0, 1.0);
+      due += scaled(std::chrono::duration<double>(options.reply_lag_max) * lag(rng));
+    }
+    if (!outgoing.empty()) due = std::max(due, outgoing.back().due);
+    outgoing.push_back({due, std::move(text)});
     out_signal.cancel();
   }
 
@@ -107,7 +137,10 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     if (client) client->close(ignored);
     client.reset();
     outgoing.clear();
+    held.clear();
     out_signal.cancel();
+    heartbeat_timer.cancel();
+    free_signal.cancel();
   }
 
   bool reachable(const abb::FlangePose& pose) const {
@@ -116,70 +149,90 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     return arm::irb120_joints(pose).has_value();
   }
 
-  bool inside_box(const abb::FlangePose& pose) const {
-    for (int i = 0; i < 3; ++i)
-      if (pose.position_mm[i] < options.limits.workspace.min_mm[i] ||
-          pose.position_mm[i] > options.limits.workspace.max_mm[i])
-        return false;
-    return true;
+  bool allowed(const std::string& address) const {
+    return std::find(options.allowed_clients.begin(), options.allowed_clients.end(), address) !=
+           options.allowed_clients.end();
   }
 
+  // The module accepts one client and serves it to the end; meanwhile the next connection waits in
+  // the listen queue (the kernel completes its handshake, nobody reads it).
   static asio::awaitable<void> accept_loop(std::shared_ptr<Impl> self) {
     for (;;) {
-      tcp::socket sock(self->executor);
       boost::system::error_code ec;
+      while (self->client && !self->closed)
+        co_await self->free_signal.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      if (self->closed) co_return;
+      tcp::socket sock(self->executor);
       co_await self->acceptor.async_accept(sock, asio::redirect_error(asio::use_awaitable, ec));
       if (self->closed) co_return;
       if (ec) continue;
-      if (self->client) {
+      const auto peer = sock.remote_endpoint(ec);
+      if (ec || !self->allowed(peer.address().to_string())) {
         ++self->rejected;
         sock.close(ec);
         continue;
       }
-      auto shared = std::make_shared<tcp::socket>(std::move(sock));
-      shared->set_option(tcp::no_delay(true), ec);
-      asio::co_spawn(self->executor, serve(self, shared), asio::detached);
+      sock.set_option(tcp::no_delay(true), ec);
+      self->begin_session(std::make_shared<tcp::socket>(std::move(sock)));
     }
   }
 
-  static asio::awaitable<void> serve(std::shared_ptr<Impl> self, std::shared_ptr<tcp::socket> sock) {
-    self->client = sock;
-    const std::uint64_t sess = ++self->session;
-    ++self->session_count;
-    self->hello_done = false;
-    self->staged_target.reset();
-    self->speed_mm_s = self->options.default_speed_mm_s;
-    self->outgoing.clear();
-    asio::co_spawn(self->executor, write_loop(self, sess, sock), asio::detached);
+  void begin_session(std::shared_ptr<tcp::socket> sock) {
+    client = sock;
+    const std::uint64_t sess = ++session;
+    ++session_count;
+    hello_done = false;
+    staged_target.reset();
+    speed_mm_s = options.default_speed_mm_s;
+    outgoing.clear();
+    held.clear();
+    last_line = Clock::now();
+    auto self = shared_from_this();
+    asio::co_spawn(executor, write_loop(self, sess, sock), asio::detached);
+    asio::co_spawn(executor, heartbeat(self, sess), asio::detached);
+    asio::co_spawn(executor, serve(self, sess, sock), asio::detached);
+  }
+
+  // The module's silence clock: restarted by every complete line, not by bytes.
+  static asio::awaitable<void> heartbeat(std::shared_ptr<Impl> self, std::uint64_t sess) {
+    for (;;) {
+      self->heartbeat_timer.expires_at(self->last_line + self->options.heartbeat_timeout);
+      boost::system::error_code ec;
+      co_await self->heartbeat_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      if (sess != self->session) co_return;
+      if (Clock::now() >= self->last_line + self->options.heartbeat_timeout) {
+        self->end_session(sess, "heartbeat timeout");
+        co_return;
+      }
+    }
+  }
+
+  static asio::awaitable<void> serve(std::shared_ptr<Impl> self, std::uint64_t sess,
+                                     std::shared_ptr<tcp::socket> sock) {
     proto::LineFramer framer;
     std::array<char, 256> buffer;
     std::vector<proto::LineFramer::Line> lines;
-    std::string why;
     for (;;) {
       boost::system::error_code ec;
-      std::size_t n = 0;
-      {
-        // The module's heartbeat: a silent client is a gone client.
-        Deadline heartbeat(self->executor, self->options.heartbeat_timeout, [sock] {
-          boost::system::error_code ignored;
-          sock->close(ignored);
-        });
-        n = co_await sock->async_read_some(asio::buffer(buffer), asio::redirect_error(asio::use_awaitable, ec));
-        if (heartbeat.expired()) why = "heartbeat timeout";
-      }
+      const std::size_t n =
+          co_await sock->async_read_some(asio::buffer(buffer), asio::redirect_error(asio::use_awaitable, ec));
       if (sess != self->session) co_return;
       if (ec) {
-        if (why.empty()) why = ec == asio::error::eof ? "connection closed" : ec.message();
-        break;
+        self->end_session(sess, ec == asio::error::eof ? "connection closed" : ec.message());
+        co_return;
       }
       lines.clear();
       framer.feed(std::string_view(buffer.data(), n), lines);
-      for (const auto& line : lines) {
+      for (auto& line : lines) {
         if (sess != self->session) co_return;
+        self->last_line = Clock::now();
+        if (self->is_settling) {
+          self->held.push_back(std::move(line));  // WaitRob \InPos: read after the move's reply
+          continue;
+        }
         self->handle_line(sess, line);
       }
     }
-    self->end_session(sess, why);
   }
 
   static asio::awaitable<void> write_loop(std::shared_ptr<Impl> self, std::uint64_t sess,
@@ -188,20 +241,28 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     asio::steady_timer pause(self->executor);
     for (;;) {
       if (sess != self->session) co_return;
+      boost::system::error_code ec;
       if (self->outgoing.empty()) {
-        boost::system::error_code ec;
         co_await self->out_signal.async_wait(asio::redirect_error(asio::use_awaitable, ec));
         continue;
       }
-      boost::system::error_code ec;
+      if (self->outgoing.front().due > Clock::now()) {
+        pause.expires_at(self->outgoing.front().due);
+        co_await pause.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+        continue;
+      }
       if (self->faults.merge_lines) {
         // Let more replies pile up so that several lines travel in one segment.
         pause.expires_after(kMergeWindow);
         co_await pause.async_wait(asio::redirect_error(asio::use_awaitable, ec));
         if (sess != self->session) co_return;
       }
-      const std::string bytes = std::move(self->outgoing);
-      self->outgoing.clear();
+      std::string bytes;
+      const auto now = Clock::now();
+      while (!self->outgoing.empty() && self->outgoing.front().due <= now) {
+        bytes += self->outgoing.front().bytes;
+        self->outgoing.pop_front();
+      }
       if (self->faults.split_lines) {
         for (std::size_t at = 0; at < bytes.size() && !ec;) {
           const std::size_t len = std::min<std::size_t>(static_cast<std::size_t>(piece(self->rng)), bytes.size() - at);
@@ -230,7 +291,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     std::string error;
     const auto request = proto::parse_request(line.text, &error);
     if (!request) {
-      if (error == "empty line") return;  // an operator pressing return in nc
+      if (error == "empty line") return;  // empty or only spaces: an operator pressing return in nc
       return send(sess, proto::error_reply(0, ErrorCode::bad_request, error));
     }
     if (faults.never_reply) return;
@@ -239,13 +300,16 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     const auto& args = request->args;
     auto bad = [&](const std::string& detail) { send(sess, proto::error_reply(id, ErrorCode::bad_request, detail)); };
     if (cmd.empty()) return bad("no command");
+    if (args.size() > kMaxArgs) return bad("too many arguments");
     if (cmd == "HELLO") {
       if (args.size() != 1) return bad("HELLO takes a version");
-      const auto version = proto::parse_integer(args[0]);
-      if (!version || *version != proto::kVersion)
-        return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
+      const auto version = proto::parse_id(args[0]);
+      if (!version) return bad("bad number 1");
+      if (*version != proto::kVersion) return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
       hello_done = true;
-      return send(sess, proto::hello_reply(id, options.limits.max_speed_mm_s, options.orientation_speed_deg_s));
+      return send(sess, proto::hello_reply(id, options.limits.max_speed_mm_s, options.orientation_speed_deg_s,
+                                           std::chrono::duration<double>(options.move_slack).count(),
+                                           options.tool_mass_kg));
     }
     if (!hello_done) return bad("hello first");
     if (cmd == "PING") return send(sess, proto::ok_reply(id));
@@ -266,8 +330,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       if (args.size() != 1) return bad("SPEED takes one number");
       const auto v = proto::parse_number(args[0]);
       if (!v) return bad("bad number 1");
-      if (*v <= 0.0 || *v > options.limits.max_speed_mm_s) return send(sess, proto::error_reply(id, ErrorCode::speed_limit));
-      speed_mm_s = *v;
+      if (!speed_allowed(*v)) return send(sess, proto::error_reply(id, ErrorCode::speed_limit));
+      speed_mm_s = rapid::num(*v);
       return send(sess, proto::ok_reply(id, proto::format_number(*v, 1)));
     }
     if (cmd == "TARGET") {
@@ -276,13 +340,12 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       for (std::size_t i = 0; i < 7; ++i) {
         const auto v = proto::parse_number(args[i]);
         if (!v) return bad("bad number " + std::to_string(i + 1));
-        (i < 3 ? pose.position_mm[i] : pose.quaternion[i - 3]) = *v;
+        (i < 3 ? pose.position_mm[i] : pose.quaternion[i - 3]) = rapid::num(*v);
       }
-      double norm2 = 0.0;
-      for (double v : pose.quaternion) norm2 += v * v;
-      if (std::abs(std::sqrt(norm2) - 1.0) > 1e-3) return bad("quaternion not unit");
-      pose = abb::normalized(pose);
-      if (!inside_box(pose)) return send(sess, proto::error_reply(id, ErrorCode::outside_workspace));
+      if (std::abs(rapid::quaternion_norm(pose) - 1.0f) > 0.001f) return bad("quaternion not unit");
+      pose = rapid::normalised(pose);
+      if (!rapid::in_box(options.limits.workspace, pose))
+        return send(sess, proto::error_reply(id, ErrorCode::outside_workspace));
       staged_target = pose;
       return send(sess, proto::ok_reply(id));
     }
@@ -294,6 +357,10 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     }
     if (cmd == "MOVE") return start_move(sess, *request);
     return bad("unknown command");
+  }
+
+  bool speed_allowed(double v) const {
+    return rapid::num(v) > 0.0f && rapid::num(v) <= rapid::num(options.limits.max_speed_mm_s);
   }
 
   void start_move(std::uint64_t sess, const proto::Request& request) {
@@ -311,18 +378,22 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       if (!v) return send(sess, proto::error_reply(id, ErrorCode::bad_request, "bad number 2"));
       speed = *v;
     }
-    if (speed <= 0.0 || speed > options.limits.max_speed_mm_s) return send(sess, proto::error_reply(id, ErrorCode::speed_limit));
-    if (!inside_box(target)) return send(sess, proto::error_reply(id, ErrorCode::outside_workspace));
+    if (!speed_allowed(speed)) return send(sess, proto::error_reply(id, ErrorCode::speed_limit));
+    if (!rapid::in_box(options.limits.workspace, target))
+      return send(sess, proto::error_reply(id, ErrorCode::outside_workspace));
     if (!reachable(target)) return send(sess, proto::error_reply(id, ErrorCode::unreachable));
     move_from = resting_pose;
     move_to = target;
-    const double seconds = std::max(abb::distance_mm(move_from, move_to) / speed,
-                                    abb::rotation_angle_deg(move_from.quaternion, move_to.quaternion) /
-                                        options.orientation_speed_deg_s) /
-                           std::max(1e-6, options.time_scale);
-    move_duration = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+    const float planned = rapid::planned_seconds(pose_now().flange, target, rapid::num(speed),
+                                                 rapid::num(options.orientation_speed_deg_s));
+    move_duration = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(planned) /
+                                                                std::max(1e-6, options.time_scale));
+    // The module's own limit, in wall time (its ClkRead): 2 x planned + MOVE_SLACK.
+    move_limit = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(2.0 * planned)) +
+                 options.move_slack;
     move_start = Clock::now();
     is_moving = true;
+    is_settling = false;
     was_stopped = false;
     why_stopped.clear();
     move_request_id = id;
@@ -332,23 +403,57 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     asio::co_spawn(executor, run_move(shared_from_this(), sess, seq), asio::detached);
   }
 
-  static asio::awaitable<void> run_move(std::shared_ptr<Impl> self, std::uint64_t sess, std::uint64_t seq) {
-    const bool drop = self->faults.drop_mid_move;
-    self->move_timer.expires_after(drop ? self->move_duration / 2 : self->move_duration);
+  // Waits on move_timer until `at`; false when the move ended meanwhile (STOP, client gone).
+  static asio::awaitable<bool> wait_move(std::shared_ptr<Impl> self, std::uint64_t seq, Clock::time_point at) {
+    self->move_timer.expires_at(at);
     boost::system::error_code ec;
     co_await self->move_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
-    if (seq != self->move_seq || !self->is_moving) co_return;  // stopped meanwhile
-    if (drop) {
-      self->end_session(sess, "fault: dropped mid-move");
+    co_return seq == self->move_seq && self->is_moving;
+  }
+
+  // The module's CheckMove: in position (its float32 test) -> WaitRob \InPos -> the pose reached;
+  // past its own limit -> StopMove, ERR 6. Faults cut the move halfway.
+  static asio::awaitable<void> run_move(std::shared_ptr<Impl> self, std::uint64_t sess, std::uint64_t seq) {
+    const auto start = self->move_start;
+    const bool drop = self->faults.drop_mid_move;
+    const bool collide = self->faults.motion_error_mid_move;
+    if (drop || collide) {
+      if (!co_await wait_move(self, seq, start + self->move_duration / 2)) co_return;
+      if (drop) {
+        self->end_session(sess, "fault: dropped mid-move");
+      } else {
+        self->halt("motion error: collision stop");
+        self->send(sess, proto::error_reply(self->move_request_id, abb::ErrorCode::motion, "collision stop"));
+      }
       co_return;
     }
+    const auto limit = start + self->move_limit;
+    if (!co_await wait_move(self, seq, std::min(start + self->move_duration, limit))) co_return;
+    const bool arrived = Clock::now() >= start + self->move_duration &&
+                         rapid::in_position(rapid::as_num(self->move_to), self->move_to);
+    if (!arrived) {
+      if (!co_await wait_move(self, seq, limit)) co_return;
+      self->halt("not in position in time");
+      self->send(sess, proto::error_reply(self->move_request_id, abb::ErrorCode::motion, "not in position in time"));
+      co_return;
+    }
+    self->is_settling = true;
+    if (!co_await wait_move(self, seq, Clock::now() + self->scaled(self->options.settle_time))) co_return;
+    self->is_settling = false;
     self->resting_pose = self->move_to;
     self->reported = arm::perturb(self->move_to, self->options.repeatability_mm, self->options.repeatability_deg,
                                   self->rng);
     self->is_moving = false;
     ++self->move_seq;
     ++self->completed;
-    self->send(sess, proto::pose_reply(self->move_request_id, {self->reported, {0, 0, 0, 0}}));
+    self->send(sess, proto::pose_reply(self->move_request_id, self->pose_now()));
+    // The requests that arrived while the axes settled, in order.
+    auto held = std::move(self->held);
+    self->held.clear();
+    for (const auto& line : held) {
+      if (sess != self->session) co_return;
+      self->handle_line(sess, line);
+    }
   }
 
   void close() {
@@ -356,6 +461,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     boost::system::error_code ignored;
     acceptor.close(ignored);
     end_session(session, "controller shut down");
+    free_signal.cancel();
   }
 };
 
@@ -379,11 +485,12 @@ abb::FlangePose MockAbbController::reported_pose() const { return impl_->pose_no
 
 void MockAbbController::set_true_pose(const abb::FlangePose& pose) {
   impl_->halt("teleported");
-  impl_->resting_pose = abb::normalized(pose);
+  impl_->resting_pose = rapid::normalised(pose);
   impl_->reported = impl_->resting_pose;
 }
 
 bool MockAbbController::moving() const { return impl_->is_moving; }
+bool MockAbbController::settling() const { return impl_->is_settling; }
 bool MockAbbController::stopped() const { return impl_->was_stopped; }
 std::string MockAbbController::stop_reason() const { return impl_->why_stopped; }
 std::uint64_t MockAbbController::stops() const { return impl_->stop_count; }

@@ -7,7 +7,8 @@
 // - One outstanding command (HELLO, TARGET+REACH, TARGET+MOVE, SPEED) at a time; PING, STOP, POSE
 //   and JOINTS may run beside it (the server answers them during a motion). A second command while
 //   one runs is refused with CommandError(busy) rather than queued: a robot moves only when asked.
-// - Every request has a deadline; a move's is derived from its distance, angle and speed. A
+// - Every request has a deadline; a move's is derived from its distance, angle and speed and lies
+//   request_timeout beyond the module's own move limit (move_deadline()). A
 //   deadline that expires closes the connection (which stops the robot) and throws TimeoutError.
 // - Every target is normalised and checked against the configured workspace and speed limit
 //   before anything is sent (LimitError).
@@ -50,6 +51,12 @@ const char* to_string(ClientState state);
 
 // Called on every state change with the new state and a reason ("connection lost: ...").
 using StateCallback = std::function<void(ClientState, const std::string& reason)>;
+
+// How long the client waits for a MOVE's reply: the server's own limit (twice the planned time
+// plus its SLACK from HELLO) plus request_timeout, so that the server always speaks first.
+std::chrono::steady_clock::duration move_deadline(const protocol::HelloInfo& server, double distance_mm,
+                                                  double angle_deg, double speed_mm_s,
+                                                  std::chrono::steady_clock::duration request_timeout);
 
 class Client {
  public:

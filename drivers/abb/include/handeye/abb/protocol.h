@@ -15,10 +15,15 @@ namespace handeye::abb::protocol {
 inline constexpr int kVersion = 1;
 inline constexpr std::size_t kMaxLineBytes = 80;  // the LF included: a RAPID string holds 80
 inline constexpr int kMaxId = 9999;
+// What the module adds to twice the planned move time before it answers "not in position in time"
+// (MOVE_SLACK), when a server's HELLO does not say.
+inline constexpr double kDefaultMoveSlackS = 10.0;
 
-// Splits a byte stream into lines. Bytes are accumulated until LF, whatever the pieces the stream
-// arrives in; a CR before the LF is dropped. A line longer than kMaxLineBytes is reported once as
-// too_long (its bytes are discarded up to the next LF), so memory stays bounded by the limit.
+// Splits a byte stream into lines (the framing rule of docs/robot-protocol.md, section 1, which the
+// RAPID module and the mock follow too). Bytes are accumulated until LF, whatever the pieces the
+// stream arrives in; a CR just before the LF is dropped. More than kMaxLineBytes - 1 characters
+// before the LF (the CR not counted) is reported once as too_long (its bytes are discarded up to the
+// next LF), so memory stays bounded by the limit. Any other byte outside 0x20..0x7E marks bad_bytes.
 class LineFramer {
  public:
   struct Line {
@@ -65,7 +70,10 @@ std::string error_reply(int id, ErrorCode code, std::string_view detail = {});
 // Two lines: "ID + X Y Z CF1 CF4 CF6 CFX" and "ID OK Q1 Q2 Q3 Q4".
 std::string pose_reply(int id, const RobotPose& pose);
 std::string joints_reply(int id, const JointAngles& joints);
-std::string hello_reply(int id, double max_speed_mm_s, double orientation_speed_deg_s);
+// "ID OK HANDEYE 1 VMAX VORI SLACK LOAD": SLACK the seconds the server adds to twice the planned
+// move time before it gives up, LOAD the mass (kg) of the tooldata it moves with.
+std::string hello_reply(int id, double max_speed_mm_s, double orientation_speed_deg_s, double move_slack_s,
+                        double tool_mass_kg);
 
 // ---- replies (client side) ----------------------------------------------------------------------
 struct ReplyLine {
@@ -84,6 +92,8 @@ struct HelloInfo {
   int version = 0;
   double max_speed_mm_s = 0.0;          // the server's own limit
   double orientation_speed_deg_s = 0.0; // VORI used for every move
+  double move_slack_s = kDefaultMoveSlackS;  // SLACK (a server without it: the default)
+  std::optional<double> tool_mass_kg;        // LOAD, when the server says
 };
 // Decoders of a complete reply (the data lines before the final OK line). Throw ProtocolError
 // naming the field that is missing or not a number.
@@ -95,6 +105,9 @@ double decode_speed(const ReplyLine& final_line);
 // Strict number reading shared by both sides: the whole field must be a finite decimal number.
 std::optional<double> parse_number(std::string_view field);
 std::optional<int> parse_integer(std::string_view field);
+// A request or reply id, and the version in HELLO: 1 to 4 digits 0-9 and nothing else (so "1.0",
+// "+1", "1E0" and "10000" are not ids). The caller checks the range (requests: 1..9999).
+std::optional<int> parse_id(std::string_view field);
 // Fixed decimals with trailing zeros (and a bare dot) removed; never "-0".
 std::string format_number(double value, int decimals);
 

@@ -1,12 +1,18 @@
 #pragma once
 // A mock IRC5 running the handeye RAPID server module: a loopback TCP server speaking
-// docs/robot-protocol.md over a simulated robot. Moves take max(distance / speed,
+// docs/robot-protocol.md over a simulated robot, behaving as scripts/rapid/HandEyeServer.mod does
+// (the table "The module and the mock" in docs/robot-protocol.md lists each behaviour, where the
+// module and the mock do it and the test that covers it). Moves take max(distance / speed,
 // angle / VORI) divided by a speed-up factor; while one runs the TRUE flange pose is interpolated
 // (true_pose(), what the simulated cell renders the sensor from), and when it ends the REPORTED
 // pose is the true one plus a per-move random error of the configured repeatability.
-// It behaves like the module when its client goes away (silence, close, reset): the robot stops
-// where it is. Faults can be switched on to test the client. Runs on the caller's single-threaded
-// io_context; binds port 0 by default and reports the port.
+// Like the module it computes in float32 where the module uses `num` (handeye/mock/rapid_num.h),
+// answers late (reply_lag_max) and not at all while the axes settle (settle_time), serves one
+// client while the next waits unanswered in the listen queue, serves only allowed addresses,
+// restarts its heartbeat only on a complete line, gives up on a move after twice its planned time
+// plus move_slack, and stops the robot when its client goes away (silence, close, reset).
+// Faults can be switched on to test the client. Runs on the caller's single-threaded io_context;
+// binds port 0 by default and reports the port.
 #include "handeye/abb/types.h"
 
 #include <boost/asio/any_io_executor.hpp>
@@ -16,6 +22,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace handeye::mock {
 
@@ -31,6 +38,19 @@ struct MockAbbOptions {
   double repeatability_deg = 0.0;  // 1-sigma per axis of the reported rotation error
   unsigned seed = 1;
   std::chrono::milliseconds heartbeat_timeout{5000};
+  // The module's own move limit: twice the planned time plus this (MOVE_SLACK), then ERR 6. Wall
+  // time, not divided by time_scale: the client's deadline is wall time too.
+  std::chrono::milliseconds move_slack{10000};
+  // Mass of the module's tooldata (PERS handeyeTool), kg; reported in HELLO.
+  double tool_mass_kg = 1.5;
+  // Every reply leaves up to this much later (uniformly distributed, order kept), as from a RAPID
+  // task that answers between its other work. Controller time: divided by time_scale like moves.
+  std::chrono::milliseconds reply_lag_max{100};
+  // WaitRob \InPos at the end of every move: nothing is read or answered meanwhile, the MOVE's
+  // reply comes first. Controller time: divided by time_scale.
+  std::chrono::milliseconds settle_time{50};
+  // Client addresses served (the module's allowedClients); any other is closed at once.
+  std::vector<std::string> allowed_clients{"127.0.0.1"};
   // Which targets CalcJointT would accept; empty: an IRB 120 arm geometry check.
   std::function<bool(const abb::FlangePose&)> reachable;
 };
@@ -41,6 +61,9 @@ struct MockAbbFaults {
   bool split_lines = false;         // send replies in pieces of 1..3 bytes
   bool merge_lines = false;         // hold replies back ~20 ms and send them in one write
   bool refuse_unreachable = false;  // REACH and MOVE answer ERR 3 unreachable
+  // A collision stop halfway through every move: the robot stops, the MOVE gets the module's
+  // "ERR 6 motion error: collision stop", the session goes on.
+  bool motion_error_mid_move = false;
 };
 
 class MockAbbController {
@@ -62,6 +85,8 @@ class MockAbbController {
   void set_true_pose(const abb::FlangePose& pose);
 
   bool moving() const;
+  // In WaitRob \InPos at the end of a move: requests wait unread.
+  bool settling() const;
   // True when the last move ended without reaching its target (STOP, client gone); cleared by the
   // next move.
   bool stopped() const;
@@ -71,7 +96,7 @@ class MockAbbController {
   std::uint64_t moves_started() const;
   bool client_connected() const;
   std::uint64_t sessions() const;          // clients served
-  std::uint64_t rejected_clients() const;  // closed at once because one was already served
+  std::uint64_t rejected_clients() const;  // closed at once: address not in allowed_clients
   std::uint64_t requests() const;
   double last_move_speed_mm_s() const;
 
