@@ -1,16 +1,23 @@
 MODULE HandEyeServer
     ! handeye robot protocol, version 1 (docs/robot-protocol.md in the handeye sources).
-    ! A TCP server for one client at a time: ASCII lines of at most 80 bytes ended by LF.
+    ! A TCP server for one client at a time: ASCII lines of at most 79 characters ended by LF.
     ! The robot moves only on MOVE, only inside the box and speed limit below, and stops
-    ! (StopMove, ClearPath) when the client is silent for HEARTBEAT seconds or goes away.
+    ! (StopMove \Quick, ClearPath) when the client is silent for HEARTBEAT seconds or goes away.
     ! Needs controller option 616-1 PC Interface or 672-1 Socket Messaging.
+    ! RAPID names ignore case: every name below is unique ignoring case.
 
-    ! ---- configuration: edit these before loading --------------------------------------
-    ! Address to bind: 127.0.0.1 on a RobotStudio virtual controller; on a real IRC5 the
-    ! LAN address of the controller (the service port is 192.168.125.1).
-    PERS string serverAddress := "127.0.0.1";
+    ! ---- configuration: edit these before loading -------------------------------------
+    ! Address to bind. "" binds the controller's LAN address (GetSysInfo(\LanIp)) on a real
+    ! controller and 127.0.0.1 on a virtual one (RobOS()). Set it to bind another one.
+    PERS string serverAddress := "";
     PERS num serverPort := 1025;
-    ! Seconds without any request before the client counts as gone (it pings every 1 s).
+    ! The only client addresses served; any other connection is closed at once. "" is unused.
+    PERS string allowedClients{4} := ["127.0.0.1", "", "", ""];
+    ! The tool of every move: tool0's frame (identity, so poses stay tool0's) with the load of
+    ! the sensor and its bracket: mass kg, centre of gravity mm and axes of moment in tool0.
+    ! Edit the load to the real one (or identify it with LoadIdentify) before moving.
+    PERS tooldata handeyeTool := [TRUE, [[0, 0, 0], [1, 0, 0, 0]], [1.5, [0, 0, 60], [1, 0, 0, 0], 0, 0, 0]];
+    ! Seconds without a complete request line before the client counts as gone (it pings 1/s).
     CONST num HEARTBEAT := 5;
     ! Seconds one receive waits; the loop checks motion and heartbeat between receives.
     CONST num POLL := 0.1;
@@ -21,12 +28,18 @@ MODULE HandEyeServer
     ! Workspace box for the flange (tool0) in wobj0, mm.
     CONST pos BOX_MIN := [150, -350, 100];
     CONST pos BOX_MAX := [600, 350, 700];
-    ! Position and angle tolerances for "in position" before WaitRob \InPos.
+    ! In position: within ARRIVE_MM, and every quaternion component within ARRIVE_Q of the
+    ! target's (about 0.05 deg). No angle from a dot product: a num is a 32-bit float.
     CONST num ARRIVE_MM := 0.05;
-    CONST num ARRIVE_DEG := 0.05;
+    CONST num ARRIVE_Q := 0.0004;
+    ! A move not in position after twice its planned time plus MOVE_SLACK seconds is stopped
+    ! and answered with ERR 6. HELLO reports it; the client waits longer than that.
+    CONST num MOVE_SLACK := 10;
 
     ! ---- protocol constants -----------------------------------------------------------
-    CONST num VERSION := 1;
+    CONST num PROTOCOL := 1;
+    ! Characters of a line before its LF (a CR just before the LF not counted).
+    CONST num MAX_TEXT := 79;
     CONST string LF := "\0A";
     CONST string CR := "\0D";
     CONST num E_BAD := 1;
@@ -43,6 +56,7 @@ MODULE HandEyeServer
     VAR bool connected := FALSE;
     VAR string peerAddress := "";
     VAR string lineIn := "";
+    VAR bool lineLong := FALSE;
     VAR string chunk := "";
     VAR string partial := "";
     VAR bool discarding := FALSE;
@@ -54,29 +68,44 @@ MODULE HandEyeServer
     VAR bool moving := FALSE;
     VAR num moveId := 0;
     VAR robtarget moveTarget;
+    VAR jointtarget moveJoints;
     VAR speeddata moveSpeed := [50, 60, 5000, 1000];
     VAR clock moveClock;
     VAR num moveLimit := 0;
     VAR jointtarget reachJoints;
+    ! Set by the event routine HandEyeRestart: the path of a running move was cleared.
+    VAR bool restarted := FALSE;
 
     ! The request being handled.
     VAR num reqId := 0;
     VAR string reqCmd := "";
     VAR string args{8};
     VAR num nArgs := 0;
+    VAR num nTokens := 0;
     VAR bool tooManyArgs := FALSE;
+    ! The id of the last final reply line sent (0: none yet for this request).
+    VAR num repliedId := 0;
 
     PROC main()
-        ConfL \Off;
-        ConfJ \Off;
+        ! Configuration monitoring on: a move ends in the configuration REACH solved for.
+        ConfL \On;
+        ConfJ \On;
         SingArea \Wrist;
         ! A hard cap on the TCP speed, behind the checks of every MOVE.
         VelSet 100, VMAX;
-        TPWrite "HandEye: protocol 1 on " + serverAddress + ":" + NumToStr(serverPort, 0);
+        TPWrite "HandEye: protocol 1 on " + BindAddress() + ":" + NumToStr(serverPort, 0);
         WHILE TRUE DO
             RunServer;
             WaitTime 2;
         ENDWHILE
+    ENDPROC
+
+    ! Event routine for RESTART and POWER_ON (registered in the system parameters, see
+    ! scripts/rapid/README.md): the path of an interrupted move is cleared, so the robot does
+    ! not resume it by itself; the server loop answers that move with ERR 6.
+    PROC HandEyeRestart()
+        ClearPath;
+        restarted := TRUE;
     ENDPROC
 
     PROC RunServer()
@@ -88,7 +117,6 @@ MODULE HandEyeServer
         ENDWHILE
     ERROR
         ! Whatever went wrong: the robot stops, the operator reads why, main restarts us.
-        SkipWarn;
         TPWrite "HandEye: error " + NumToStr(ERRNO, 0) + ", server restarts";
         ErrWrite \W, "HandEye server error", "Error " + NumToStr(ERRNO, 0) + "; restarting";
         StopRobot;
@@ -99,10 +127,20 @@ MODULE HandEyeServer
         RETURN;
     ENDPROC
 
+    FUNC string BindAddress()
+        IF serverAddress <> "" THEN
+            RETURN serverAddress;
+        ENDIF
+        IF RobOS() THEN
+            RETURN GetSysInfo(\LanIp);
+        ENDIF
+        RETURN "127.0.0.1";
+    ENDFUNC
+
     PROC OpenListener()
         SocketClose listener;
         SocketCreate listener;
-        SocketBind listener, serverAddress, serverPort;
+        SocketBind listener, BindAddress(), serverPort;
         SocketListen listener;
     ERROR
         TPWrite "HandEye: cannot listen, error " + NumToStr(ERRNO, 0);
@@ -110,10 +148,25 @@ MODULE HandEyeServer
         RAISE;
     ENDPROC
 
+    FUNC bool Allowed(string address)
+        FOR i FROM 1 TO Dim(allowedClients, 1) DO
+            IF allowedClients{i} <> "" AND allowedClients{i} = address THEN
+                RETURN TRUE;
+            ENDIF
+        ENDFOR
+        RETURN FALSE;
+    ENDFUNC
+
+    ! One client at a time: the next one waits in the listen queue until this one is done.
     PROC AcceptClient()
         connected := FALSE;
         WHILE NOT connected DO
             connected := TryAccept();
+            IF connected AND NOT Allowed(peerAddress) THEN
+                TPWrite "HandEye: refused client " + peerAddress + " (allowedClients)";
+                SocketClose client;
+                connected := FALSE;
+            ENDIF
         ENDWHILE
         chunk := "";
         partial := "";
@@ -122,6 +175,7 @@ MODULE HandEyeServer
         haveTarget := FALSE;
         speedTcp := DEFAULT_SPEED;
         moving := FALSE;
+        restarted := FALSE;
         TPWrite "HandEye: client " + peerAddress;
     ENDPROC
 
@@ -141,10 +195,18 @@ MODULE HandEyeServer
         ClkReset silence;
         ClkStart silence;
         WHILE connected DO
+            IF restarted THEN
+                restarted := FALSE;
+                IF moving THEN
+                    moving := FALSE;
+                    SendErr moveId, E_MOTION, "motion error: program restarted";
+                ENDIF
+            ENDIF
+            ! Only a complete line restarts the silence clock, whatever the line says.
             IF NextLine() THEN
                 ClkReset silence;
                 ClkStart silence;
-                HandleLine lineIn;
+                HandleLine;
             ENDIF
             IF connected AND moving THEN
                 CheckMove;
@@ -154,6 +216,14 @@ MODULE HandEyeServer
                 connected := FALSE;
             ENDIF
         ENDWHILE
+    ERROR
+        ! Socket errors are handled at the socket. What arrives here during a move is a motion
+        ! error of the \Conc move, raised wherever the program pointer was: stop, answer ERR 6.
+        IF moving THEN
+            MotionFault ERRNO;
+            TRYNEXT;
+        ENDIF
+        RAISE;
     ENDPROC
 
     ! Stops the robot, closes the client socket, forgets the session.
@@ -173,16 +243,35 @@ MODULE HandEyeServer
         TRYNEXT;
     ENDPROC
 
+    ! Urgent: on path, as fast as the robot can, then the path is forgotten.
     PROC StopRobot()
-        StopMove;
+        StopMove \Quick;
         ClearPath;
         StartMove;
     ENDPROC
 
+    ! A motion error of the running move: the robot stops, the MOVE gets ERR 6.
+    PROC MotionFault(errnum code)
+        StopRobot;
+        IF moving THEN
+            moving := FALSE;
+            SendErr moveId, E_MOTION, "motion error: " + FaultText(code);
+        ENDIF
+        TPWrite "HandEye: motion error " + NumToStr(code, 0) + ", robot stopped";
+    ENDPROC
+
+    FUNC string FaultText(errnum code)
+        IF code = ERR_COLL_STOP THEN
+            RETURN "collision stop";
+        ENDIF
+        RETURN "controller error " + NumToStr(code, 0);
+    ENDFUNC
+
     ! ---- framing ----------------------------------------------------------------------
 
-    ! TRUE with the next complete line in lineIn (LF and a CR before it removed). Bytes
-    ! are kept across receives: a line may arrive in pieces, several in one receive.
+    ! TRUE with the next complete line in lineIn (LF and a CR just before it removed) and
+    ! lineLong set when it had more than MAX_TEXT characters. Bytes are kept across receives:
+    ! a line may arrive in pieces, several in one receive.
     FUNC bool NextLine()
         VAR num at;
         VAR num len;
@@ -210,24 +299,28 @@ MODULE HandEyeServer
             chunk := "";
         ENDIF
         AddPartial piece;
-        IF discarding THEN
-            discarding := FALSE;
-            partial := "";
-            SendLine "0 ERR 1 bad request: line too long";
-            RETURN FALSE;
-        ENDIF
         lineIn := partial;
+        lineLong := discarding;
         partial := "";
+        discarding := FALSE;
         len := StrLen(lineIn);
         IF len > 0 THEN
             IF StrPart(lineIn, len, 1) = CR THEN
-                lineIn := StrPart(lineIn, 1, len - 1);
+                len := len - 1;
+                IF len = 0 THEN
+                    lineIn := "";
+                ELSE
+                    lineIn := StrPart(lineIn, 1, len);
+                ENDIF
             ENDIF
+        ENDIF
+        IF len > MAX_TEXT THEN
+            lineLong := TRUE;
         ENDIF
         RETURN TRUE;
     ENDFUNC
 
-    ! 79 characters of text, plus a CR before the LF, fit; more marks the line too long.
+    ! Keeps at most 80 characters (a RAPID string): MAX_TEXT, a CR, or one too many.
     PROC AddPartial(string piece)
         IF discarding THEN
             RETURN;
@@ -245,6 +338,8 @@ MODULE HandEyeServer
         SocketReceive client \Str:=chunk \Time:=POLL;
     ERROR
         IF ERRNO = ERR_SOCK_TIMEOUT THEN
+            ! Ten times a second while the client is quiet: no event log entry for that.
+            SkipWarn;
             chunk := "";
             RETURN;
         ELSEIF ERRNO = ERR_SOCK_CLOSED THEN
@@ -252,11 +347,32 @@ MODULE HandEyeServer
             connected := FALSE;
             RETURN;
         ENDIF
-        TPWrite "HandEye: receive error " + NumToStr(ERRNO, 0);
-        chunk := "";
-        connected := FALSE;
-        RETURN;
+        ! Not a socket error: a motion error raised here, for ServeClient's handler.
+        RAISE;
     ENDPROC
+
+    ! Printable ASCII only (0x20..0x7E): control bytes and bytes >= 0x80 make a bad request.
+    FUNC bool Printable(string text)
+        VAR byte code;
+        FOR i FROM 1 TO StrLen(text) DO
+            code := StrToByte(StrPart(text, i, 1) \Char);
+            IF code < 32 OR code > 126 THEN
+                RETURN FALSE;
+            ENDIF
+        ENDFOR
+        RETURN TRUE;
+    ENDFUNC
+
+    ! An id (or the version of HELLO): 1 to 4 digits and nothing else, so not 1.0, +1 or 1E0.
+    FUNC bool ReadCount(string text, INOUT num value)
+        IF StrLen(text) < 1 OR StrLen(text) > 4 THEN
+            RETURN FALSE;
+        ENDIF
+        IF StrFind(text, 1, STR_DIGIT \NotInSet) <= StrLen(text) THEN
+            RETURN FALSE;
+        ENDIF
+        RETURN StrToVal(text, value);
+    ENDFUNC
 
     PROC SendLine(string text)
         VAR string out;
@@ -264,17 +380,22 @@ MODULE HandEyeServer
             RETURN;
         ENDIF
         out := text;
-        IF StrLen(out) > 79 THEN
-            out := StrPart(out, 1, 79);
+        IF StrLen(out) > MAX_TEXT THEN
+            out := StrPart(out, 1, MAX_TEXT);
         ENDIF
         SocketSend client \Str:=out + LF;
     ERROR
-        TPWrite "HandEye: send failed, error " + NumToStr(ERRNO, 0);
-        connected := FALSE;
-        RETURN;
+        IF ERRNO = ERR_SOCK_CLOSED OR ERRNO = ERR_SOCK_TIMEOUT THEN
+            TPWrite "HandEye: send failed, error " + NumToStr(ERRNO, 0);
+            connected := FALSE;
+            RETURN;
+        ENDIF
+        ! Not a socket error: a motion error raised here, for the caller's handler.
+        RAISE;
     ENDPROC
 
     PROC SendOk(num id, string fields)
+        repliedId := id;
         IF StrLen(fields) = 0 THEN
             SendLine NumToStr(id, 0) + " OK";
         ELSE
@@ -283,6 +404,7 @@ MODULE HandEyeServer
     ENDPROC
 
     PROC SendErr(num id, num code, string text)
+        repliedId := id;
         SendLine NumToStr(id, 0) + " ERR " + NumToStr(code, 0) + " " + text;
     ENDPROC
 
@@ -311,30 +433,30 @@ MODULE HandEyeServer
 
     ! Splits "ID COMMAND ARG ..." on spaces into reqId, reqCmd (upper case) and args.
     PROC Tokenise(string line)
-        VAR num pos := 1;
+        VAR num at := 1;
         VAR num stopAt;
         VAR num len;
-        VAR num count := 0;
         VAR num value;
         VAR string tok;
         reqId := 0;
         reqCmd := "";
         nArgs := 0;
+        nTokens := 0;
         tooManyArgs := FALSE;
         len := StrLen(line);
-        WHILE pos <= len DO
-            pos := StrFind(line, pos, " " \NotInSet);
-            IF pos <= len THEN
-                stopAt := StrFind(line, pos, " ");
-                tok := StrPart(line, pos, stopAt - pos);
-                count := count + 1;
-                IF count = 1 THEN
-                    IF StrToVal(tok, value) THEN
-                        IF value >= 1 AND value <= 9999 AND value = Trunc(value) THEN
+        WHILE at <= len DO
+            at := StrFind(line, at, " " \NotInSet);
+            IF at <= len THEN
+                stopAt := StrFind(line, at, " ");
+                tok := StrPart(line, at, stopAt - at);
+                nTokens := nTokens + 1;
+                IF nTokens = 1 THEN
+                    IF ReadCount(tok, value) THEN
+                        IF value >= 1 THEN
                             reqId := value;
                         ENDIF
                     ENDIF
-                ELSEIF count = 2 THEN
+                ELSEIF nTokens = 2 THEN
                     reqCmd := StrMap(tok, STR_LOWER, STR_UPPER);
                 ELSEIF nArgs < 8 THEN
                     nArgs := nArgs + 1;
@@ -342,14 +464,25 @@ MODULE HandEyeServer
                 ELSE
                     tooManyArgs := TRUE;
                 ENDIF
-                pos := stopAt;
+                at := stopAt;
             ENDIF
         ENDWHILE
     ENDPROC
 
-    PROC HandleLine(string line)
-        Tokenise line;
-        IF StrLen(line) = 0 THEN
+    PROC HandleLine()
+        repliedId := 0;
+        reqId := 0;
+        IF lineLong THEN
+            SendErr 0, E_BAD, "bad request: line too long";
+            RETURN;
+        ENDIF
+        IF NOT Printable(lineIn) THEN
+            SendErr 0, E_BAD, "bad request: bad bytes";
+            RETURN;
+        ENDIF
+        Tokenise lineIn;
+        IF nTokens = 0 THEN
+            ! Empty or only spaces: an operator pressing return in nc. No reply.
             RETURN;
         ENDIF
         IF reqId = 0 THEN
@@ -389,9 +522,14 @@ MODULE HandEyeServer
             ENDIF
         ENDTEST
     ERROR
-        ! Nothing a request does may stop the program: answer and carry on.
-        SkipWarn;
-        SendErr reqId, E_MOTION, "motion error: controller error " + NumToStr(ERRNO, 0);
+        ! Nothing a request does may stop the program. A motion error of the running move that
+        ! lands here stops the robot and answers the MOVE; the request is answered too.
+        IF moving THEN
+            MotionFault ERRNO;
+        ENDIF
+        IF reqId > 0 AND repliedId <> reqId THEN
+            SendErr reqId, E_MOTION, "motion error: " + FaultText(ERRNO);
+        ENDIF
         TPWrite "HandEye: request failed, error " + NumToStr(ERRNO, 0);
         RETURN;
     ENDPROC
@@ -413,21 +551,24 @@ MODULE HandEyeServer
     ENDPROC
 
     PROC DoHello()
-        VAR num version;
+        VAR num asked;
+        VAR string s;
         IF nArgs <> 1 THEN
             SendErr reqId, E_BAD, "bad request: HELLO takes a version";
             RETURN;
         ENDIF
-        IF NOT StrToVal(args{1}, version) THEN
+        IF NOT ReadCount(args{1}, asked) THEN
             SendErr reqId, E_BAD, "bad request: bad number 1";
             RETURN;
         ENDIF
-        IF version <> VERSION THEN
+        IF asked <> PROTOCOL THEN
             SendErr reqId, E_VERSION, "version: speaks 1";
             RETURN;
         ENDIF
         helloDone := TRUE;
-        SendOk reqId, "HANDEYE 1 " + NumToStr(VMAX, 1) + " " + NumToStr(VORI, 1);
+        s := "HANDEYE 1 " + NumToStr(VMAX, 1) + " " + NumToStr(VORI, 1);
+        s := s + " " + NumToStr(MOVE_SLACK, 1) + " " + NumToStr(handeyeTool.tload.mass, 3);
+        SendOk reqId, s;
     ENDPROC
 
     PROC DoSpeed()
@@ -477,7 +618,7 @@ MODULE HandEyeServer
             SendErr reqId, E_BAD, "bad request: quaternion not unit";
             RETURN;
         ENDIF
-        ! The current configuration and external axes; monitoring is off, the nearest wins.
+        ! The current arm configuration: REACH solves for it and MOVE keeps it (ConfL/ConfJ On).
         t := CRobT(\Tool:=tool0 \WObj:=wobj0);
         t.trans := [v{1}, v{2}, v{3}];
         t.rot := NOrient([v{4}, v{5}, v{6}, v{7}]);
@@ -500,7 +641,6 @@ MODULE HandEyeServer
             RETURN FALSE;
         ENDIF
         TPWrite "HandEye: CalcJointT error " + NumToStr(ERRNO, 0);
-        SkipWarn;
         RETURN FALSE;
     ENDFUNC
 
@@ -520,21 +660,48 @@ MODULE HandEyeServer
         SendJoints reqId, reachJoints;
     ENDPROC
 
-    FUNC num AngleDeg(orient a, orient b)
+    ! Planned seconds of a move: Max(distance / v, angle / VORI). The angle from the dot
+    ! product is quantised in num (0, 0.040, 0.056 deg, ...): harmless for a time estimate.
+    FUNC num PlannedTime(robtarget a, robtarget b, num v)
         VAR num d;
-        d := Abs(a.q1 * b.q1 + a.q2 * b.q2 + a.q3 * b.q3 + a.q4 * b.q4);
+        VAR num t;
+        d := a.rot.q1 * b.rot.q1 + a.rot.q2 * b.rot.q2 + a.rot.q3 * b.rot.q3 + a.rot.q4 * b.rot.q4;
+        d := Abs(d);
         IF d > 1 THEN
             d := 1;
         ENDIF
-        RETURN 2 * ACos(d);
+        t := 2 * ACos(d) / VORI;
+        IF Distance(a.trans, b.trans) / v > t THEN
+            t := Distance(a.trans, b.trans) / v;
+        ENDIF
+        RETURN t;
+    ENDFUNC
+
+    ! Position within ARRIVE_MM and each quaternion component within ARRIVE_Q (q and -q alike).
+    FUNC bool InPosition(robtarget now, robtarget goal)
+        VAR orient q;
+        VAR orient g;
+        VAR num sign := 1;
+        IF Distance(now.trans, goal.trans) >= ARRIVE_MM THEN
+            RETURN FALSE;
+        ENDIF
+        q := now.rot;
+        g := goal.rot;
+        IF q.q1 * g.q1 + q.q2 * g.q2 + q.q3 * g.q3 + q.q4 * g.q4 < 0 THEN
+            sign := -1;
+        ENDIF
+        IF Abs(q.q1 - sign * g.q1) >= ARRIVE_Q OR Abs(q.q2 - sign * g.q2) >= ARRIVE_Q THEN
+            RETURN FALSE;
+        ENDIF
+        IF Abs(q.q3 - sign * g.q3) >= ARRIVE_Q OR Abs(q.q4 - sign * g.q4) >= ARRIVE_Q THEN
+            RETURN FALSE;
+        ENDIF
+        RETURN TRUE;
     ENDFUNC
 
     PROC DoMove()
         VAR num v;
         VAR string kind;
-        VAR num t1;
-        VAR num t2;
-        VAR robtarget here;
         IF nArgs < 1 OR nArgs > 2 THEN
             SendErr reqId, E_BAD, "bad request: MOVE L|J [SPEED]";
             RETURN;
@@ -570,46 +737,39 @@ MODULE HandEyeServer
             RETURN;
         ENDIF
         moveTarget := staged;
+        ! The joints REACH reports: MOVE J goes exactly there, MOVE L keeps their configuration.
+        moveJoints := reachJoints;
         moveSpeed := [v, VORI, 5000, 1000];
         moveId := reqId;
-        ! The module's own limit: twice the planned time plus 10 s, then it gives up.
-        here := CRobT(\Tool:=tool0 \WObj:=wobj0);
-        t1 := Distance(here.trans, moveTarget.trans) / v;
-        t2 := AngleDeg(here.rot, moveTarget.rot) / VORI;
-        IF t2 > t1 THEN
-            t1 := t2;
-        ENDIF
-        moveLimit := 2 * t1 + 10;
+        moveLimit := 2 * PlannedTime(CRobT(\Tool:=tool0 \WObj:=wobj0), moveTarget, v) + MOVE_SLACK;
         ClkReset moveClock;
         ClkStart moveClock;
         moving := TRUE;
         ! \Conc: the program goes on while the robot moves, so the socket stays served.
         IF kind = "L" THEN
-            MoveL \Conc, moveTarget, moveSpeed, fine, tool0 \WObj:=wobj0;
+            MoveL \Conc, moveTarget, moveSpeed, fine, handeyeTool \WObj:=wobj0;
         ELSE
-            MoveJ \Conc, moveTarget, moveSpeed, fine, tool0 \WObj:=wobj0;
+            MoveAbsJ \Conc, moveJoints, moveSpeed, fine, handeyeTool \WObj:=wobj0;
         ENDIF
     ERROR
-        SkipWarn;
-        StopRobot;
-        moving := FALSE;
-        SendErr reqId, E_MOTION, "motion error: " + NumToStr(ERRNO, 0);
+        IF moving THEN
+            MotionFault ERRNO;
+        ELSE
+            StopRobot;
+            SendErr reqId, E_MOTION, "motion error: " + FaultText(ERRNO);
+        ENDIF
         TPWrite "HandEye: move refused, error " + NumToStr(ERRNO, 0);
         RETURN;
     ENDPROC
 
     ! Called between receives while a move runs: answers the MOVE once in position.
     PROC CheckMove()
-        VAR robtarget current;
-        current := CRobT(\Tool:=tool0 \WObj:=wobj0);
-        IF Distance(current.trans, moveTarget.trans) < ARRIVE_MM THEN
-            IF AngleDeg(current.rot, moveTarget.rot) < ARRIVE_DEG THEN
-                ! zone fine: wait until the axes have settled in position.
-                WaitRob \InPos;
-                moving := FALSE;
-                SendPose moveId, CRobT(\Tool:=tool0 \WObj:=wobj0);
-                RETURN;
-            ENDIF
+        IF InPosition(CRobT(\Tool:=tool0 \WObj:=wobj0), moveTarget) THEN
+            ! zone fine: wait until the axes have settled (nothing is read meanwhile).
+            WaitRob \InPos;
+            moving := FALSE;
+            SendPose moveId, CRobT(\Tool:=tool0 \WObj:=wobj0);
+            RETURN;
         ENDIF
         IF ClkRead(moveClock) > moveLimit THEN
             StopRobot;
@@ -618,22 +778,16 @@ MODULE HandEyeServer
             TPWrite "HandEye: move timed out, robot stopped";
         ENDIF
     ERROR
-        SkipWarn;
-        StopRobot;
-        moving := FALSE;
-        SendErr moveId, E_MOTION, "motion error: " + NumToStr(ERRNO, 0);
-        TPWrite "HandEye: motion error " + NumToStr(ERRNO, 0);
+        MotionFault ERRNO;
         RETURN;
     ENDPROC
 
     PROC DoStop()
+        StopRobot;
         IF moving THEN
-            StopRobot;
             moving := FALSE;
             SendErr moveId, E_MOTION, "motion error: stopped";
             TPWrite "HandEye: STOP from the client";
-        ELSE
-            StopRobot;
         ENDIF
         SendOk reqId, "";
     ENDPROC

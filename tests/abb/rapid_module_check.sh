@@ -5,7 +5,17 @@
 #  3. no string literal is longer than 80 characters (a RAPID string holds 80);
 #  4. every SocketReceive and SocketAccept is bounded with \Time (and WAIT_MAX is never used);
 #  5. every routine that touches a socket or CalcJointT has an ERROR handler;
-#  6. every MoveL/MoveJ ends in zone fine with tool0 in wobj0.
+#  6. every move ends in zone fine with the PERS tooldata handeyeTool in wobj0, whose frame is
+#     tool0's (identity), and every CRobT reads tool0 in wobj0: reported poses stay tool0's;
+#  7. names are unique ignoring case (RAPID ignores case: a local `version` hides `VERSION`):
+#     module data and routines among themselves, a routine's parameters and locals against them;
+#  8. every routine that receives or accepts handles ERR_SOCK_TIMEOUT with SkipWarn (ten timeouts
+#     a second must not fill the event log) and RAISEs what it does not handle (a motion error
+#     raised while the program pointer is in the receive belongs to the handler above);
+#  9. REACH and MOVE agree on the arm configuration: no ConfL/ConfJ \Off, no MoveJ (MOVE J is a
+#     MoveAbsJ to the joints CalcJointT found);
+# 10. every StopMove is \Quick; an event routine HandEyeRestart clears the path;
+# 11. the in-position test InPosition takes no ACos (a float32 dot product near 1 is quantised).
 # Usage: rapid_module_check.sh MODULE.mod PROTOCOL.md   (exit 0 when all checks pass)
 set -u
 module=$1 doc=$2
@@ -31,7 +41,24 @@ function pop(kind, closer) {
   if (stack[depth] != kind) { fail_at(closer " closes " stack[depth] " opened at line " stack_line[depth]); }
   depth--
 }
-BEGIN { depth = 0; bad = 0; routine = ""; }
+function name_of(word) { sub(/\{.*$/, "", word); return word }
+function declare_module(name, what) {
+  if (name in module_names) fail_at(what " " name " clashes with " module_names[name] " (names ignore case)")
+  else module_names[name] = what " at line " NR
+}
+function declare_local(name, what) {
+  if (name in module_names) fail_at(what " " name " hides " module_names[name] " (names ignore case)")
+  else if (name in local_names) fail_at(what " " name " clashes with " local_names[name] " (names ignore case)")
+  else local_names[name] = what " at line " NR
+}
+function end_routine() {
+  if (needs_error != "" && !has_error) fail_at("routine uses " needs_error " but has no ERROR handler")
+  if (receives && !timeout_skipwarn) fail_at("receive timeout (ERR_SOCK_TIMEOUT) not handled with SkipWarn")
+  if (socket_io && !raises) fail_at("socket error handler does not RAISE the errors it does not handle")
+  if (routine_name == "HANDEYERESTART") has_restart = clears_path
+  if (routine_name == "INPOSITION") has_inposition = 1
+}
+BEGIN { depth = 0; bad = 0; routine = ""; has_restart = 0; has_tool = 0; has_inposition = 0 }
 {
   line = $0; code = ""; i = 1; n = length(line)
   # Walk the line: strings ("" is an escaped quote, \hh one character), comments from "!".
@@ -60,43 +87,88 @@ BEGIN { depth = 0; bad = 0; routine = ""; }
   if (u == "") next
   split(u, w, /[ \t(;]+/)
   first = w[1]
+  if (first == "LOCAL" || first == "TASK") { shift = 1 } else { shift = 0 }
+  decl = w[1 + shift]
   if (first == "MODULE") push("MODULE")
   else if (first == "ENDMODULE") pop("MODULE", "ENDMODULE")
-  else if (first == "PROC" || first == "FUNC" || first == "TRAP" || (first == "LOCAL" && (w[2] == "PROC" || w[2] == "FUNC" || w[2] == "TRAP"))) {
-    kind = (first == "LOCAL") ? w[2] : first
-    push(kind); routine = u; has_error = 0; needs_error = ""
+  else if (decl == "PROC" || decl == "FUNC" || decl == "TRAP") {
+    kind = decl
+    push(kind); routine = u; has_error = 0; needs_error = ""; in_error = 0
+    receives = 0; socket_io = 0; timeout_skipwarn = 0; raises = 0; in_timeout = 0; clears_path = 0
+    routine_name = (kind == "FUNC") ? w[3 + shift] : w[2 + shift]
+    declare_module(routine_name, tolower(kind))
+    delete local_names
+    # Parameters: the last word of each comma-separated item between the parentheses.
+    params = u; sub(/^[^(]*\(/, "", params); sub(/\).*$/, "", params)
+    np = split(params, items, /,/)
+    for (k = 1; k <= np; k++) {
+      item = items[k]; gsub(/^[ \t\\]+|[ \t]+$/, "", item)
+      if (item == "") continue
+      nw = split(item, pw, /[ \t\\]+/)
+      declare_local(name_of(pw[nw]), "parameter")
+    }
   }
   else if (first == "ENDPROC" || first == "ENDFUNC" || first == "ENDTRAP") {
     kind = substr(first, 4)
-    if (needs_error != "" && !has_error) fail_at("routine uses " needs_error " but has no ERROR handler")
+    end_routine()
     pop(kind, first); routine = ""
+  }
+  else if (decl == "VAR" || decl == "PERS" || decl == "CONST") {
+    name = name_of(w[3 + shift])
+    if (routine == "") declare_module(name, tolower(decl) " data")
+    else declare_local(name, "local " tolower(decl))
+    if (decl == "PERS" && w[2 + shift] == "TOOLDATA" && name == "HANDEYETOOL") {
+      has_tool = 1
+      if (u !~ /:=[ \t]*\[[ \t]*TRUE[ \t]*,[ \t]*\[[ \t]*\[[ \t]*0[ \t]*,[ \t]*0[ \t]*,[ \t]*0[ \t]*\][ \t]*,[ \t]*\[[ \t]*1[ \t]*,[ \t]*0[ \t]*,[ \t]*0[ \t]*,[ \t]*0[ \t]*\][ \t]*\]/)
+        fail_at("handeyeTool must have the frame of tool0 [[0,0,0],[1,0,0,0]]: reported poses are those of tool0")
+    }
   }
   else if (first == "IF" && u ~ /THEN$/) push("IF")
   else if (first == "ENDIF") pop("IF", "ENDIF")
   else if (first == "WHILE") push("WHILE")
   else if (first == "ENDWHILE") pop("WHILE", "ENDWHILE")
-  else if (first == "FOR") push("FOR")
+  else if (first == "FOR") {
+    push("FOR")
+    if (w[2] in module_names) fail_at("loop variable " w[2] " hides " module_names[w[2]] " (names ignore case)")
+  }
   else if (first == "ENDFOR") pop("FOR", "ENDFOR")
   else if (first == "TEST") push("TEST")
   else if (first == "ENDTEST") pop("TEST", "ENDTEST")
-  else if (first == "ERROR") { has_error = 1 }
+  else if (first == "ERROR") { has_error = 1; in_error = 1 }
+  if (in_error) {
+    if (u ~ /ERRNO[ \t]*=[ \t]*ERR_SOCK_TIMEOUT/ || u ~ /^CASE[ \t].*ERR_SOCK_TIMEOUT/) in_timeout = 1
+    else if (in_timeout && (first == "ELSEIF" || first == "ELSE" || first == "ENDIF" || first == "CASE" || first == "DEFAULT:" || first == "ENDTEST")) in_timeout = 0
+    if (in_timeout && first == "SKIPWARN") timeout_skipwarn = 1
+    if (first == "RAISE") raises = 1
+  }
   if (u ~ /WAIT_MAX/) fail_at("WAIT_MAX: every wait must be bounded")
   if (u ~ /(^|[^A-Z])SOCKETRECEIVE([^A-Z]|$)/ || u ~ /(^|[^A-Z])SOCKETACCEPT([^A-Z]|$)/) {
     if (u !~ /\\TIME[ \t]*:=/) fail_at("socket receive/accept without \\Time")
-    needs_error = "sockets"
+    needs_error = "sockets"; receives = 1; socket_io = 1
   }
+  if (u ~ /(^|[^A-Z])SOCKETSEND([^A-Z]|$)/) socket_io = 1
   if (u ~ /(^|[^A-Z])(SOCKETSEND|SOCKETBIND|SOCKETLISTEN|SOCKETCREATE)([^A-Z]|$)/) needs_error = "sockets"
   if (u ~ /(^|[^A-Z])CALCJOINTT[ \t]*\(/) needs_error = "CalcJointT"
-  if (first == "MOVEL" || first == "MOVEJ") {
+  if (first == "MOVEL" || first == "MOVEJ" || first == "MOVEABSJ") {
     needs_error = "motion"
     if (u !~ /,[ \t]*FINE[ \t]*,/) fail_at("move without zone fine")
-    if (u !~ /TOOL0[ \t]*\\WOBJ[ \t]*:=[ \t]*WOBJ0/) fail_at("move without tool0 \\WObj:=wobj0")
+    if (u !~ /,[ \t]*HANDEYETOOL[ \t]*\\WOBJ[ \t]*:=[ \t]*WOBJ0/) fail_at("move without handeyeTool \\WObj:=wobj0 (the load of the sensor)")
   }
+  if (first == "MOVEJ") fail_at("MoveJ takes the nearest configuration: MOVE J is a MoveAbsJ to the REACH joints")
+  if (u ~ /(^|[^A-Z])CONF[LJ][ \t]*\\OFF/) fail_at("configuration monitoring off: REACH and MOVE could disagree")
+  if (u ~ /(^|[^A-Z])CROBT[ \t]*\(/ && u !~ /CROBT[ \t]*\([ \t]*\\TOOL[ \t]*:=[ \t]*TOOL0[ \t]*\\WOBJ[ \t]*:=[ \t]*WOBJ0[ \t]*\)/)
+    fail_at("CRobT without \\Tool:=tool0 \\WObj:=wobj0: reported poses are those of tool0")
+  if (first == "STOPMOVE" && u !~ /\\QUICK/) fail_at("StopMove without \\Quick: every stop here is urgent")
+  if (first == "CLEARPATH") clears_path = 1
+  if (routine_name == "INPOSITION" && u ~ /(^|[^A-Z])ACOS[ \t]*\(/) fail_at("in-position test from an angle (ACos of a float32 dot product)")
 }
 END {
+  if (!has_tool) { printf "FAIL: %s: no PERS tooldata handeyeTool (the tool every move uses)\n", file; bad = 1 }
+  if (!has_restart) { printf "FAIL: %s: no event routine HandEyeRestart that runs ClearPath\n", file; bad = 1 }
+  if (!has_inposition) { printf "FAIL: %s: no in-position test InPosition\n", file; bad = 1 }
   while (depth > 0) { printf "FAIL: %s: %s opened at line %d is never closed\n", file, stack[depth], stack_line[depth]; depth--; bad = 1 }
   exit bad
 }' "$module" || fail=1
 
-((fail == 0)) && echo "rapid module check: $module handles ${#commands[@]} commands (${commands[*]}); blocks, strings, receives OK"
+((fail == 0)) && echo "rapid module check: $module handles ${#commands[@]} commands (${commands[*]}); blocks, strings, receives, names, tool, stops OK"
 exit $fail
