@@ -184,7 +184,7 @@ TEST_F(ClientAgainstMock, TruePoseIsInterpolatedDuringAMove) {
   const auto during = run(client->pose());  // POSE is answered during a motion
   EXPECT_GT(during.position_mm[0], 400.0);
   ASSERT_TRUE(run_until([&] { return finished; }, 3000ms));
-  EXPECT_NEAR(mock->true_pose().position_mm[0], 460.0, 1e-4);  // float32 at 460 mm: 3e-5
+  EXPECT_NEAR(mock->true_pose().position_mm[0], 460.0, 1e-9);
 }
 
 TEST_F(ClientAgainstMock, TargetsOutsideTheLimitsAreRefusedBeforeSending) {

@@ -41,7 +41,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
         out_signal(ex, Clock::time_point::max()),
         free_signal(ex, Clock::time_point::max()),
         rng(options.seed),
-        resting_pose(rapid::normalised(options.start_pose)),
+        resting_pose(abb::normalized(options.start_pose)),
         reported(resting_pose) {}
 
   asio::any_io_executor executor;
@@ -340,10 +340,12 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       for (std::size_t i = 0; i < 7; ++i) {
         const auto v = proto::parse_number(args[i]);
         if (!v) return bad("bad number " + std::to_string(i + 1));
-        (i < 3 ? pose.position_mm[i] : pose.quaternion[i - 3]) = rapid::num(*v);
+        (i < 3 ? pose.position_mm[i] : pose.quaternion[i - 3]) = *v;
       }
+      // The module's checks run in num; the robot then goes to the target as sent (the float32
+      // rounding, 0.00003 mm at 600 mm, is far below what the robot can show).
       if (std::abs(rapid::quaternion_norm(pose) - 1.0f) > 0.001f) return bad("quaternion not unit");
-      pose = rapid::normalised(pose);
+      pose = abb::normalized(pose);
       if (!rapid::in_box(options.limits.workspace, pose))
         return send(sess, proto::error_reply(id, ErrorCode::outside_workspace));
       staged_target = pose;
@@ -485,7 +487,7 @@ abb::FlangePose MockAbbController::reported_pose() const { return impl_->pose_no
 
 void MockAbbController::set_true_pose(const abb::FlangePose& pose) {
   impl_->halt("teleported");
-  impl_->resting_pose = rapid::normalised(pose);
+  impl_->resting_pose = abb::normalized(pose);
   impl_->reported = impl_->resting_pose;
 }
 
