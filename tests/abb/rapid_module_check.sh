@@ -15,7 +15,9 @@
 #  9. REACH and MOVE agree on the arm configuration: no ConfL/ConfJ \Off, no MoveJ (MOVE J is a
 #     MoveAbsJ to the joints CalcJointT found);
 # 10. every StopMove is \Quick; an event routine HandEyeRestart clears the path;
-# 11. the in-position test InPosition takes no ACos (a float32 dot product near 1 is quantised).
+# 11. the in-position test InPosition takes no ACos (a float32 dot product near 1 is quantised);
+# 12. the listener binds BindAddress() (GetSysInfo(\LanIp) unless configured) and every accepted
+#     client is checked against allowedClients (Allowed(peerAddress)).
 # Usage: rapid_module_check.sh MODULE.mod PROTOCOL.md   (exit 0 when all checks pass)
 set -u
 module=$1 doc=$2
@@ -160,12 +162,17 @@ BEGIN { depth = 0; bad = 0; routine = ""; has_restart = 0; has_tool = 0; has_inp
     fail_at("CRobT without \\Tool:=tool0 \\WObj:=wobj0: reported poses are those of tool0")
   if (first == "STOPMOVE" && u !~ /\\QUICK/) fail_at("StopMove without \\Quick: every stop here is urgent")
   if (first == "CLEARPATH") clears_path = 1
+  if (u ~ /(^|[^A-Z])SOCKETBIND([^A-Z]|$)/ && u !~ /BINDADDRESS[ \t]*\(\)/) fail_at("SocketBind not on BindAddress()")
+  if (u ~ /GETSYSINFO[ \t]*\([ \t]*\\LANIP[ \t]*\)/) has_lanip = 1
+  if (u ~ /(^|[^A-Z])ALLOWED[ \t]*\([ \t]*PEERADDRESS[ \t]*\)/) has_allowed = 1
   if (routine_name == "INPOSITION" && u ~ /(^|[^A-Z])ACOS[ \t]*\(/) fail_at("in-position test from an angle (ACos of a float32 dot product)")
 }
 END {
   if (!has_tool) { printf "FAIL: %s: no PERS tooldata handeyeTool (the tool every move uses)\n", file; bad = 1 }
   if (!has_restart) { printf "FAIL: %s: no event routine HandEyeRestart that runs ClearPath\n", file; bad = 1 }
   if (!has_inposition) { printf "FAIL: %s: no in-position test InPosition\n", file; bad = 1 }
+  if (!has_lanip) { printf "FAIL: %s: no GetSysInfo(\\LanIp) for the bind address\n", file; bad = 1 }
+  if (!has_allowed) { printf "FAIL: %s: accepted clients are not checked with Allowed(peerAddress)\n", file; bad = 1 }
   while (depth > 0) { printf "FAIL: %s: %s opened at line %d is never closed\n", file, stack[depth], stack_line[depth]; depth--; bad = 1 }
   exit bad
 }' "$module" || fail=1

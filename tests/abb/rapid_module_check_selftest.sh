@@ -40,5 +40,8 @@ expect_fail "configuration monitoring off" 's/ConfL \\On;/ConfL \\Off;/'
 expect_fail "MOVE J as a MoveJ to the Cartesian target" 's/MoveAbsJ \\Conc, moveJoints,/MoveJ \\Conc, moveTarget,/'
 expect_fail "a stop that is not quick" 's/StopMove \\Quick;/StopMove;/'
 expect_fail "no path cleared after a restart" '/PROC HandEyeRestart/,/ENDPROC/{/ClearPath;/d}'
+expect_fail "a listener bound to a fixed address" 's/SocketBind listener, BindAddress(), serverPort;/SocketBind listener, "127.0.0.1", serverPort;/'
+expect_fail "no LAN address from GetSysInfo" 's/RETURN GetSysInfo(\\LanIp);/RETURN "192.168.125.1";/'
+expect_fail "clients accepted from any address" 's/IF connected AND NOT Allowed(peerAddress) THEN/IF FALSE THEN/'
 expect_fail "an in-position test from an angle" '/FUNC bool InPosition/,/ENDFUNC/{s/IF Distance(now.trans, goal.trans) >= ARRIVE_MM THEN/IF 2 * ACos(1) >= ARRIVE_MM THEN/}'
 exit $fail
