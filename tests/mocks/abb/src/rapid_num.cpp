@@ -30,7 +30,9 @@ abb::FlangePose as_num(const abb::FlangePose& pose) {
   return out;
 }
 
-float quaternion_norm(const abb::FlangePose& pose) { return std::sqrt(dot(pose, pose)); }
+float quaternion_norm(const abb::FlangePose& pose) {
+  return std::sqrt(dot(pose, pose));
+}
 
 abb::FlangePose normalised(const abb::FlangePose& pose) {
   abb::FlangePose out = as_num(pose);

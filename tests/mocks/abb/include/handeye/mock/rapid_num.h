@@ -11,7 +11,9 @@ inline constexpr float kArriveMm = 0.05f;
 inline constexpr float kArriveQ = 0.0004f;  // per quaternion component: about 0.05 deg about one axis
 
 // A value as a RAPID num holds it.
-inline float num(double value) { return static_cast<float>(value); }
+inline float num(double value) {
+  return static_cast<float>(value);
+}
 // Every component of the pose rounded to num.
 abb::FlangePose as_num(const abb::FlangePose& pose);
 
