@@ -11,7 +11,7 @@ add_library(handeye::types ALIAS handeye_types)
 # Boost 1.74's awaitable.hpp uses std::exchange without including <utility>: every user of Asio
 # gets <utility> first from here, the one place for that fix.
 add_library(handeye_driver_common INTERFACE)
-target_link_libraries(handeye_driver_common INTERFACE handeye::types Boost::headers Threads::Threads)
+target_link_libraries(handeye_driver_common INTERFACE handeye::types Boost::headers spdlog::spdlog Threads::Threads)
 target_compile_definitions(handeye_driver_common INTERFACE BOOST_ASIO_NO_DEPRECATED)
 target_compile_options(handeye_driver_common INTERFACE "SHELL:-include utility")
 add_library(handeye::driver_common ALIAS handeye_driver_common)

@@ -68,15 +68,4 @@ void setup(spdlog::level::level_enum level, Format format) {
   spdlog::set_default_logger(logger);
 }
 
-void LogEscapedException::operator()(std::exception_ptr escaped) const {
-  if (!escaped) return;
-  try {
-    std::rethrow_exception(escaped);
-  } catch (const std::exception& e) {
-    spdlog::error("{} ended on an unexpected exception: {}", loop, e.what());
-  } catch (...) {
-    spdlog::error("{} ended on an unexpected exception of an unknown type", loop);
-  }
-}
-
 }  // namespace handeye::logging

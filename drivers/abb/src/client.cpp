@@ -3,9 +3,10 @@
 #include "handeye/common/deadline.h"
 #include "handeye/common/errors.h"
 
+#include "handeye/common/escaped_exception.h"
+
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/connect.hpp>
-#include <boost/asio/detached.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -319,8 +320,8 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
       self->framer.reset();
       self->outbox.clear();
       const auto gen = self->generation;
-      asio::co_spawn(self->executor, reader(self, gen, sock), asio::detached);
-      asio::co_spawn(self->executor, writer(self, gen, sock), asio::detached);
+      asio::co_spawn(self->executor, reader(self, gen, sock), log_escaped_exception("the robot client's reader"));
+      asio::co_spawn(self->executor, writer(self, gen, sock), log_escaped_exception("the robot client's writer"));
       Completed reply;
       try {
         reply = co_await request(self, protocol::hello_request, self->options.request_timeout, "HELLO");
@@ -338,7 +339,7 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
       self->hello = info;
       ++self->connects;
       self->set_state(ClientState::ready, "connected to " + where);
-      asio::co_spawn(self->executor, pinger(self, gen), asio::detached);
+      asio::co_spawn(self->executor, pinger(self, gen), log_escaped_exception("the robot client's pinger"));
       co_return info;
     } catch (const std::exception& e) {
       if (self->connected) self->lose_connection(self->generation, e.what());
@@ -450,7 +451,7 @@ asio::awaitable<protocol::HelloInfo> Client::connect() { return Impl::connect_on
 void Client::start() {
   if (impl_->maintaining || impl_->closed) return;
   impl_->maintaining = true;
-  asio::co_spawn(impl_->executor, Impl::maintain(impl_), asio::detached);
+  asio::co_spawn(impl_->executor, Impl::maintain(impl_), log_escaped_exception("the robot client's maintain"));
 }
 
 asio::awaitable<void> Client::wait_ready(std::chrono::milliseconds timeout) {

@@ -6,9 +6,10 @@
 #include "handeye/gocator/data_codec.h"
 #include "handeye/gocator/job_config.h"
 
+#include "handeye/common/escaped_exception.h"
+
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/connect.hpp>
-#include <boost/asio/detached.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/read.hpp>
 #include <boost/asio/redirect_error.hpp>
@@ -489,12 +490,12 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     session = s;
     if (++handshakes > 1) ++counters.reconnects;
     set_state(ConnectionState::ready, "");
-    asio::co_spawn(ex, data_loop(self, s), asio::detached);
+    asio::co_spawn(ex, data_loop(self, s), log_escaped_exception("the Gocator client's data loop"));
     if (config.use_health_channel) {
-      asio::co_spawn(ex, health_loop(self, s), asio::detached);
-      if (config.health_timeout.count() > 0) asio::co_spawn(ex, health_watchdog(self, s), asio::detached);
+      asio::co_spawn(ex, health_loop(self, s), log_escaped_exception("the Gocator client's health loop"));
+      if (config.health_timeout.count() > 0) asio::co_spawn(ex, health_watchdog(self, s), log_escaped_exception("the Gocator client's health watchdog"));
     }
-    if (config.keepalive_interval.count() > 0) asio::co_spawn(ex, keepalive_loop(self, s), asio::detached);
+    if (config.keepalive_interval.count() > 0) asio::co_spawn(ex, keepalive_loop(self, s), log_escaped_exception("the Gocator client's keepalive loop"));
   }
 
   // --- background loops (each holds the Impl alive while it runs) ---------------------------
@@ -682,7 +683,7 @@ void Client::keep_connected() {
   if (impl_->supervising) return;
   impl_->closed = false;
   impl_->supervising = true;
-  asio::co_spawn(impl_->ex, Impl::supervise(impl_), asio::detached);
+  asio::co_spawn(impl_->ex, Impl::supervise(impl_), log_escaped_exception("the Gocator client's supervise"));
 }
 
 awaitable<void> Client::wait_ready(std::chrono::milliseconds timeout) {

@@ -5,8 +5,9 @@
 #include "handeye/abb/protocol.h"
 #include "handeye/mock/rapid_num.h"
 
+#include "handeye/common/escaped_exception.h"
+
 #include <boost/asio/co_spawn.hpp>
-#include <boost/asio/detached.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -188,9 +189,9 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     held.clear();
     last_line = Clock::now();
     auto self = shared_from_this();
-    asio::co_spawn(executor, write_loop(self, sess, sock), asio::detached);
-    asio::co_spawn(executor, heartbeat(self, sess), asio::detached);
-    asio::co_spawn(executor, serve(self, sess, sock), asio::detached);
+    asio::co_spawn(executor, write_loop(self, sess, sock), log_escaped_exception("the mock IRC5's write loop"));
+    asio::co_spawn(executor, heartbeat(self, sess), log_escaped_exception("the mock IRC5's heartbeat"));
+    asio::co_spawn(executor, serve(self, sess, sock), log_escaped_exception("the mock IRC5's serve"));
   }
 
   // The module's silence clock: restarted by every complete line, not by bytes.
@@ -402,7 +403,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     last_speed = speed;
     ++started;
     const std::uint64_t seq = ++move_seq;
-    asio::co_spawn(executor, run_move(shared_from_this(), sess, seq), asio::detached);
+    asio::co_spawn(executor, run_move(shared_from_this(), sess, seq), log_escaped_exception("the mock IRC5's run move"));
   }
 
   // Waits on move_timer until `at`; false when the move ended meanwhile (STOP, client gone).
@@ -474,7 +475,7 @@ MockAbbController::MockAbbController(boost::asio::any_io_executor executor, Mock
   impl_->acceptor.set_option(tcp::acceptor::reuse_address(true));
   impl_->acceptor.bind(endpoint);
   impl_->acceptor.listen();
-  asio::co_spawn(executor, Impl::accept_loop(impl_), asio::detached);
+  asio::co_spawn(executor, Impl::accept_loop(impl_), log_escaped_exception("the mock IRC5's accept loop"));
 }
 
 MockAbbController::~MockAbbController() { impl_->close(); }

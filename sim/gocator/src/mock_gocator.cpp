@@ -3,8 +3,9 @@
 #include "handeye/gocator/data_encode.h"
 #include "handeye/gocator/sensor_geometry.h"
 
+#include "handeye/common/escaped_exception.h"
+
 #include <boost/asio/co_spawn.hpp>
-#include <boost/asio/detached.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/read.hpp>
 #include <boost/asio/redirect_error.hpp>
@@ -140,7 +141,7 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     c->pending.push_back(std::move(bytes));
     if (!c->writing) {
       c->writing = true;
-      asio::co_spawn(ex, writer(shared_from_this(), c), asio::detached);
+      asio::co_spawn(ex, writer(shared_from_this(), c), log_escaped_exception("the mock Gocator's writer"));
     }
   }
 
@@ -212,15 +213,15 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         case Channel::control:
           ++self->connections;
           self->control_clients.push_back(c);
-          asio::co_spawn(self->ex, control_session(self, c), asio::detached);
+          asio::co_spawn(self->ex, control_session(self, c), log_escaped_exception("the mock Gocator's control session"));
           break;
         case Channel::data:
           self->data_clients.push_back(c);
-          asio::co_spawn(self->ex, drain_reads(self, c), asio::detached);
+          asio::co_spawn(self->ex, drain_reads(self, c), log_escaped_exception("the mock Gocator's drain reads"));
           break;
         case Channel::health:
           self->health_clients.push_back(c);
-          asio::co_spawn(self->ex, drain_reads(self, c), asio::detached);
+          asio::co_spawn(self->ex, drain_reads(self, c), log_escaped_exception("the mock Gocator's drain reads"));
           break;
       }
     }
@@ -671,11 +672,11 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
 
 MockGocator::MockGocator(asio::any_io_executor executor, MockGocatorConfig config, GocatorScene scene)
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(config), std::move(scene))) {
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::control), asio::detached);
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::data), asio::detached);
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::health), asio::detached);
-  asio::co_spawn(impl_->ex, Impl::stream_loop(impl_), asio::detached);
-  asio::co_spawn(impl_->ex, Impl::health_loop(impl_), asio::detached);
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::control), log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::data), log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::health), log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::stream_loop(impl_), log_escaped_exception("the mock Gocator's stream loop"));
+  asio::co_spawn(impl_->ex, Impl::health_loop(impl_), log_escaped_exception("the mock Gocator's health loop"));
 }
 
 MockGocator::~MockGocator() { impl_->close(); }

@@ -2,6 +2,8 @@
 // Logging to stderr for both binaries. Under systemd (JOURNAL_STREAM set) each line starts with
 // the syslog level prefix journald understands ("<3>") and carries no timestamp, since journald
 // stamps lines itself; on a terminal lines are timestamped for people.
+#include "handeye/common/escaped_exception.h"
+
 #include <spdlog/common.h>
 #include <spdlog/formatter.h>
 
@@ -25,14 +27,7 @@ std::optional<spdlog::level::level_enum> parse_level(const std::string& name);
 // Installs a stderr logger as spdlog's default with the given format and level.
 void setup(spdlog::level::level_enum level, Format format = format_from_environment());
 
-// The completion handler for the daemon's background coroutines (co_spawn). asio::detached drops
-// an exception that escapes a coroutine without a word, which would leave a dead loop looking
-// alive; this one logs it as an error naming the loop. Loops handle their expected errors
-// themselves: whatever arrives here is a bug to be seen in the journal.
-struct LogEscapedException {
-  const char* loop;
-  void operator()(std::exception_ptr escaped) const;
-};
-inline LogEscapedException log_escaped_exception(const char* loop) { return {loop}; }
+// The completion handler of background coroutines lives with the drivers (common/escaped_exception.h).
+using handeye::log_escaped_exception;
 
 }  // namespace handeye::logging
