@@ -51,7 +51,7 @@ class Server {
   void bind(const std::string& path);
   // Listens on a socket passed by systemd (socket activation); the file is systemd's.
   void adopt(int listening_fd);
-  std::string path() const { return path_; }
+  std::string path() const;
 
   void start();  // accepts clients until stop()
   void stop();   // closes the listener and every client; removes the socket file it created
@@ -63,29 +63,13 @@ class Server {
   void unsubscribe(std::uint64_t client_id);
 
   ServerStats stats() const;
-  void set_options(const ServerOptions& options) { options_ = options; }
+  void set_options(const ServerOptions& options);
 
  private:
-  struct Session;
-  boost::asio::awaitable<void> accept_loop();
-  boost::asio::awaitable<void> read_loop(std::shared_ptr<Session> session);
-  boost::asio::awaitable<void> write_loop(std::shared_ptr<Session> session);
-  boost::asio::awaitable<void> refuse(boost::asio::local::stream_protocol::socket socket);
-  void push(Session& session, std::string line);
-  void close(Session& session);
-
-  boost::asio::io_context& io_;
-  const Dispatcher& dispatcher_;
-  ServerOptions options_;
-  boost::asio::local::stream_protocol::acceptor acceptor_;
-  std::string path_;
-  bool own_file_ = false;
-  bool stopped_ = false;
-  std::uint64_t next_client_id_ = 1;
-  std::map<std::uint64_t, std::shared_ptr<Session>> sessions_;
-  ServerStats stats_;
-  // Coroutines check it after every wait: they may resume after the server is gone.
-  std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+  // The server's state, shared with its coroutines (each holds it): a coroutine that resumes
+  // after the Server is gone finds it stopped, not freed.
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
 };
 
 }  // namespace handeye::rpc
