@@ -39,29 +39,50 @@ PoseRows rows_for(const Eigen::Isometry3d& b, const Eigen::Vector3d& p) {
   return {a.transpose() * a, a.transpose() * (-b.translation())};
 }
 
+// t_X and c that minimise the centre residuals of `members` for a given R_X (linear).
+void solve_translation(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                       const std::vector<std::size_t>& members, const Eigen::Matrix3d& rx, Eigen::Vector3d& t,
+                       Eigen::Vector3d& c) {
+  Vector6 g = Vector6::Zero();
+  Matrix6 h = Matrix6::Zero();
+  for (auto i : members) {
+    const Eigen::Matrix3d r = obs[i].flange.rotation();
+    const Eigen::Vector3d k = -obs[i].flange.translation() - r * rx * centre_of(obs[i], signs[i]);
+    g.head<3>() += r.transpose() * k;
+    g.tail<3>() -= k;
+    h.block<3, 3>(0, 0) += Eigen::Matrix3d::Identity();
+    h.block<3, 3>(0, 3) -= r.transpose();
+    h.block<3, 3>(3, 0) -= r;
+    h.block<3, 3>(3, 3) += Eigen::Matrix3d::Identity();
+  }
+  const Vector6 tc = h.ldlt().solve(g);
+  t = tc.head<3>();
+  c = tc.tail<3>();
+}
+
+double centre_cost(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                   const std::vector<std::size_t>& members, const Eigen::Matrix3d& rx, const Eigen::Vector3d& t,
+                   const Eigen::Vector3d& c) {
+  double cost = 0.0;
+  for (auto i : members) cost += (obs[i].flange * (rx * centre_of(obs[i], signs[i]) + t) - c).squaredNorm();
+  return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
+}
+
 // Everything about the pose set that does not depend on the signs.
 class SignEvaluator {
  public:
   SignEvaluator(const std::vector<CentreObservation>& obs) : obs_(obs) {
-    const std::size_t n = obs.size();
-    plus_.reserve(n);
-    minus_.reserve(n);
-    Matrix6 h = Matrix6::Zero();
+    plus_.reserve(obs.size());
+    minus_.reserve(obs.size());
     for (const auto& o : obs) {
       plus_.push_back(rows_for(o.flange, centre_of(o, +1)));
       minus_.push_back(rows_for(o.flange, centre_of(o, -1)));
-      const Eigen::Matrix3d r = o.flange.rotation();
-      h.block<3, 3>(0, 0) += Eigen::Matrix3d::Identity();
-      h.block<3, 3>(0, 3) -= r.transpose();
-      h.block<3, 3>(3, 0) -= r;
-      h.block<3, 3>(3, 3) += Eigen::Matrix3d::Identity();
     }
-    translation_system_.compute(h);
   }
 
   const PoseRows& rows(std::size_t i, int sign) const { return sign > 0 ? plus_[i] : minus_[i]; }
 
-  // Cost of an assignment given the summed normal equations of all poses in `members`.
+  // The linear seed of an assignment given the summed normal equations of all poses in `members`.
   LinearHandEye evaluate(const Matrix15& normal, const Vector15& rhs, const std::vector<int>& signs,
                          const std::vector<std::size_t>& members) const {
     LinearHandEye out;
@@ -71,31 +92,12 @@ class SignEvaluator {
     m.col(1) = x.segment<3>(3);
     m.col(2) = x.segment<3>(6);
     const Eigen::Matrix3d rx = so3::project(m);
-    Vector6 g = Vector6::Zero();
-    Matrix6 h = Matrix6::Zero();
-    const bool all = members.size() == obs_.size();
-    for (auto i : members) {
-      const Eigen::Matrix3d r = obs_[i].flange.rotation();
-      const Eigen::Vector3d k = -obs_[i].flange.translation() - r * rx * centre_of(obs_[i], signs[i]);
-      g.head<3>() += r.transpose() * k;
-      g.tail<3>() -= k;
-      if (!all) {
-        h.block<3, 3>(0, 0) += Eigen::Matrix3d::Identity();
-        h.block<3, 3>(0, 3) -= r.transpose();
-        h.block<3, 3>(3, 0) -= r;
-        h.block<3, 3>(3, 3) += Eigen::Matrix3d::Identity();
-      }
-    }
-    const Vector6 tc = all ? Vector6(translation_system_.solve(g)) : Vector6(h.ldlt().solve(g));
+    Eigen::Vector3d t, c;
+    solve_translation(obs_, signs, members, rx, t, c);
     out.hand_eye.linear() = rx;
-    out.hand_eye.translation() = tc.head<3>();
-    out.sphere_centre_base = tc.tail<3>();
-    double cost = 0.0;
-    for (auto i : members) {
-      const Eigen::Vector3d e = obs_[i].flange * (out.hand_eye * centre_of(obs_[i], signs[i])) - out.sphere_centre_base;
-      cost += e.squaredNorm();
-    }
-    out.cost_mm2 = std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
+    out.hand_eye.translation() = t;
+    out.sphere_centre_base = c;
+    out.cost_mm2 = centre_cost(obs_, signs, members, rx, t, c);
     return out;
   }
 
@@ -114,8 +116,81 @@ class SignEvaluator {
  private:
   const std::vector<CentreObservation>& obs_;
   std::vector<PoseRows> plus_, minus_;
-  Eigen::LDLT<Matrix6> translation_system_;
 };
+
+// The rigid fit: sum |B_i (R_X p_i + t_X) - c|^2 over R_X on SO(3) (X <- exp(phi) X), t_X, c by
+// Gauss-Newton with Levenberg-Marquardt damping from a start rotation (t_X, c solved for it).
+struct RigidFit {
+  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  double cost = std::numeric_limits<double>::infinity();
+};
+
+RigidFit rigid_fit(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                   const std::vector<std::size_t>& members, const Eigen::Matrix3d& start) {
+  using Matrix9 = Eigen::Matrix<double, 9, 9>;
+  using Vector9 = Eigen::Matrix<double, 9, 1>;
+  RigidFit cur;
+  cur.r = start;
+  solve_translation(obs, signs, members, cur.r, cur.t, cur.c);
+  cur.cost = centre_cost(obs, signs, members, cur.r, cur.t, cur.c);
+  if (!std::isfinite(cur.cost)) return cur;
+  double lambda = 1e-3;
+  for (int it = 0; it < 30; ++it) {
+    Matrix9 h = Matrix9::Zero();
+    Vector9 g = Vector9::Zero();
+    for (auto i : members) {
+      const Eigen::Matrix3d rb = obs[i].flange.rotation();
+      const Eigen::Vector3d q = cur.r * centre_of(obs[i], signs[i]);
+      const Eigen::Vector3d e = rb * (q + cur.t) + obs[i].flange.translation() - cur.c;
+      Eigen::Matrix<double, 3, 9> j;
+      j.block<3, 3>(0, 0) = -rb * so3::skew(q);
+      j.block<3, 3>(0, 3) = rb;
+      j.block<3, 3>(0, 6) = -Eigen::Matrix3d::Identity();
+      h.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+      g += j.transpose() * e;
+    }
+    h.triangularView<Eigen::StrictlyUpper>() = h.transpose();
+    bool accepted = false;
+    while (lambda < 1e6) {
+      Matrix9 damped = h;
+      damped.diagonal() += lambda * h.diagonal() + Vector9::Constant(1e-12);
+      const Vector9 dx = -damped.llt().solve(g);
+      RigidFit next;
+      next.r = so3::exp(dx.head<3>()) * cur.r;
+      next.t = cur.t + dx.segment<3>(3);
+      next.c = cur.c + dx.tail<3>();
+      next.cost = centre_cost(obs, signs, members, next.r, next.t, next.c);
+      if (next.cost < cur.cost) {
+        accepted = cur.cost - next.cost > 1e-10 * cur.cost && dx.norm() > 1e-9;
+        cur = next;
+        lambda = std::max(lambda * 0.1, 1e-9);
+        break;
+      }
+      lambda *= 10.0;
+    }
+    if (!accepted) break;
+  }
+  return cur;
+}
+
+// The 24 rotations of a cube: starts that reach the global minimum of a small rigid fit.
+const std::vector<Eigen::Matrix3d>& cube_rotations() {
+  static const std::vector<Eigen::Matrix3d> rotations = [] {
+    std::vector<Eigen::Matrix3d> out;
+    const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+    for (const auto& p : perms) {
+      for (int signs = 0; signs < 8; ++signs) {
+        Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+        for (int row = 0; row < 3; ++row) m(row, p[row]) = (signs >> row) & 1 ? -1.0 : 1.0;
+        if (m.determinant() > 0) out.push_back(m);
+      }
+    }
+    return out;
+  }();
+  return rotations;
+}
 
 double rotation_distance(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return so3::log(a.rotation().transpose() * b.rotation()).norm();
@@ -142,56 +217,170 @@ std::vector<std::size_t> spread_subset(const std::vector<CentreObservation>& obs
   return chosen;
 }
 
-struct Ranked {
-  double best = std::numeric_limits<double>::infinity();
-  double second = std::numeric_limits<double>::infinity();
-  std::vector<int> best_signs, second_signs;
-  void offer(double cost, const std::vector<int>& signs) {
-    if (cost < best) {
-      second = best;
-      second_signs = std::move(best_signs);
-      best = cost;
-      best_signs = signs;
-    } else if (cost < second) {
-      second = cost;
-      second_signs = signs;
-    }
-  }
-};
-
-// All 2^m assignments of the `free` poses (Gray code: one pose changes per step), the others fixed.
-Ranked enumerate(const SignEvaluator& ev, std::vector<int> signs, const std::vector<std::size_t>& free,
-                 const std::vector<std::size_t>& members, std::size_t& evaluated) {
-  Ranked ranked;
-  Matrix15 normal = Matrix15::Zero();
-  Vector15 rhs = Vector15::Zero();
-  for (auto i : free) signs[i] = 1;
-  for (auto i : members) {
-    normal += ev.rows(i, signs[i]).normal;
-    rhs += ev.rows(i, signs[i]).rhs;
-  }
-  const std::uint64_t count = std::uint64_t{1} << free.size();
-  for (std::uint64_t k = 0; k < count; ++k) {
-    if (k > 0) {
-      const auto bit = static_cast<std::size_t>(__builtin_ctzll(k));  // Gray code: this bit flips
-      const std::size_t i = free[bit];
-      normal -= ev.rows(i, signs[i]).normal;
-      rhs -= ev.rows(i, signs[i]).rhs;
-      signs[i] = -signs[i];
-      normal += ev.rows(i, signs[i]).normal;
-      rhs += ev.rows(i, signs[i]).rhs;
-    }
-    ranked.offer(ev.evaluate(normal, rhs, signs, members).cost_mm2, signs);
-    ++evaluated;
-  }
-  return ranked;
-}
-
-int better_sign(const CentreObservation& o, const LinearHandEye& x) {
-  const double plus = (o.flange * (x.hand_eye * centre_of(o, +1)) - x.sphere_centre_base).squaredNorm();
-  const double minus = (o.flange * (x.hand_eye * centre_of(o, -1)) - x.sphere_centre_base).squaredNorm();
+// Which sign puts B_i X p_i nearer the sphere centre of a fit.
+int better_sign(const CentreObservation& o, const RigidFit& fit) {
+  const double plus = (o.flange * (fit.r * centre_of(o, +1) + fit.t) - fit.c).squaredNorm();
+  const double minus = (o.flange * (fit.r * centre_of(o, -1) + fit.t) - fit.c).squaredNorm();
   return plus <= minus ? 1 : -1;
 }
+
+// Branch and bound over the signs: `order` first (known signs, then unknown ones spread in
+// orientation), then at each node the pose whose sign matters most. A node is an assignment of the first k poses; its rigid cost is a lower bound of
+// the cost of every completion (dropping poses cannot raise the minimum of a sum of squares), so
+// a node whose cost is not below the keep-th best complete cost found so far holds none of the
+// keep lowest assignments and is pruned. Nodes are fitted from the parent's solution and the
+// linear seed; the first fitted depth from the linear seed and the 24 cube rotations.
+class SignBranchAndBound {
+ public:
+  SignBranchAndBound(const CentresProblem& problem, std::vector<std::size_t> order, std::vector<int> signs)
+      : obs_(problem.observations), ev_(obs_), order_(std::move(order)), signs_(std::move(signs)),
+        keep_(std::max<std::size_t>(problem.keep_candidates, 1)), budget_(problem.node_budget),
+        assigned_(obs_.size(), false) {}
+
+  SignSearchResult run() {
+    // Every assignment of the first poses (order_), fitted from many starts, best first.
+    struct Start {
+      std::vector<int> signs;
+      RigidFit fit;
+      Matrix15 normal;
+      Vector15 rhs;
+    };
+    std::vector<Start> starts;
+    std::vector<std::size_t> free;
+    for (auto i : order_) {
+      if (obs_[i].y_sign == 0) free.push_back(i);
+    }
+    members_ = order_;
+    for (std::uint64_t bits = 0; bits < (std::uint64_t{1} << free.size()); ++bits) {
+      for (std::size_t k = 0; k < free.size(); ++k) signs_[free[k]] = (bits >> k) & 1 ? -1 : 1;
+      Start start{signs_, {}, Matrix15::Zero(), Vector15::Zero()};
+      for (auto i : order_) {
+        start.normal += ev_.rows(i, signs_[i]).normal;
+        start.rhs += ev_.rows(i, signs_[i]).rhs;
+      }
+      start.fit = fit_node(start.normal, start.rhs, nullptr);
+      starts.push_back(std::move(start));
+    }
+    std::stable_sort(starts.begin(), starts.end(), [](const Start& a, const Start& b) { return a.fit.cost < b.fit.cost; });
+    for (auto i : order_) assigned_[i] = true;
+    for (const auto& start : starts) {
+      if (!(start.fit.cost < bound()) || (aborted_ && !best_.empty())) continue;
+      signs_ = start.signs;
+      descend(start.normal, start.rhs, start.fit);
+    }
+    SignSearchResult out;
+    out.candidates = std::move(best_);
+    out.exhaustive = !aborted_;
+    out.assignments_evaluated = fits_;
+    return out;
+  }
+
+ private:
+  double bound() const { return best_.size() < keep_ ? std::numeric_limits<double>::infinity() : best_.back().cost_mm2; }
+
+  void offer(const RigidFit& fit) {
+    if (!std::isfinite(fit.cost) || fit.cost >= bound()) return;
+    SignCandidate c;
+    c.signs = signs_;
+    c.cost_mm2 = fit.cost;
+    c.hand_eye.linear() = fit.r;
+    c.hand_eye.translation() = fit.t;
+    c.sphere_centre_base = fit.c;
+    auto at = std::upper_bound(best_.begin(), best_.end(), fit.cost,
+                               [](double v, const SignCandidate& k) { return v < k.cost_mm2; });
+    best_.insert(at, std::move(c));
+    if (best_.size() > keep_) best_.pop_back();
+  }
+
+  // From the parent's solution; a node that would be pruned is fitted again from the linear
+  // seed, so that a local minimum does not prune it. Without a parent (the first fitted depth):
+  // the lowest of the linear seed and the 24 cube rotations.
+  RigidFit fit_node(const Matrix15& normal, const Vector15& rhs, const RigidFit* parent) {
+    ++fits_;
+    if (parent != nullptr) {
+      RigidFit f = rigid_fit(obs_, signs_, members_, parent->r);
+      if (f.cost < bound()) return f;
+    }
+    std::vector<Eigen::Matrix3d> starts{ev_.evaluate(normal, rhs, signs_, members_).hand_eye.rotation()};
+    if (parent == nullptr) starts.insert(starts.end(), cube_rotations().begin(), cube_rotations().end());
+    RigidFit best;
+    for (const auto& start : starts) {
+      RigidFit f = rigid_fit(obs_, signs_, members_, start);
+      if (f.cost < best.cost) best = f;
+    }
+    return best;
+  }
+
+  // The poses in members_ are assigned; `fit` is their rigid fit.
+  void descend(const Matrix15& normal, const Vector15& rhs, const RigidFit& fit) {
+    if (members_.size() == obs_.size()) {
+      offer(fit);
+      return;
+    }
+    const std::size_t i = most_decisive(fit);
+    const bool known = obs_[i].y_sign != 0;
+    const int first = known ? (obs_[i].y_sign > 0 ? 1 : -1) : better_sign(obs_[i], fit);
+    struct Child {
+      int sign;
+      Matrix15 normal;
+      Vector15 rhs;
+      RigidFit fit;
+    };
+    std::vector<Child> children;
+    for (int sign : {first, -first}) {
+      if (known && sign != first) continue;
+      Child child{sign, normal + ev_.rows(i, sign).normal, rhs + ev_.rows(i, sign).rhs, {}};
+      signs_[i] = sign;
+      members_.push_back(i);
+      child.fit = fit_node(child.normal, child.rhs, &fit);
+      members_.pop_back();
+      if (child.fit.cost < bound()) children.push_back(std::move(child));  // else pruned (NaN too)
+    }
+    if (children.size() == 2 && children[1].fit.cost < children[0].fit.cost) std::swap(children[0], children[1]);
+    for (std::size_t k = 0; k < children.size(); ++k) {
+      auto& child = children[k];
+      if (k > 0 && (aborted_ || !(child.fit.cost < bound()))) continue;
+      if (fits_ >= budget_) aborted_ = true;  // from here on only the best child: one more leaf
+      signs_[i] = child.sign;
+      members_.push_back(i);
+      assigned_[i] = true;
+      descend(child.normal, child.rhs, child.fit);
+      assigned_[i] = false;
+      members_.pop_back();
+    }
+    signs_[i] = known ? first : 0;
+  }
+
+  // The unassigned pose whose two signs differ most under the node's fit: its wrong sign is the
+  // most expensive, so that branch is pruned soonest.
+  std::size_t most_decisive(const RigidFit& fit) const {
+    std::size_t best = 0;
+    double best_gap = -1.0;
+    for (std::size_t i = 0; i < obs_.size(); ++i) {
+      if (assigned_[i]) continue;
+      const CentreObservation& o = obs_[i];
+      const double plus = (o.flange * (fit.r * centre_of(o, +1) + fit.t) - fit.c).norm();
+      const double minus = (o.flange * (fit.r * centre_of(o, -1) + fit.t) - fit.c).norm();
+      if (std::abs(plus - minus) > best_gap) {
+        best_gap = std::abs(plus - minus);
+        best = i;
+      }
+    }
+    return best;
+  }
+
+  const std::vector<CentreObservation>& obs_;
+  SignEvaluator ev_;
+  std::vector<std::size_t> order_;
+  std::vector<int> signs_;
+  std::size_t keep_;
+  std::size_t budget_;
+  std::vector<bool> assigned_;
+  std::vector<std::size_t> members_;
+  std::vector<SignCandidate> best_;
+  std::size_t fits_ = 0;
+  bool aborted_ = false;
+};
 
 struct CentreCost {
   Eigen::Matrix3d rb;
@@ -245,116 +434,77 @@ LinearHandEye linear_hand_eye(const std::vector<Eigen::Isometry3d>& flanges,
   return SignEvaluator(obs).evaluate_all(signs);
 }
 
+LinearHandEye rigid_hand_eye(const std::vector<Eigen::Isometry3d>& flanges,
+                             const std::vector<Eigen::Vector3d>& centres_sensor,
+                             const std::vector<Eigen::Matrix3d>& starts) {
+  std::vector<CentreObservation> obs;
+  for (std::size_t i = 0; i < flanges.size(); ++i) {
+    CentreObservation o;
+    o.flange = flanges[i];
+    o.circle_centre = {centres_sensor[i].x(), centres_sensor[i].z()};
+    o.offset_mm = centres_sensor[i].y();
+    obs.push_back(o);
+  }
+  const std::vector<int> signs(obs.size(), 1);
+  std::vector<std::size_t> members(obs.size());
+  std::iota(members.begin(), members.end(), std::size_t{0});
+  std::vector<Eigen::Matrix3d> from = starts;
+  if (from.empty()) {
+    from = cube_rotations();
+    if (obs.size() >= 5) from.push_back(SignEvaluator(obs).evaluate_all(signs).hand_eye.rotation());
+  }
+  RigidFit best;
+  for (const auto& start : from) {
+    RigidFit f = rigid_fit(obs, signs, members, start);
+    if (f.cost < best.cost) best = f;
+  }
+  LinearHandEye out;
+  out.hand_eye.linear() = best.r;
+  out.hand_eye.translation() = best.t;
+  out.sphere_centre_base = best.c;
+  out.cost_mm2 = best.cost;
+  return out;
+}
+
 SignSearchResult search_signs(const CentresProblem& problem) {
-  SignSearchResult out;
   const auto& obs = problem.observations;
   const std::size_t n = obs.size();
   if (n < 5) {
+    SignSearchResult out;
     out.reason = std::to_string(n) + " sphere centres, need at least 5 for the linear seed";
     return out;
   }
-  SignEvaluator ev(obs);
-  std::vector<int> signs(n, 1);
-  std::vector<std::size_t> unknown;
+  std::vector<int> signs(n, 0);
+  std::vector<std::size_t> order, unknown;
   for (std::size_t i = 0; i < n; ++i) {
     if (obs[i].y_sign != 0) {
       signs[i] = obs[i].y_sign > 0 ? 1 : -1;
+      order.push_back(i);
     } else {
       unknown.push_back(i);
     }
   }
-  std::vector<std::size_t> all(n);
-  std::iota(all.begin(), all.end(), std::size_t{0});
-
-  if (unknown.empty()) {
-    out.ok = true;
-    out.signs = signs;
-    out.best_cost_mm2 = ev.evaluate_all(signs).cost_mm2;
-    out.next_best_cost_mm2 = std::numeric_limits<double>::infinity();
-    out.assignments_evaluated = 1;
+  // The known signs, then well-spread poses up to the first fitted depth (their rigid fit is a
+  // tight bound early); from there each node picks its most decisive pose.
+  if (!unknown.empty()) {
+    for (auto i : spread_subset(obs, unknown, unknown.size())) {
+      if (order.size() >= 5) break;
+      order.push_back(i);
+    }
+  }
+  SignSearchResult out = SignBranchAndBound(problem, order, signs).run();
+  out.ok = !out.candidates.empty();
+  if (!out.ok) {
+    out.reason = "the rigid fit has no finite solution for any sign assignment";
     return out;
   }
-  if (unknown.size() <= problem.exhaustive_sign_limit) {
-    const Ranked r = enumerate(ev, signs, unknown, all, out.assignments_evaluated);
-    out.ok = std::isfinite(r.best);
-    out.exhaustive = true;
-    out.signs = r.best_signs;
-    out.best_cost_mm2 = r.best;
-    out.next_best_signs = r.second_signs;
-    out.next_best_cost_mm2 = r.second;
-    if (!out.ok) out.reason = "the linear system has no finite solution for any sign assignment";
-    return out;
+  out.signs = out.candidates.front().signs;
+  out.best_cost_mm2 = out.candidates.front().cost_mm2;
+  out.next_best_cost_mm2 = std::numeric_limits<double>::infinity();
+  if (out.candidates.size() > 1) {
+    out.next_best_signs = out.candidates[1].signs;
+    out.next_best_cost_mm2 = out.candidates[1].cost_mm2;
   }
-
-  // Many poses: exhaustive over a well-spread subset (plus the known-sign poses), then each other
-  // pose takes the sign that agrees with that solution, then single flips until none helps.
-  const auto subset = spread_subset(obs, unknown, problem.exhaustive_sign_limit);
-  std::vector<std::size_t> members = subset;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (obs[i].y_sign != 0) members.push_back(i);
-  }
-  const Ranked r = enumerate(ev, signs, subset, members, out.assignments_evaluated);
-  if (!std::isfinite(r.best)) {
-    out.reason = "the linear system of the seed subset has no finite solution";
-    return out;
-  }
-  signs = r.best_signs;
-  {
-    Matrix15 normal = Matrix15::Zero();
-    Vector15 rhs = Vector15::Zero();
-    for (auto i : members) {
-      normal += ev.rows(i, signs[i]).normal;
-      rhs += ev.rows(i, signs[i]).rhs;
-    }
-    const LinearHandEye seed = ev.evaluate(normal, rhs, signs, members);
-    for (auto i : unknown) {
-      if (std::find(subset.begin(), subset.end(), i) == subset.end()) signs[i] = better_sign(obs[i], seed);
-    }
-  }
-  for (int round = 0; round < 10; ++round) {
-    const LinearHandEye current = ev.evaluate_all(signs);
-    bool changed = false;
-    for (auto i : unknown) {
-      const int s = better_sign(obs[i], current);
-      if (s != signs[i]) {
-        signs[i] = s;
-        changed = true;
-      }
-    }
-    if (!changed) break;
-  }
-  double best = ev.evaluate_all(signs).cost_mm2;
-  ++out.assignments_evaluated;
-  double next_best = std::numeric_limits<double>::infinity();
-  std::vector<int> next_signs;
-  for (int round = 0; round < 2 * static_cast<int>(n); ++round) {
-    double best_flip = std::numeric_limits<double>::infinity();
-    std::size_t best_index = 0;
-    for (auto i : unknown) {
-      signs[i] = -signs[i];
-      const double c = ev.evaluate_all(signs).cost_mm2;
-      ++out.assignments_evaluated;
-      if (c < best_flip) {
-        best_flip = c;
-        best_index = i;
-        next_signs = signs;
-      }
-      signs[i] = -signs[i];
-    }
-    if (best_flip < best) {
-      signs[best_index] = -signs[best_index];
-      best = best_flip;
-      continue;
-    }
-    next_best = best_flip;
-    break;
-  }
-  out.ok = std::isfinite(best);
-  if (!out.ok) out.reason = "the linear system has no finite solution";
-  out.signs = signs;
-  out.best_cost_mm2 = best;
-  out.next_best_cost_mm2 = next_best;
-  out.next_best_signs = next_signs;
   return out;
 }
 
@@ -367,7 +517,7 @@ CentresResult solve_from_centres(const CentresProblem& problem) {
   }
   const auto& obs = problem.observations;
   const std::size_t n = obs.size();
-  const LinearHandEye seed = SignEvaluator(obs).evaluate_all(out.signs.signs);
+  const SignCandidate& seed = out.signs.candidates.front();
 
   Eigen::Quaterniond q0(seed.hand_eye.rotation());
   double q[4] = {q0.w(), q0.x(), q0.y(), q0.z()};

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 namespace handeye::calib {
@@ -59,23 +60,23 @@ TEST(CentresSolver, LinearSeedIsExactOnExactCentres) {
   EXPECT_LT(x.cost_mm2, 1e-10);
 }
 
-TEST(CentresSolver, ExhaustiveSignSearchFindsTheTrueSigns) {
+TEST(CentresSolver, SignSearchFindsTheTrueSigns) {
   const Truth t = make(10, 2, 0.01);
   const SignSearchResult s = search_signs(t.problem);
   ASSERT_TRUE(s.ok) << s.reason;
   EXPECT_TRUE(s.exhaustive);
-  EXPECT_EQ(s.assignments_evaluated, 1024u);
+  EXPECT_LT(s.assignments_evaluated, 1024u);  // pruned
   EXPECT_EQ(s.signs, t.signs);
   EXPECT_GT(s.next_best_cost_mm2, 100.0 * s.best_cost_mm2);
   EXPECT_NE(s.next_best_signs, s.signs);
 }
 
-TEST(CentresSolver, FortyPosesSignsFoundWithoutExhaustiveSearch) {
+TEST(CentresSolver, FortyPosesSignsFoundByAPrunedSearch) {
   const Truth t = make(40, 3, 0.01);
   const SignSearchResult s = search_signs(t.problem);
   ASSERT_TRUE(s.ok) << s.reason;
-  EXPECT_FALSE(s.exhaustive);
-  EXPECT_LT(s.assignments_evaluated, 20000u);
+  EXPECT_TRUE(s.exhaustive);
+  EXPECT_LT(s.assignments_evaluated, 2000u);
   EXPECT_EQ(s.signs, t.signs);
   EXPECT_GT(s.next_best_cost_mm2, 10.0 * s.best_cost_mm2);
 }
@@ -86,7 +87,77 @@ TEST(CentresSolver, KnownSignsAreKept) {
   const SignSearchResult s = search_signs(t.problem);
   ASSERT_TRUE(s.ok);
   EXPECT_EQ(s.signs, t.signs);
-  EXPECT_EQ(s.assignments_evaluated, 1u << 4);  // 4 unknown of 9
+  for (const auto& c : s.candidates) {
+    for (std::size_t i = 0; i < t.signs.size(); i += 2) EXPECT_EQ(c.signs[i], t.signs[i]);
+  }
+}
+
+// The refined rigid cost of every assignment, by brute force: each from the linear seed, the 24
+// cube rotations and the true rotation.
+std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t) {
+  const std::size_t n = t.signs.size();
+  std::vector<std::pair<double, std::vector<int>>> all;
+  std::vector<Eigen::Isometry3d> flanges;
+  for (const auto& o : t.problem.observations) flanges.push_back(o.flange);
+  for (std::uint64_t bits = 0; bits < (std::uint64_t{1} << n); ++bits) {
+    std::vector<int> signs(n);
+    std::vector<Eigen::Vector3d> centres;
+    for (std::size_t i = 0; i < n; ++i) {
+      signs[i] = (bits >> i) & 1 ? -1 : 1;
+      const auto& o = t.problem.observations[i];
+      centres.emplace_back(o.circle_centre.x(), signs[i] * o.offset_mm, o.circle_centre.y());
+    }
+    double cost = rigid_hand_eye(flanges, centres).cost_mm2;
+    cost = std::min(cost, rigid_hand_eye(flanges, centres, {t.hand_eye.rotation()}).cost_mm2);
+    all.emplace_back(cost, signs);
+  }
+  std::sort(all.begin(), all.end());
+  return all;
+}
+
+// The pruning keeps what refining every assignment finds: the same lowest assignments with the
+// same costs, for 5 poses (the linear system exactly determined) and for narrow spreads.
+TEST(CentresSolver, PrunedSearchKeepsTheLowestRefinedAssignments) {
+  struct Case {
+    std::size_t poses;
+    double tilt_min, tilt_max;
+    std::uint32_t seed;
+  };
+  for (const Case& c : {Case{5, 15, 30, 1}, Case{5, 2, 5, 2}, Case{6, 15, 30, 4}, Case{8, 3, 8, 5}}) {
+    synthetic::Scene scene;
+    synthetic::PosePlan plan;
+    plan.count = c.poses;
+    plan.seed = c.seed;
+    plan.tilt_min_deg = c.tilt_min;
+    plan.tilt_max_deg = c.tilt_max;
+    Truth t;
+    t.hand_eye = synthetic::default_hand_eye();
+    std::mt19937 rng(c.seed);
+    std::normal_distribution<double> gauss(0.0, 0.02);
+    for (const auto& sensor : synthetic::plan_sensor_poses(scene, plan)) {
+      const Eigen::Vector3d p = sensor.inverse() * scene.sphere_centre_base;
+      CentreObservation o;
+      o.flange = sensor * t.hand_eye.inverse();
+      o.circle_centre = {p.x() + gauss(rng), p.z() + gauss(rng)};
+      o.offset_mm = std::abs(p.y()) + gauss(rng);
+      t.signs.push_back(p.y() > 0 ? 1 : -1);
+      t.problem.observations.push_back(o);
+    }
+    const SignSearchResult s = search_signs(t.problem);
+    ASSERT_TRUE(s.ok) << s.reason;
+    EXPECT_TRUE(s.exhaustive);
+    const auto all = every_assignment(t);
+    ASSERT_EQ(s.candidates.size(), t.problem.keep_candidates);
+    for (std::size_t k = 0; k < s.candidates.size(); ++k) {
+      EXPECT_NEAR(s.candidates[k].cost_mm2, all[k].first, 1e-9 + 1e-6 * all[k].first) << c.poses << " poses, seed " << c.seed << ", rank " << k;
+    }
+    EXPECT_EQ(s.signs, all.front().second) << c.poses << " poses, seed " << c.seed;
+    EXPECT_DOUBLE_EQ(s.next_best_cost_mm2, s.candidates[1].cost_mm2);
+    // The truth is among the kept assignments (the noise is small against the sign's effect).
+    bool kept = false;
+    for (const auto& cand : s.candidates) kept = kept || cand.signs == t.signs;
+    EXPECT_TRUE(kept) << c.poses << " poses, seed " << c.seed;
+  }
 }
 
 TEST(CentresSolver, RefinementRecoversXAndClaimsAnHonestSigma) {

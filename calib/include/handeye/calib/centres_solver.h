@@ -25,20 +25,36 @@ struct CentresProblem {
   std::vector<CentreObservation> observations;
   double sphere_radius_mm = 12.7;
   bool fit_radius = false;
-  std::size_t exhaustive_sign_limit = 12;  // up to this many unknown signs: all 2^n assignments
+  // Sign search: branch and bound over the unknown signs, every node a rigid fit (below).
+  std::size_t keep_candidates = 4;   // the lowest-cost assignments kept (and provably the lowest)
+  std::size_t node_budget = 20000;   // rigid fits before the search gives up proving (complete false)
+};
+
+// One sign assignment with X and c refined for it: the rigid least-squares fit of
+// sum |B_i (R_X p_i + t_X) - c|^2 with R_X on SO(3) (Gauss-Newton, not the projected linear seed).
+struct SignCandidate {
+  std::vector<int> signs;  // +1 / -1 per observation
+  double cost_mm2 = 0.0;   // refined rigid cost, sum of squared centre residuals
+  Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
 };
 
 struct SignSearchResult {
   bool ok = false;
   std::string reason;
-  std::vector<int> signs;            // +1 / -1 per observation
-  std::vector<int> next_best_signs;
-  // Sum of squared centre residuals (mm^2) after the linear solve projected onto SO(3) and
-  // re-solving t_X and c: the same measure for every assignment.
+  std::vector<int> signs;            // of candidates[0]
+  std::vector<int> next_best_signs;  // of candidates[1], empty if none
+  // Refined rigid costs (mm^2) of the best and the next-best assignment: the same measure for
+  // every assignment.
   double best_cost_mm2 = 0.0;
   double next_best_cost_mm2 = 0.0;   // infinity when every sign was known
+  // The lowest-cost assignments, best first (at most keep_candidates).
+  std::vector<SignCandidate> candidates;
+  // The search finished: no assignment outside `candidates` costs less than the last of them.
+  // (Pruning drops a branch only when the rigid cost of its first k poses, a lower bound of the
+  // cost of every completion, is not below the keep_candidates-th best complete cost.)
   bool exhaustive = false;
-  std::size_t assignments_evaluated = 0;
+  std::size_t assignments_evaluated = 0;  // rigid fits (branch-and-bound nodes)
 };
 
 SignSearchResult search_signs(const CentresProblem& problem);
@@ -70,5 +86,11 @@ struct LinearHandEye {
 };
 LinearHandEye linear_hand_eye(const std::vector<Eigen::Isometry3d>& flanges,
                               const std::vector<Eigen::Vector3d>& centres_sensor);
+
+// X, c from given signs by the rigid fit the sign search ranks with, from each start rotation
+// of X (the lowest cost wins); with no start, from the linear seed and the 24 rotations of a cube.
+LinearHandEye rigid_hand_eye(const std::vector<Eigen::Isometry3d>& flanges,
+                             const std::vector<Eigen::Vector3d>& centres_sensor,
+                             const std::vector<Eigen::Matrix3d>& starts = {});
 
 }  // namespace handeye::calib
