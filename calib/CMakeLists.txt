@@ -2,6 +2,8 @@
 add_library(handeye_calib STATIC
   src/circle_fit.cpp
   src/sphere_arc.cpp
+  src/pose_fit.cpp
+  src/plausibility.cpp
   src/uncertainty.cpp
   src/centres_solver.cpp
   src/bundle_solver.cpp

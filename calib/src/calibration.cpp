@@ -3,7 +3,10 @@
 #include "number_text.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <numbers>
 
 namespace handeye::calib {
@@ -30,7 +33,7 @@ double median(std::vector<double> v) {
 }
 
 struct PoseInput {
-  std::vector<Eigen::Vector2d> points;       // every profile of the pose, merged
+  std::optional<PoseFit> fit;                // fit_pose of the profiles (stored or new)
   std::vector<Eigen::Vector2d> arc_points;   // the arc's inliers
   std::optional<CentreObservation> centre;   // usable for the centres method
   std::string centre_problem;                // why not, when not
@@ -49,19 +52,16 @@ std::vector<PoseInput> prepare(const Dataset& dataset, const CalibrationOptions&
     const auto& pose = dataset.poses[i];
     auto& in = inputs[i];
     auto& report = reports[i];
-    for (const auto& profile : pose.profiles) in.points.insert(in.points.end(), profile.begin(), profile.end());
-    report.points = in.points.size();
+    for (const auto& profile : pose.profiles) report.points += profile.size();
     CentreObservation obs;
     obs.flange = pose.flange;
     obs.y_sign = given_sign(pose);
-    if (!in.points.empty()) {
-      ArcFitProblem arc_problem{in.points, dataset.sphere_radius_mm, options.arc};
-      report.arc = fit_sphere_arc(arc_problem);
-      const auto& arc = *report.arc;
-      if (arc.arc_usable()) {
-        for (auto k : arc.inliers) in.arc_points.push_back(in.points[k]);
-      }
-      if (arc.ok()) {
+    if (report.points > 0) {
+      in.fit = fit_of(pose, dataset.sphere_radius_mm, options.arc);
+      report.arc = in.fit->arc;
+      const auto& arc = in.fit->arc;
+      in.arc_points = arc_points(pose, *in.fit);
+      if (in.fit->centre_usable()) {
         obs.circle_centre = arc.circle.centre;
         obs.offset_mm = arc.offset_mm;
         obs.circle_radius_mm = arc.circle.radius;
@@ -76,7 +76,7 @@ std::vector<PoseInput> prepare(const Dataset& dataset, const CalibrationOptions&
       obs.offset_mm = std::abs(p.y());
       obs.circle_radius_mm = 0.0;
       in.centre = obs;
-    } else if (in.points.empty()) {
+    } else if (report.points == 0) {
       in.centre_problem = "neither profiles nor sphere_center_sensor_mm";
     }
   }
@@ -290,20 +290,18 @@ const char* to_string(CalibrationStatus status) {
     case CalibrationStatus::too_few_poses: return "too few poses";
     case CalibrationStatus::degenerate: return "degenerate";
     case CalibrationStatus::failed: return "failed";
+    case CalibrationStatus::implausible: return "implausible";
+    case CalibrationStatus::ambiguous: return "ambiguous";
+    case CalibrationStatus::beyond_tolerance: return "beyond tolerance";
   }
   return "unknown";
 }
 
-CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& options) {
-  CalibrationResult result;
-  result.method = options.method;
-  result.robot = options.robot;
-  result.poses.resize(dataset.poses.size());
-  if (!(dataset.sphere_radius_mm > 0.0) || !std::isfinite(dataset.sphere_radius_mm)) {
-    result.reason = "sphere radius must be positive";
-    return result;
-  }
-  const std::vector<PoseInput> inputs = prepare(dataset, options, result.poses);
+namespace {
+
+// The solve with outlier poses set aside (and dropped when asked).
+CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationOptions& options,
+                                      const std::vector<PoseInput>& inputs, CalibrationResult result) {
   std::vector<bool> enabled(inputs.size(), true);
   solve_enabled(dataset, options, inputs, enabled, result);
   if (!result.ok()) return result;
@@ -361,6 +359,256 @@ CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& op
     without.warnings.push_back("pose " + std::to_string(i) + " dropped as an outlier");
   }
   return without;
+}
+
+
+PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
+                             const CalibrationOptions& options) {
+  PlausibilityProblem p;
+  p.hand_eye = r.hand_eye;
+  p.robot = options.robot;
+  p.ratio_limit = options.plausibility_ratio;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    const auto& report = r.poses[i];
+    if (report.dropped || !(report.centre_used || report.in_bundle)) continue;
+    p.poses.push_back({dataset.poses[i].flange, inputs[i].fit, report.residual_rms_mm, report.centre_distance_mm});
+  }
+  return p;
+}
+
+struct Mistake {
+  const char* mistake;
+  std::string advice;
+  std::function<Eigen::Isometry3d(const Eigen::Isometry3d&)> flange;  // the pose as it was meant
+  double radius_factor = 1.0;
+  bool fit_radius = false;
+};
+
+// Centres solve of the data with one mistake undone, judged by the gate's centre ratio.
+std::optional<double> centre_ratio_undone(const Dataset& dataset, const std::vector<PoseInput>& inputs,
+                                          const CalibrationOptions& options, const Mistake& m) {
+  const double big_r = dataset.sphere_radius_mm * m.radius_factor;
+  CentresProblem problem;
+  problem.sphere_radius_mm = big_r;
+  problem.fit_radius = m.fit_radius;
+  problem.node_budget = options.diagnosis_node_budget;
+  std::vector<std::optional<PoseFit>> fits;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    const auto& in = inputs[i];
+    std::optional<CentreObservation> obs = in.centre;
+    if (in.fit && in.fit->usable()) {
+      // From the circle, with the radius as it was meant (a fit refused for its offset under the
+      // radius as given may be fine under another).
+      const Circle& circle = in.fit->arc.circle;
+      const double d2 = big_r * big_r - circle.radius * circle.radius;
+      if (!m.fit_radius && (d2 < std::pow(options.arc.min_offset_fraction * big_r, 2) ||
+                            d2 > std::pow(options.arc.max_offset_fraction * big_r, 2))) {
+        continue;
+      }
+      obs = CentreObservation{dataset.poses[i].flange, circle.centre, std::sqrt(std::max(d2, 0.0)), circle.radius,
+                              given_sign(dataset.poses[i])};
+    }
+    if (!obs) continue;
+    obs->flange = m.flange(dataset.poses[i].flange);
+    problem.observations.push_back(*obs);
+    fits.push_back(in.fit);
+  }
+  if (problem.observations.size() < options.min_poses) return std::nullopt;
+  const CentresResult solved = solve_from_centres(problem);
+  if (!solved.ok) return std::nullopt;
+  PlausibilityProblem p;
+  p.hand_eye = solved.hand_eye;
+  p.robot = options.robot;
+  for (std::size_t k = 0; k < problem.observations.size(); ++k) {
+    p.poses.push_back({problem.observations[k].flange, fits[k], std::nullopt,
+                       (solved.centres_base[k] - solved.sphere_centre_base).norm()});
+  }
+  return check_plausibility(p).centre_ratio;
+}
+
+std::vector<MistakeHypothesis> diagnose(const Dataset& dataset, const std::vector<PoseInput>& inputs,
+                                        const CalibrationOptions& options) {
+  const auto as_given = [](const Eigen::Isometry3d& b) { return b; };
+  // Read as [w x y z] from a file written [x y z w]: the true (w, x, y, z) is (z, w, x, y).
+  const auto xyzw = [](const Eigen::Isometry3d& b) {
+    const Eigen::Quaterniond q(b.rotation());
+    Eigen::Isometry3d out = b;
+    out.linear() = Eigen::Quaterniond(q.z(), q.w(), q.x(), q.y()).normalized().toRotationMatrix();
+    return out;
+  };
+  const auto metres = [](const Eigen::Isometry3d& b) {
+    Eigen::Isometry3d out = b;
+    out.translation() *= 1000.0;
+    return out;
+  };
+  const double half = dataset.sphere_radius_mm / 2.0;
+  const std::vector<Mistake> mistakes{
+      {"the quaternions look like x y z w order (ROS, Eigen's coeffs())",
+       "write them in ABB order [q1 q2 q3 q4] = [w x y z]", xyzw},
+      {"the positions look like metres", "write the flange positions in millimetres", metres},
+      {"the positions look like metres and the quaternions like x y z w order (ROS convention)",
+       "write positions in millimetres and quaternions in ABB order [w x y z]",
+       [=](const Eigen::Isometry3d& b) { return metres(xyzw(b)); }},
+      {"the radius looks like a diameter",
+       "give the radius, R/2 = " + fixed_text(half) + " mm, or fit it (--fit-radius)", as_given, 0.5},
+      {"the flange poses look inverted (tool0 <- base instead of base <- tool0)",
+       "give the pose of tool0 in the base frame, as CRobT reports it",
+       [](const Eigen::Isometry3d& b) { return Eigen::Isometry3d(b.inverse()); }},
+      {"the flange rotations look inverted (the conjugate quaternion)",
+       "give the rotation of tool0 in the base frame, as CRobT reports it",
+       [](const Eigen::Isometry3d& b) {
+         Eigen::Isometry3d out = b;
+         out.linear() = b.rotation().transpose();
+         return out;
+       }},
+      {"the sphere radius looks wrong", "check the certificate, or fit the radius (--fit-radius)", as_given, 1.0, true},
+  };
+  const std::optional<double> baseline =
+      centre_ratio_undone(dataset, inputs, options, Mistake{"", "", as_given});
+  std::vector<MistakeHypothesis> out;
+  for (const auto& m : mistakes) {
+    MistakeHypothesis h;
+    h.mistake = m.mistake;
+    h.advice = m.advice;
+    const std::optional<double> ratio = centre_ratio_undone(dataset, inputs, options, m);
+    h.centre_ratio = ratio.value_or(std::numeric_limits<double>::infinity());
+    h.explains = ratio && *ratio <= options.plausibility_ratio && (!baseline || *ratio * 3.0 < *baseline);
+    out.push_back(std::move(h));
+  }
+  // The one that explains best first.
+  std::stable_sort(out.begin(), out.end(), [](const MistakeHypothesis& a, const MistakeHypothesis& b) {
+    return a.explains != b.explains ? a.explains : a.centre_ratio < b.centre_ratio;
+  });
+  return out;
+}
+
+double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
+
+double norm_of(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+
+// What to change in the pose set, in words, when X is not determined well enough.
+std::string remedy(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
+                   double& span_deg) {
+  std::vector<Eigen::Isometry3d> flanges;
+  double d_lo = 1e9, d_hi = -1e9;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    if (r.poses[i].dropped || !(r.poses[i].centre_used || r.poses[i].in_bundle)) continue;
+    flanges.push_back(dataset.poses[i].flange);
+    if (inputs[i].centre) {
+      d_lo = std::min(d_lo, inputs[i].centre->offset_mm / dataset.sphere_radius_mm);
+      d_hi = std::max(d_hi, inputs[i].centre->offset_mm / dataset.sphere_radius_mm);
+    }
+  }
+  const RotationSpread spread = rotation_spread(flanges);
+  span_deg = spread.max_angle_deg;
+  std::string outliers;
+  for (std::size_t i = 0; i < r.poses.size(); ++i) {
+    if (r.poses[i].outlier && !r.poses[i].dropped) outliers += (outliers.empty() ? "" : ", ") + std::to_string(i);
+  }
+  if (!outliers.empty()) return "pose(s) " + outliers + " look like outliers and widen the 1-sigma: drop them (--drop-outliers)";
+  if (spread.max_angle_deg < 15.0) {
+    return "the orientations span only " + fixed_text(spread.max_angle_deg, 1) +
+           " deg: add tilts of 15-30 deg about two axes";
+  }
+  if (spread.second_axis_ratio < 0.3) {
+    return "the orientations vary mostly about one axis (the second axis spans only " +
+           fixed_text(spread.second_axis_spread_deg, 1) + " deg rms): add tilts of 15-30 deg about a second axis";
+  }
+  if (d_hi - d_lo < 0.3) {
+    return "the cut offsets d/R span only " + fixed_text(d_lo, 2) + "-" + fixed_text(d_hi, 2) +
+           ": vary d over 0.3R-0.8R";
+  }
+  if (flanges.size() < 12) {
+    return "only " + std::to_string(flanges.size()) +
+           " poses: add well-spread poses (the 1-sigma falls about as 1 / sqrt(poses))";
+  }
+  return "the weakest direction: " + r.observability.weakest_direction;
+}
+
+// The three judgements of a solution; any of them turns it into a refusal that keeps the X.
+void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationOptions& options,
+           CalibrationResult& r) {
+  r.plausibility = check_plausibility(evidence(dataset, inputs, r, options));
+  if (!r.plausibility.plausible) {
+    r.status = CalibrationStatus::implausible;
+    r.reason = r.plausibility.reason;
+    r.diagnosis = diagnose(dataset, inputs, options);
+    if (!r.diagnosis.empty() && r.diagnosis.front().explains) {
+      const auto& d = r.diagnosis.front();
+      r.reason += "; " + d.mistake + " (undone, the centres agree to " + fixed_text(d.centre_ratio, 1) +
+                  "x the noise model): " + d.advice;
+    } else {
+      r.reason += "; none of the usual mistakes (quaternion order, metres, diameter for radius, inverted poses) "
+                  "explains it: check that the sphere did not move and that the poses are tool0 in base";
+    }
+    return;
+  }
+
+  // Sign ambiguity: a close assignment (refined cost within the noise) with another X.
+  const auto& cands = r.sign_search.candidates;
+  if (cands.size() >= 2 && r.uncertainty.valid) {
+    std::size_t used = 0;
+    for (const auto& p : r.poses) used += p.centre_used ? 1 : 0;
+    const double dof = std::max(3.0 * static_cast<double>(used) - 9.0, 1.0);
+    const double sigma2 = std::max(std::pow(r.plausibility.centre_sigma_mm, 2), cands[0].cost_mm2 / dof);
+    const double close = options.ambiguity_sigmas * options.ambiguity_sigmas * sigma2;
+    const double pos_sigma = norm_of(r.uncertainty.position_std_mm);
+    const double rot_sigma = norm_of(r.uncertainty.rotation_std_deg);
+    for (std::size_t k = 1; k < cands.size(); ++k) {
+      if (cands[k].cost_mm2 - cands[0].cost_mm2 >= close) break;
+      const double dt = (cands[k].hand_eye.translation() - cands[0].hand_eye.translation()).norm();
+      const double dr = Eigen::AngleAxisd(cands[0].hand_eye.rotation().transpose() * cands[k].hand_eye.rotation()).angle() *
+                        180.0 / std::numbers::pi;
+      if (dt > pos_sigma || dr > rot_sigma) {
+        r.rival = cands[k];
+        r.status = CalibrationStatus::ambiguous;
+        r.reason = "two sign assignments fit about equally well (refined costs " + fixed_text(cands[0].cost_mm2, 4) +
+                   " and " + fixed_text(cands[k].cost_mm2, 4) + " mm^2) and their X differ by " + fixed_text(dt) +
+                   " mm, " + fixed_text(dr) + " deg, more than the claimed 1-sigma (" + fixed_text(pos_sigma) + " mm, " +
+                   fixed_text(rot_sigma) + " deg): add poses with larger tilts and cut offsets, or known signs";
+        return;
+      }
+    }
+  }
+
+  // Tolerance verdict.
+  auto& v = r.verdict;
+  v.tolerance = options.tolerance;
+  v.position_std_mm = max_of(r.uncertainty.position_std_mm);
+  v.rotation_std_deg = max_of(r.uncertainty.rotation_std_deg);
+  v.within = r.uncertainty.valid && v.position_std_mm <= v.tolerance.position_mm && v.rotation_std_deg <= v.tolerance.rotation_deg;
+  if (v.within) return;
+  v.remedy = remedy(dataset, inputs, r, v.orientation_span_deg);
+  if (r.observability.level == ObservabilityLevel::good) r.observability.level = ObservabilityLevel::weak;
+  const std::string what = r.uncertainty.valid
+                               ? "the predicted 1-sigma of X (" + fixed_text(v.position_std_mm) + " mm, " +
+                                     fixed_text(v.rotation_std_deg) + " deg, largest per axis) exceeds the tolerance (" +
+                                     fixed_text(v.tolerance.position_mm) + " mm, " + fixed_text(v.tolerance.rotation_deg) + " deg)"
+                               : "the 1-sigma of X could not be computed";
+  if (options.accept_beyond_tolerance) {
+    r.warnings.push_back(what + ", accepted as asked: " + v.remedy);
+    return;
+  }
+  r.status = CalibrationStatus::beyond_tolerance;
+  r.reason = what + ": " + v.remedy;
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& options) {
+  CalibrationResult result;
+  result.method = options.method;
+  result.robot = options.robot;
+  result.verdict.tolerance = options.tolerance;
+  result.poses.resize(dataset.poses.size());
+  if (!(dataset.sphere_radius_mm > 0.0) || !std::isfinite(dataset.sphere_radius_mm)) {
+    result.reason = "sphere radius must be positive";
+    return result;
+  }
+  const std::vector<PoseInput> inputs = prepare(dataset, options, result.poses);
+  result = solve_with_outliers(dataset, options, inputs, std::move(result));
+  if (result.ok()) judge(dataset, inputs, options, result);
+  return result;
 }
 
 }  // namespace handeye::calib

@@ -95,29 +95,37 @@ ObservabilityResult analyse_observability(const ObservabilityProblem& problem) {
   return out;
 }
 
-std::optional<std::string> check_rotation_diversity(const std::vector<Eigen::Isometry3d>& flanges,
-                                                    double min_angle_deg) {
+RotationSpread rotation_spread(const std::vector<Eigen::Isometry3d>& flanges) {
+  RotationSpread out;
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-  double max_angle = 0.0;
   for (std::size_t a = 0; a < flanges.size(); ++a) {
     for (std::size_t b = a + 1; b < flanges.size(); ++b) {
       const Eigen::Vector3d w = so3::log(flanges[b].rotation() * flanges[a].rotation().transpose());
       scatter += w * w.transpose();
-      max_angle = std::max(max_angle, w.norm() * kDegPerRad);
+      out.max_angle_deg = std::max(out.max_angle_deg, w.norm() * kDegPerRad);
     }
-  }
-  if (max_angle < min_angle_deg) {
-    std::ostringstream s;
-    s.precision(3);
-    s << "the poses do not rotate (largest relative rotation " << max_angle
-      << " deg): pure translations fix the rotation of X but not its translation; add tilts about two axes";
-    return s.str();
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
   const Eigen::Vector3d ev = eig.eigenvalues();  // ascending
-  const double spread_deg = std::sqrt(std::max(ev(1), 0.0) / static_cast<double>(flanges.size())) * kDegPerRad;
-  if (std::sqrt(std::max(ev(1), 0.0) / ev(2)) < 0.035 || spread_deg < 0.5 * min_angle_deg) {
-    const Eigen::Vector3d axis = eig.eigenvectors().col(2);
+  out.second_axis_ratio = ev(2) > 0 ? std::sqrt(std::max(ev(1), 0.0) / ev(2)) : 0.0;
+  out.second_axis_spread_deg =
+      flanges.empty() ? 0.0 : std::sqrt(std::max(ev(1), 0.0) / static_cast<double>(flanges.size())) * kDegPerRad;
+  out.main_axis = eig.eigenvectors().col(2);
+  return out;
+}
+
+std::optional<std::string> check_rotation_diversity(const std::vector<Eigen::Isometry3d>& flanges,
+                                                    double min_angle_deg) {
+  const RotationSpread spread = rotation_spread(flanges);
+  if (spread.max_angle_deg < min_angle_deg) {
+    std::ostringstream s;
+    s.precision(3);
+    s << "the poses do not rotate (largest relative rotation " << spread.max_angle_deg
+      << " deg): pure translations fix the rotation of X but not its translation; add tilts about two axes";
+    return s.str();
+  }
+  if (spread.second_axis_ratio < 0.035 || spread.second_axis_spread_deg < 0.5 * min_angle_deg) {
+    const Eigen::Vector3d axis = spread.main_axis;
     const Eigen::Vector3d axis_flange = flanges.front().rotation().transpose() * axis;
     std::ostringstream s;
     s.precision(2);

@@ -118,7 +118,13 @@ TEST(Calibration, OutlierPoseIsFlaggedAndDroppedOnlyWhenAsked) {
   Capture cap = standard_capture(15, 13);
   // Pose 4 was reported 1.5 mm away from where the robot was.
   cap.dataset.poses[4].flange.translation() += Eigen::Vector3d(1.0, -0.8, 0.8);
-  const CalibrationResult flagged = calibrate(cap.dataset, {});
+  // Kept, the outlier widens the 1-sigma beyond the tolerance: refused, naming it.
+  const CalibrationResult refused = calibrate(cap.dataset, {});
+  ASSERT_EQ(refused.status, CalibrationStatus::beyond_tolerance) << refused.reason;
+  EXPECT_NE(refused.reason.find("pose(s) 4 look like outliers"), std::string::npos) << refused.reason;
+  CalibrationOptions accept;
+  accept.accept_beyond_tolerance = true;
+  const CalibrationResult flagged = calibrate(cap.dataset, accept);
   ASSERT_TRUE(flagged.ok()) << flagged.reason;
   EXPECT_TRUE(flagged.poses[4].outlier);
   EXPECT_FALSE(flagged.poses[4].dropped);
@@ -210,7 +216,9 @@ TEST(Calibration, TooFewPosesAreRefusedWithTheReason) {
 TEST(Calibration, PosesWithoutTheSphereAreExcludedByName) {
   Capture cap = standard_capture(8, 29);
   cap.dataset.poses[2].profiles = {{{-5.0, -30.0}, {0.0, -30.0}, {5.0, -30.0}}};  // table only, 3 points
-  const CalibrationResult r = calibrate(cap.dataset, {});
+  CalibrationOptions options;
+  options.accept_beyond_tolerance = true;  // 7 poses: about the exclusion here, not the 1-sigma
+  const CalibrationResult r = calibrate(cap.dataset, options);
   ASSERT_TRUE(r.ok()) << r.reason;
   EXPECT_FALSE(r.poses[2].in_bundle);
   EXPECT_FALSE(r.poses[2].centre_used);

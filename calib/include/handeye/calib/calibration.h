@@ -1,11 +1,14 @@
 #pragma once
-// The whole solve from a dataset: arc fits, sphere centres, sign search, observability, the
-// chosen method (bundle by default, or the reference centres method), diagnostics and outlier
-// poses. Refusals carry a status and a reason; a result with status ok is a solution.
+// The whole solve from a dataset: arc fits (one per pose, reused when recorded), sphere centres,
+// sign search, observability, the chosen method (bundle by default, or the reference centres
+// method), diagnostics and outlier poses; then three judgements of the X found: the plausibility
+// gate (with a diagnosis of the usual mistakes), the sign ambiguity and the tolerance verdict.
+// Refusals carry a status and a reason; a result with status ok is a solution.
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/calib/centres_solver.h"
 #include "handeye/calib/dataset.h"
 #include "handeye/calib/observability.h"
+#include "handeye/calib/plausibility.h"
 #include "handeye/calib/sphere_arc.h"
 #include "handeye/calib/uncertainty.h"
 
@@ -29,9 +32,35 @@ struct CalibrationOptions {
   std::size_t min_poses = 5;            // the linear seed has 15 unknowns
   double outlier_ratio = 3.0;           // pose residual rms above this x the median: outlier
   double mirror_warning_ratio = 9.0;    // next-best sign assignment cost below this x the best
+  Tolerance tolerance;                  // the largest 1-sigma per axis of X accepted
+  bool accept_beyond_tolerance = false; // then a warning instead of the refusal
+  double plausibility_ratio = 5.0;      // residuals this many times what the noise model predicts
+  // Two sign assignments are close when their refined costs differ by less than
+  // (this x the predicted centre 1-sigma)^2; close ones whose X differ by more than the claimed
+  // 1-sigma are refused.
+  double ambiguity_sigmas = 5.0;
+  std::size_t diagnosis_node_budget = 2000;  // sign search budget of each diagnosis solve
 };
 
-enum class CalibrationStatus { ok, too_few_poses, degenerate, failed };
+enum class CalibrationStatus { ok, too_few_poses, degenerate, failed, implausible, ambiguous, beyond_tolerance };
+
+// A usual mistake, undone and solved again (centres method) when the gate refuses.
+struct MistakeHypothesis {
+  std::string mistake;       // "the quaternions look like x y z w order"
+  std::string advice;        // what to do
+  double centre_ratio = 0.0; // the gate's centre consistency ratio with the mistake undone
+  bool explains = false;     // passes the gate, and at least 3x better than the data as given
+};
+
+// Is the predicted 1-sigma of X within the tolerance, and if not what to change in the poses.
+struct ToleranceVerdict {
+  Tolerance tolerance;
+  double position_std_mm = 0.0;    // largest per axis
+  double rotation_std_deg = 0.0;   // largest per axis
+  bool within = false;
+  double orientation_span_deg = 0.0;  // largest relative rotation between two poses used
+  std::string remedy;                 // in words, when not within
+};
 
 struct PoseReport {
   std::size_t points = 0;
@@ -71,8 +100,17 @@ struct CalibrationResult {
   double variance_factor = 0.0;
   bool converged = false;
   RobotRepeatability robot;
+  PlausibilityCheck plausibility;
+  std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
+  ToleranceVerdict verdict;
+  std::optional<SignCandidate> rival;        // when ambiguous: the close assignment with another X
 
   bool ok() const { return status == CalibrationStatus::ok; }
+  // An X was found but refused after the solve: hand_eye holds it, not to be used.
+  bool rejected() const {
+    return status == CalibrationStatus::implausible || status == CalibrationStatus::ambiguous ||
+           status == CalibrationStatus::beyond_tolerance;
+  }
 };
 
 CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& options);

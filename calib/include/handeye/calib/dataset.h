@@ -1,6 +1,8 @@
 #pragma once
 // A multi-pose capture around the sphere, as the solver takes it (the JSON form lives in the
 // daemon: handeye/daemon/dataset_json.h).
+#include "handeye/calib/pose_fit.h"
+
 #include <Eigen/Geometry>
 
 #include <optional>
@@ -14,6 +16,7 @@ struct DatasetPose {
   std::vector<std::vector<Eigen::Vector2d>> profiles;
   std::optional<Eigen::Vector3d> sphere_centre_sensor_mm;  // when the centre was measured otherwise
   bool y_sign_known = false;  // the sign of sphere_centre_sensor_mm.y may be trusted
+  std::optional<PoseFit> fit;  // fit_pose of the profiles, recorded with the pose
 };
 
 struct Dataset {

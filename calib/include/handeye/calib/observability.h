@@ -32,6 +32,15 @@ struct ObservabilityResult {
 
 ObservabilityResult analyse_observability(const ObservabilityProblem& problem);
 
+// How the orientations of a pose set spread: the pairwise relative rotation vectors.
+struct RotationSpread {
+  double max_angle_deg = 0.0;        // the largest relative rotation between two poses
+  double second_axis_ratio = 0.0;    // sqrt of the 2nd / 1st principal value: 0 when all share one axis
+  double second_axis_spread_deg = 0.0;  // rms rotation about the second principal axis, per pose
+  Eigen::Vector3d main_axis = Eigen::Vector3d::UnitZ();  // base frame
+};
+RotationSpread rotation_spread(const std::vector<Eigen::Isometry3d>& flanges);
+
 // Before any solve: refuses pose sets whose rotations cannot fix X at all (pure translations,
 // or every rotation about one axis). Returns the reason, or nullopt when the set is usable.
 std::optional<std::string> check_rotation_diversity(const std::vector<Eigen::Isometry3d>& flanges,
