@@ -299,12 +299,29 @@ const char* to_string(CalibrationStatus status) {
 
 namespace {
 
+PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
+                             const CalibrationOptions& options) {
+  PlausibilityProblem p;
+  p.hand_eye = r.hand_eye;
+  p.robot = options.robot;
+  p.ratio_limit = options.plausibility_ratio;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    const auto& report = r.poses[i];
+    if (report.dropped || !(report.centre_used || report.in_bundle)) continue;
+    p.poses.push_back({dataset.poses[i].flange, inputs[i].fit, report.residual_rms_mm, report.centre_distance_mm});
+  }
+  return p;
+}
+
 // The solve with outlier poses set aside (and dropped when asked).
 CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationOptions& options,
                                       const std::vector<PoseInput>& inputs, CalibrationResult result) {
   std::vector<bool> enabled(inputs.size(), true);
   solve_enabled(dataset, options, inputs, enabled, result);
   if (!result.ok()) return result;
+  // The gate is judged on medians over the poses: when the whole set does not fit the noise
+  // model, setting single poses aside cannot help.
+  if (!check_plausibility(evidence(dataset, inputs, result, options)).plausible) return result;
 
   // Outlier poses one at a time, worst first, each judged against the solution without the
   // ones found before it (one bad pose pulls the solution and makes good poses look bad).
@@ -361,20 +378,6 @@ CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationO
   return without;
 }
 
-
-PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
-                             const CalibrationOptions& options) {
-  PlausibilityProblem p;
-  p.hand_eye = r.hand_eye;
-  p.robot = options.robot;
-  p.ratio_limit = options.plausibility_ratio;
-  for (std::size_t i = 0; i < inputs.size(); ++i) {
-    const auto& report = r.poses[i];
-    if (report.dropped || !(report.centre_used || report.in_bundle)) continue;
-    p.poses.push_back({dataset.poses[i].flange, inputs[i].fit, report.residual_rms_mm, report.centre_distance_mm});
-  }
-  return p;
-}
 
 struct Mistake {
   const char* mistake;

@@ -148,10 +148,9 @@ RigidFit rigid_fit(const std::vector<CentreObservation>& obs, const std::vector<
       j.block<3, 3>(0, 0) = -rb * so3::skew(q);
       j.block<3, 3>(0, 3) = rb;
       j.block<3, 3>(0, 6) = -Eigen::Matrix3d::Identity();
-      h.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
-      g += j.transpose() * e;
+      h.noalias() += j.transpose().lazyProduct(j);
+      g.noalias() += j.transpose().lazyProduct(e);
     }
-    h.triangularView<Eigen::StrictlyUpper>() = h.transpose();
     bool accepted = false;
     while (lambda < 1e6) {
       Matrix9 damped = h;

@@ -1,0 +1,151 @@
+// Never a confident wrong X: the plausibility gate and its diagnosis of the usual mistakes, few
+// and narrowly spread poses over many seeds, and the tolerance verdict.
+#include "handeye/calib/abb_pose.h"
+#include "handeye/calib/calibration.h"
+#include "synthetic_cell.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <functional>
+
+namespace handeye::calib {
+namespace {
+
+using synthetic::Capture;
+using testing::rotation_error_deg;
+using testing::translation_error_mm;
+
+Capture capture_of(std::size_t poses, std::uint32_t seed, double tilt_min = 15.0, double tilt_max = 30.0,
+                   double yaw_span = 180.0) {
+  synthetic::Scene scene;
+  synthetic::PosePlan plan;
+  plan.count = poses;
+  plan.seed = seed;
+  plan.tilt_min_deg = tilt_min;
+  plan.tilt_max_deg = tilt_max;
+  plan.yaw_span_deg = yaw_span;
+  return synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(),
+                            synthetic::RobotNoise{0.01, 0.005}, 2, seed + 100);
+}
+
+double norm3(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+
+TEST(Plausibility, CorrectDataFitsTheNoiseModel) {
+  const Capture cap = capture_of(12, 3);
+  const CalibrationResult r = calibrate(cap.dataset, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_TRUE(r.plausibility.plausible);
+  EXPECT_GT(r.plausibility.residual_ratio, 0.3);
+  EXPECT_LT(r.plausibility.residual_ratio, 2.0);
+  EXPECT_GT(r.plausibility.centre_ratio, 0.1);
+  EXPECT_LT(r.plausibility.centre_ratio, 2.0);
+  EXPECT_TRUE(r.diagnosis.empty());
+}
+
+struct MistakeCase {
+  const char* name;
+  std::function<void(Dataset&)> make;
+  const char* named;  // in the reason
+};
+
+TEST(Plausibility, UsualMistakesAreRefusedAndNamed) {
+  const auto each_flange = [](Dataset& d, const std::function<Eigen::Isometry3d(const Eigen::Isometry3d&)>& f) {
+    for (auto& p : d.poses) p.flange = f(p.flange);
+  };
+  // Written [x y z w], read as ABB's [w x y z].
+  const auto xyzw = [](const Eigen::Isometry3d& b) {
+    const auto q = abb_quaternion(b);
+    return isometry_from_abb(abb_position(b), {q[1], q[2], q[3], q[0]});
+  };
+  const auto metres = [](const Eigen::Isometry3d& b) {
+    Eigen::Isometry3d out = b;
+    out.translation() /= 1000.0;
+    return out;
+  };
+  const std::vector<MistakeCase> cases{
+      {"x y z w", [&](Dataset& d) { each_flange(d, xyzw); }, "quaternions look like x y z w order"},
+      {"metres", [&](Dataset& d) { each_flange(d, metres); }, "positions look like metres"},
+      {"diameter", [](Dataset& d) { d.sphere_radius_mm *= 2.0; }, "radius looks like a diameter"},
+      {"inverted", [&](Dataset& d) { each_flange(d, [](const Eigen::Isometry3d& b) { return Eigen::Isometry3d(b.inverse()); }); },
+       "flange poses look inverted"},
+  };
+  const Capture cap = capture_of(10, 5);
+  for (const auto& c : cases) {
+    Dataset d = cap.dataset;
+    c.make(d);
+    const CalibrationResult r = calibrate(d, {});
+    EXPECT_EQ(r.status, CalibrationStatus::implausible) << c.name << ": " << to_string(r.status) << " " << r.reason;
+    EXPECT_TRUE(r.rejected()) << c.name;
+    EXPECT_FALSE(r.plausibility.plausible) << c.name;
+    ASSERT_FALSE(r.diagnosis.empty()) << c.name;
+    EXPECT_TRUE(r.diagnosis.front().explains) << c.name << ": " << r.reason;
+    EXPECT_NE(r.reason.find(c.named), std::string::npos) << c.name << ": " << r.reason;
+  }
+}
+
+// Five poses (the 15-unknown linear system exactly determined) and narrow spreads, over seeds:
+// accepted means the signs are the true ones and the error within 3x the claimed 1-sigma; beyond
+// the tolerance the solve is refused unless asked to accept.
+TEST(Trust, FewOrNarrowPosesNeverGiveAConfidentWrongX) {
+  struct Set {
+    std::size_t poses;
+    double tilt_min, tilt_max, yaw_span;
+  };
+  int accepted = 0, refused_beyond_tolerance = 0;
+  for (const Set& set : {Set{5, 15, 30, 180}, Set{5, 2, 5, 5}, Set{15, 3, 8, 10}}) {
+    for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+      const Capture cap = capture_of(set.poses, seed, set.tilt_min, set.tilt_max, set.yaw_span);
+      for (bool accept : {false, true}) {
+        CalibrationOptions options;
+        options.accept_beyond_tolerance = accept;
+        const CalibrationResult r = calibrate(cap.dataset, options);
+        const std::string what = std::to_string(set.poses) + " poses, tilts " + std::to_string(set.tilt_max) + ", seed " +
+                                 std::to_string(seed) + (accept ? ", accepting" : "");
+        if (!r.ok()) {
+          refused_beyond_tolerance += r.status == CalibrationStatus::beyond_tolerance ? 1 : 0;
+          EXPECT_NE(r.status, CalibrationStatus::implausible) << what << ": " << r.reason;
+          continue;
+        }
+        ++accepted;
+        for (std::size_t i = 0; i < cap.dataset.poses.size(); ++i) {
+          EXPECT_EQ(r.poses[i].y_sign, cap.true_centres_sensor[i].y() > 0 ? 1 : -1) << what << ", pose " << i;
+        }
+        EXPECT_LT(translation_error_mm(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.position_std_mm)) << what;
+        EXPECT_LT(rotation_error_deg(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.rotation_std_deg)) << what;
+        if (!accept) {
+          EXPECT_TRUE(r.verdict.within) << what;
+          EXPECT_LE(r.verdict.position_std_mm, options.tolerance.position_mm) << what;
+          EXPECT_LE(r.verdict.rotation_std_deg, options.tolerance.rotation_deg) << what;
+        }
+      }
+    }
+  }
+  EXPECT_GT(accepted, 15);
+  EXPECT_GT(refused_beyond_tolerance, 5);
+}
+
+TEST(Trust, NarrowSpreadIsRefusedWithTheRemedyUnlessAccepted) {
+  const Capture cap = capture_of(5, 2, 2.0, 5.0, 5.0);
+  const CalibrationResult r = calibrate(cap.dataset, {});
+  ASSERT_EQ(r.status, CalibrationStatus::beyond_tolerance) << r.reason;
+  EXPECT_TRUE(r.rejected());
+  EXPECT_FALSE(r.verdict.within);
+  EXPECT_NE(r.observability.level, ObservabilityLevel::good);
+  EXPECT_LT(r.verdict.orientation_span_deg, 15.0);
+  EXPECT_NE(r.reason.find("the orientations span only"), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("add tilts of 15-30 deg about two axes"), std::string::npos) << r.reason;
+  CalibrationOptions accept;
+  accept.accept_beyond_tolerance = true;
+  const CalibrationResult a = calibrate(cap.dataset, accept);
+  ASSERT_TRUE(a.ok()) << a.reason;
+  ASSERT_FALSE(a.warnings.empty());
+  EXPECT_NE(a.warnings.back().find("accepted as asked"), std::string::npos) << a.warnings.back();
+  // A looser tolerance accepts it without being asked.
+  CalibrationOptions loose;
+  loose.tolerance = {10.0, 10.0};
+  EXPECT_TRUE(calibrate(cap.dataset, loose).ok());
+}
+
+}  // namespace
+}  // namespace handeye::calib
