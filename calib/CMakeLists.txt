@@ -8,7 +8,8 @@ add_library(handeye_calib STATIC
   src/centres_solver.cpp
   src/bundle_solver.cpp
   src/observability.cpp
-  src/calibration.cpp)
+  src/calibration.cpp
+  src/verify.cpp)
 target_include_directories(handeye_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(handeye_calib PUBLIC Eigen3::Eigen Ceres::ceres)
 handeye_warnings(handeye_calib)

@@ -12,6 +12,7 @@ target_include_directories(calib_bundle_solver_test PRIVATE ${PROJECT_SOURCE_DIR
 handeye_add_test(calib_observability_test SOURCES observability_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_calibration_test SOURCES calibration_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_trust_test SOURCES trust_test.cpp LIBS handeye_calib_synthetic)
+handeye_add_test(calib_verify_test SOURCES verify_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp LIBS handeye_calib_synthetic handeye::daemon_core)
 
 # Writes a synthetic dataset as JSON: config/examples/small-dataset.json is made with

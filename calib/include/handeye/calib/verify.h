@@ -1,0 +1,65 @@
+#pragma once
+// Verify an accepted X with new poses around the sphere: how far the new points lie from the
+// stored sphere seen through the stored X, and X and the sphere centre re-solved from the new
+// poses (bundle seeded at the stored X, so a mirror solution of a few poses cannot be picked):
+// the drift of X and the shift of the sphere centre, judged against a tolerance.
+#include "handeye/calib/bundle_solver.h"
+#include "handeye/calib/dataset.h"
+#include "handeye/calib/plausibility.h"
+#include "handeye/calib/uncertainty.h"
+
+#include <Eigen/Geometry>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handeye::calib {
+
+struct VerifyProblem {
+  Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();  // the accepted X
+  Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero(); // from the same calibration
+  double sphere_radius_mm = 12.7;
+  std::vector<DatasetPose> poses;  // the new poses; a recorded fit (fit_pose) is reused
+  RobotRepeatability robot;
+  Tolerance tolerance;             // on the drift of X (|dt| and the rotation angle)
+  double plausibility_ratio = 5.0;
+  ArcFitOptions arc;
+};
+
+enum class VerifyStatus {
+  pass,          // X drifted less than the tolerance
+  fail,          // X drifted more than the tolerance
+  inconclusive,  // the new poses do not determine X to within the tolerance
+  implausible,   // the new data do not fit the noise model (see plausibility)
+  unsolvable,    // too few usable poses, or the re-solve failed
+};
+
+struct VerifyResult {
+  VerifyStatus status = VerifyStatus::unsolvable;
+  std::string reason;  // why not pass
+  std::vector<std::string> warnings;
+  // The stored model (X, c, R) against the new points.
+  std::size_t points = 0;
+  double stored_residual_rms_mm = 0.0;
+  double stored_residual_max_mm = 0.0;
+  std::vector<std::optional<double>> stored_pose_rms_mm;  // per pose; empty for unusable poses
+  std::vector<PoseFit> fits;                              // per pose
+  // Re-solved from the new poses.
+  bool resolved = false;
+  Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
+  HandEyeUncertainty uncertainty;
+  Eigen::Vector3d drift_translation_mm = Eigen::Vector3d::Zero();  // new - stored, flange frame
+  double drift_rotation_deg = 0.0;
+  double sphere_shift_mm = 0.0;  // |new c - stored c|
+  PlausibilityCheck plausibility;
+
+  bool passed() const { return status == VerifyStatus::pass; }
+};
+
+VerifyResult verify(const VerifyProblem& problem);
+
+const char* to_string(VerifyStatus status);
+
+}  // namespace handeye::calib
