@@ -1,5 +1,6 @@
 // handeye solve: the offline solve of a dataset file. JSON on stdout and a summary on stderr;
-// with --human only the summary, on stdout. Exit 0 solved, 1 degenerate or unsolvable, 2 bad input.
+// with --human only the summary, on stdout. Exit 0 solved, 1 degenerate, unsolvable or refused
+// (implausible, ambiguous signs, beyond the tolerance: no tooldata), 2 bad input.
 #include "command.h"
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
@@ -22,6 +23,8 @@ struct SolveArgs {
   bool drop_outliers = false;
   bool human = false;
   std::string robot_sigma = "0.01,0.005";
+  std::string tolerance;  // MM,DEG; empty: calib's default
+  bool accept_tolerance = false;
 };
 
 std::string f(double v, int precision = 3) {
@@ -31,7 +34,7 @@ std::string f(double v, int precision = 3) {
 }
 
 // "MM,DEG", both finite and >= 0.
-bool parse_robot_sigma(const std::string& text, calib::RobotRepeatability& out) {
+bool parse_mm_deg(const std::string& text, double& out_mm, double& out_deg) {
   const auto comma = text.find(',');
   if (comma == std::string::npos) return false;
   try {
@@ -42,15 +45,15 @@ bool parse_robot_sigma(const std::string& text, calib::RobotRepeatability& out) 
     const double deg = std::stod(b, &used);
     if (used != b.size()) return false;
     if (!std::isfinite(mm) || !std::isfinite(deg) || mm < 0 || deg < 0) return false;
-    out.position_mm = mm;
-    out.rotation_deg = deg;
+    out_mm = mm;
+    out_deg = deg;
     return true;
   } catch (const std::exception&) {
     return false;
   }
 }
 
-std::string summary(const calib::CalibrationResult& r, const std::string& file) {
+std::string summary(const calib::CalibrationResult& r, const std::string& file, double ratio_limit) {
   std::ostringstream s;
   const auto t = calib::abb_position(r.hand_eye);
   const auto q = calib::abb_quaternion(r.hand_eye);
@@ -75,6 +78,13 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file) 
     << f(r.residual_rms_mm, 4) << " mm, max " << f(r.residual_max_mm) << " mm\n";
   s << "  observability: condition number " << f(r.observability.condition_number, 1) << " ("
     << calib::to_string(r.observability.level) << "); weakest: " << r.observability.weakest_direction << "\n";
+  const auto& v = r.verdict;
+  s << "  1-sigma of X (largest per axis) " << f(v.position_std_mm) << " mm, " << f(v.rotation_std_deg) << " deg against the tolerance "
+    << f(v.tolerance.position_mm) << " mm, " << f(v.tolerance.rotation_deg) << " deg: " << (v.within ? "within" : "BEYOND")
+    << (v.remedy.empty() ? "" : " (" + v.remedy + ")") << "\n";
+  const auto& g = r.plausibility;
+  s << "  noise model: point residuals " << f(g.residual_ratio, 2) << "x, centre consistency " << f(g.centre_ratio, 2)
+    << "x what it predicts (refused above " << f(ratio_limit, 1) << "x)\n";
   s << "  y signs:";
   for (const auto& p : r.poses) s << (p.y_sign > 0 ? " +" : (p.y_sign < 0 ? " -" : " ."));
   if (std::isfinite(r.sign_search.next_best_cost_mm2)) {
@@ -105,8 +115,15 @@ int run_solve(const SolveArgs& args) {
   options.method = args.method == "centres" ? calib::Method::centres : calib::Method::bundle;
   options.fit_radius = args.fit_radius;
   options.drop_outliers = args.drop_outliers;
-  if (!parse_robot_sigma(args.robot_sigma, options.robot)) {
+  options.accept_beyond_tolerance = args.accept_tolerance;
+  if (!parse_mm_deg(args.robot_sigma, options.robot.position_mm, options.robot.rotation_deg)) {
     std::cerr << "handeye solve: --robot-sigma: expected MM,DEG (two non-negative numbers), got \"" << args.robot_sigma << "\"\n";
+    return kUsage;
+  }
+  if (!args.tolerance.empty() &&
+      (!parse_mm_deg(args.tolerance, options.tolerance.position_mm, options.tolerance.rotation_deg) ||
+       options.tolerance.position_mm <= 0.0 || options.tolerance.rotation_deg <= 0.0)) {
+    std::cerr << "handeye solve: --tolerance: expected MM,DEG (two positive numbers), got \"" << args.tolerance << "\"\n";
     return kUsage;
   }
   calib::Dataset dataset;
@@ -119,14 +136,18 @@ int run_solve(const SolveArgs& args) {
   const calib::CalibrationResult result = calib::calibrate(dataset, options);
   if (!result.ok()) {
     std::cerr << "handeye solve: " << calib::to_string(result.status) << ": " << result.reason << "\n";
+    if (result.status == calib::CalibrationStatus::beyond_tolerance) {
+      std::cerr << "handeye solve: loosen --tolerance, or --accept-tolerance to take this X with its 1-sigma\n";
+    }
+    if (result.rejected()) std::cerr << "handeye solve: no tooldata: the X found is refused (rejected_x in the JSON)\n";
     if (!args.human) std::cout << failure_to_json(result).dump(2) << "\n";
     return kFailed;
   }
   if (args.human) {
-    std::cout << summary(result, args.dataset);
+    std::cout << summary(result, args.dataset, options.plausibility_ratio);
   } else {
     std::cout << result_to_json(result).dump(2) << "\n";
-    std::cerr << summary(result, args.dataset);
+    std::cerr << summary(result, args.dataset, options.plausibility_ratio);
   }
   return kOk;
 }
@@ -144,6 +165,9 @@ void add_solve_command(CLI::App& root, Runner& selected) {
   cmd->add_flag("--fit-radius", args->fit_radius, "estimate the sphere's optical radius too");
   cmd->add_flag("--drop-outliers", args->drop_outliers, "drop poses flagged as outliers and solve again");
   cmd->add_option("--robot-sigma", args->robot_sigma, "robot repeatability 1-sigma per axis, MM,DEG (default 0.01,0.005)");
+  cmd->add_option("--tolerance", args->tolerance,
+                  "largest accepted 1-sigma of X per axis, MM,DEG (default 0.1,0.1); beyond it the solve is refused");
+  cmd->add_flag("--accept-tolerance", args->accept_tolerance, "accept an X whose 1-sigma exceeds the tolerance (a warning)");
   cmd->add_flag("--human", args->human, "print the human summary on stdout instead of the JSON");
   cmd->callback([&selected, args] { selected = [args] { return run_solve(*args); }; });
 }

@@ -2,7 +2,10 @@
 
 #include "handeye/calib/abb_pose.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <cstdio>
 #include <fstream>
 #include <set>
@@ -55,9 +58,75 @@ Eigen::Vector2d read_point(const json& value, const std::string& path) {
   return p;
 }
 
+constexpr calib::ArcFitStatus kArcStatuses[] = {
+    calib::ArcFitStatus::ok,           calib::ArcFitStatus::too_few_points, calib::ArcFitStatus::no_arc_found,
+    calib::ArcFitStatus::too_few_inliers, calib::ArcFitStatus::arc_too_short, calib::ArcFitStatus::radius_too_large,
+    calib::ArcFitStatus::offset_ill_conditioned};
+
+// The recorded fit_pose of a pose; its inliers index the pose's profiles merged in order.
+calib::PoseFit parse_fit(const json& value, const std::string& path, std::size_t point_count) {
+  JsonObjectReader reader(value, path);
+  refuse_unknown_keys(value, path, {"sphere_radius_mm", "status", "reason", "circle_center_mm", "circle_radius_mm",
+                                    "covariance", "inliers", "rms_mm", "arc_deg", "offset_mm", "offset_std_mm"});
+  for (const char* key : {"sphere_radius_mm", "status", "circle_center_mm", "circle_radius_mm", "inliers"}) require(reader, key);
+  calib::PoseFit fit;
+  reader.read("sphere_radius_mm", fit.sphere_radius_mm, 0.1, 1000.0);
+  std::string status;
+  reader.read("status", status);
+  const auto* found = std::find_if(std::begin(kArcStatuses), std::end(kArcStatuses),
+                                   [&](calib::ArcFitStatus s) { return status == calib::to_string(s); });
+  if (found == std::end(kArcStatuses)) throw JsonError(reader.path_of("status"), "unknown arc fit status \"" + status + "\"");
+  auto& arc = fit.arc;
+  arc.status = *found;
+  reader.read("reason", arc.reason);
+  std::array<double, 2> centre{};
+  reader.read("circle_center_mm", centre);
+  arc.circle.centre = {centre[0], centre[1]};
+  reader.read("circle_radius_mm", arc.circle.radius, 0.0);
+  if (reader.has("covariance")) {
+    std::array<double, 9> c{};
+    reader.read("covariance", c);
+    for (int k = 0; k < 9; ++k) arc.covariance(k / 3, k % 3) = c[static_cast<std::size_t>(k)];
+  }
+  const json& inliers = value.at("inliers");
+  const std::string ipath = reader.path_of("inliers");
+  if (!inliers.is_array()) throw JsonError(ipath, "expected an array of point indices, got " + json_type_name(inliers));
+  for (std::size_t k = 0; k < inliers.size(); ++k) {
+    const json& e = inliers[k];
+    if (!e.is_number_unsigned() || e.get<std::size_t>() >= point_count) {
+      throw JsonError(ipath + "[" + std::to_string(k) + "]",
+                      "expected an index below " + std::to_string(point_count) + " (the points of the pose's profiles)");
+    }
+    arc.inliers.push_back(e.get<std::size_t>());
+  }
+  reader.read("rms_mm", arc.rms_mm, 0.0);
+  reader.read("arc_deg", arc.arc_angle_deg);
+  reader.read("offset_mm", arc.offset_mm, 0.0);
+  arc.offset_std_mm = std::numeric_limits<double>::infinity();  // null: not defined
+  if (reader.has("offset_std_mm") && !value.at("offset_std_mm").is_null()) reader.read("offset_std_mm", arc.offset_std_mm, 0.0);
+  return fit;
+}
+
+json fit_to_json(const calib::PoseFit& fit) {
+  const auto& a = fit.arc;
+  json cov = json::array();
+  for (int k = 0; k < 9; ++k) cov.push_back(a.covariance(k / 3, k % 3));
+  return json{{"sphere_radius_mm", fit.sphere_radius_mm},
+              {"status", calib::to_string(a.status)},
+              {"reason", a.reason},
+              {"circle_center_mm", json::array({a.circle.centre.x(), a.circle.centre.y()})},
+              {"circle_radius_mm", a.circle.radius},
+              {"covariance", cov},
+              {"inliers", a.inliers},
+              {"rms_mm", a.rms_mm},
+              {"arc_deg", a.arc_angle_deg},
+              {"offset_mm", a.offset_mm},
+              {"offset_std_mm", std::isfinite(a.offset_std_mm) ? json(a.offset_std_mm) : json(nullptr)}};
+}
+
 calib::DatasetPose parse_pose(const json& value, const std::string& path) {
   JsonObjectReader reader(value, path);
-  refuse_unknown_keys(value, path, {"flange", "profiles", "sphere_center_sensor_mm", "y_sign_known", "meta"});
+  refuse_unknown_keys(value, path, {"flange", "profiles", "sphere_center_sensor_mm", "y_sign_known", "fit", "meta"});
   calib::DatasetPose pose;
   require(reader, "flange");
   JsonObjectReader flange = reader.object("flange");
@@ -98,6 +167,7 @@ calib::DatasetPose parse_pose(const json& value, const std::string& path) {
   if (reader.has("meta")) reader.object("meta");
   std::size_t point_count = 0;
   for (const auto& p : pose.profiles) point_count += p.size();
+  if (reader.has("fit")) pose.fit = parse_fit(value.at("fit"), reader.path_of("fit"), point_count);
   if (point_count == 0 && !pose.sphere_centre_sensor_mm) {
     throw JsonError(path, "needs profiles with points, or sphere_center_sensor_mm");
   }
@@ -143,6 +213,30 @@ json pose_reports(const calib::CalibrationResult& result) {
   return poses;
 }
 
+json pose_json(const Eigen::Isometry3d& x) {
+  return json{{"position_mm", calib::abb_position(x)}, {"quaternion", calib::abb_quaternion(x)}};
+}
+
+json plausibility_json(const calib::PlausibilityCheck& p) {
+  return json{{"plausible", p.plausible},
+              {"residual_observed_mm", p.residual_observed_mm},
+              {"residual_predicted_mm", p.residual_predicted_mm},
+              {"residual_ratio", number_or_null(p.residual_ratio)},
+              {"centre_observed_mm", p.centre_observed_mm},
+              {"centre_predicted_mm", p.centre_predicted_mm},
+              {"centre_ratio", number_or_null(p.centre_ratio)}};
+}
+
+json tolerance_json(const calib::ToleranceVerdict& v) {
+  json j{{"position_mm", v.tolerance.position_mm},
+         {"rotation_deg", v.tolerance.rotation_deg},
+         {"position_std_mm", v.position_std_mm},
+         {"rotation_std_deg", v.rotation_std_deg},
+         {"within", v.within}};
+  if (!v.remedy.empty()) j["remedy"] = v.remedy;
+  return j;
+}
+
 }  // namespace
 
 calib::Dataset parse_dataset(const json& value) {
@@ -181,6 +275,7 @@ json dataset_to_json(const calib::Dataset& dataset) {
     }
     if (pose.sphere_centre_sensor_mm) j["sphere_center_sensor_mm"] = vec(*pose.sphere_centre_sensor_mm);
     j["y_sign_known"] = pose.y_sign_known;
+    if (pose.fit) j["fit"] = fit_to_json(*pose.fit);
     poses.push_back(std::move(j));
   }
   return json{{"sphere_radius_mm", dataset.sphere_radius_mm}, {"poses", std::move(poses)}};
@@ -241,8 +336,11 @@ json result_to_json(const calib::CalibrationResult& r) {
       {"sign_search",
        {{"best_cost_mm2", s.best_cost_mm2},
         {"next_best_cost_mm2", number_or_null(s.next_best_cost_mm2)},
+        {"next_best_ratio", number_or_null(s.next_best_cost_mm2 / std::max(s.best_cost_mm2, 1e-300))},
         {"exhaustive", s.exhaustive},
         {"assignments_evaluated", s.assignments_evaluated}}},
+      {"plausibility", plausibility_json(r.plausibility)},
+      {"tolerance", tolerance_json(r.verdict)},
       {"range_noise_mm", r.range_noise_mm},
       {"variance_factor", number_or_null(r.variance_factor)},
       {"converged", r.converged},
@@ -254,11 +352,32 @@ json result_to_json(const calib::CalibrationResult& r) {
 }
 
 json failure_to_json(const calib::CalibrationResult& r) {
-  return json{{"status", calib::to_string(r.status)},
-              {"reason", r.reason},
-              {"method", calib::to_string(r.method)},
-              {"warnings", r.warnings},
-              {"poses", pose_reports(r)}};
+  json j{{"status", calib::to_string(r.status)},
+         {"reason", r.reason},
+         {"method", calib::to_string(r.method)},
+         {"warnings", r.warnings},
+         {"poses", pose_reports(r)}};
+  if (r.rejected()) {
+    // The X the solve found, refused: kept for diagnosis under a name that says so, never as tooldata.
+    j["rejected_x"] = pose_json(r.hand_eye);
+    j["rejected_x"]["note"] = "refused (" + std::string(calib::to_string(r.status)) + "): do not use";
+    j["plausibility"] = plausibility_json(r.plausibility);
+    j["tolerance"] = tolerance_json(r.verdict);
+    json diagnosis = json::array();
+    for (const auto& d : r.diagnosis) {
+      diagnosis.push_back(json{{"mistake", d.mistake},
+                               {"advice", d.advice},
+                               {"centre_ratio", number_or_null(d.centre_ratio)},
+                               {"explains", d.explains}});
+    }
+    if (!diagnosis.empty()) j["diagnosis"] = std::move(diagnosis);
+    if (r.rival) {
+      j["rival_x"] = pose_json(r.rival->hand_eye);
+      j["rival_x"]["cost_mm2"] = r.rival->cost_mm2;
+      j["rival_x"]["best_cost_mm2"] = r.sign_search.best_cost_mm2;
+    }
+  }
+  return j;
 }
 
 }  // namespace handeye

@@ -1,6 +1,7 @@
 // Writes a synthetic dataset (docs/dataset-format.md) for the demo and the CLI tests:
 //   make_example_dataset OUT.json [--poses N] [--samples N] [--profiles N] [--seed N]
-//                        [--degenerate translations|one-axis]
+//                        [--degenerate translations|one-axis] [--tilts MIN,MAX,YAW]
+//                        [--mistake xyzw|metres|diameter|inverted]
 // config/examples/small-dataset.json is `make_example_dataset config/examples/small-dataset.json`.
 #include "handeye/calib/abb_pose.h"
 #include "handeye/daemon/atomic_file.h"
@@ -8,6 +9,7 @@
 #include "synthetic_cell.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <string>
@@ -43,7 +45,8 @@ int main(int argc, char** argv) {
   const std::string out = argv[1];
   std::size_t poses = 12, samples = 80, profiles = 1;
   std::uint32_t seed = 7;
-  std::string degenerate;
+  std::string degenerate, mistake;
+  double tilt_min = 15.0, tilt_max = 30.0, yaw_span = 180.0;
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
     if (key == "--poses") poses = std::stoul(value);
@@ -51,6 +54,8 @@ int main(int argc, char** argv) {
     else if (key == "--profiles") profiles = std::stoul(value);
     else if (key == "--seed") seed = static_cast<std::uint32_t>(std::stoul(value));
     else if (key == "--degenerate") degenerate = value;
+    else if (key == "--mistake") mistake = value;
+    else if (key == "--tilts" && std::sscanf(value.c_str(), "%lf,%lf,%lf", &tilt_min, &tilt_max, &yaw_span) == 3) {}
     else {
       std::cerr << "make_example_dataset: unknown option " << key << "\n";
       return 2;
@@ -64,6 +69,9 @@ int main(int argc, char** argv) {
   synthetic::PosePlan plan;
   plan.count = poses;
   plan.seed = seed;
+  plan.tilt_min_deg = tilt_min;
+  plan.tilt_max_deg = tilt_max;
+  plan.yaw_span_deg = yaw_span;
   std::vector<Eigen::Isometry3d> sensors = synthetic::plan_sensor_poses(scene, plan);
   if (degenerate == "translations") {
     for (auto& s : sensors) s.linear() = sensors.front().rotation();
@@ -82,6 +90,22 @@ int main(int argc, char** argv) {
       synthetic::capture(scene, sensors, synthetic::default_hand_eye(), synthetic::RobotNoise{0.01, 0.005}, profiles, seed + 1000);
   Dataset dataset = cap.dataset;
   round_for_file(dataset);
+  // The usual mistakes of a hand-made dataset, for the tests of the plausibility gate.
+  for (auto& pose : dataset.poses) {
+    if (mistake == "xyzw") {
+      const auto q = abb_quaternion(pose.flange);  // written [x y z w], read as [w x y z]
+      pose.flange = isometry_from_abb(abb_position(pose.flange), {q[1], q[2], q[3], q[0]});
+    } else if (mistake == "metres") {
+      pose.flange.translation() /= 1000.0;
+    } else if (mistake == "inverted") {
+      pose.flange = pose.flange.inverse();
+    }
+  }
+  if (mistake == "diameter") dataset.sphere_radius_mm *= 2.0;
+  if (!mistake.empty() && mistake != "xyzw" && mistake != "metres" && mistake != "inverted" && mistake != "diameter") {
+    std::cerr << "make_example_dataset: --mistake takes xyzw, metres, diameter or inverted\n";
+    return 2;
+  }
   nlohmann::json json = handeye::dataset_to_json(dataset);
   json["meta"] = {{"generator", "tests/calib/make_example_dataset"},
                   {"seed", seed},

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # handeye solve: exit 0 with a JSON result on the example dataset, 1 on degenerate pose sets
-# (with the reason), 2 on unreadable or bad input (naming the pose index and field).
+# (with the reason) and on refused solves (the usual mistakes, a spread beyond the tolerance: no
+# tooldata), 2 on unreadable or bad input (naming the pose index and field).
 set -u
 handeye=$1 generator=$2 example=$3
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
@@ -39,6 +40,38 @@ expect_in "$err" "share one axis" "one-axis reason"
 "$generator" "$tmp/four.json" --poses 4
 run 1 "four poses" "$handeye" solve "$tmp/four.json"
 expect_in "$err" "need at least 5" "too few poses reason"
+
+# The usual mistakes: refused (exit 1), no tooldata anywhere, the mistake named, the X kept as rejected_x.
+for mistake in "xyzw:quaternions look like x y z w order" "metres:positions look like metres" \
+               "diameter:radius looks like a diameter" "inverted:flange poses look inverted"; do
+  name=${mistake%%:*} named=${mistake#*:}
+  "$generator" "$tmp/$name.json" --poses 10 --mistake "$name" || { echo "FAIL: generator --mistake $name"; fail=1; }
+  run 1 "mistake $name" "$handeye" solve "$tmp/$name.json"
+  expect_in "$err" "implausible" "mistake $name status"
+  expect_in "$err" "$named" "mistake $name named"
+  expect_in "$out" '"rejected_x"' "mistake $name rejected_x"
+  grep -q "tooldata" <<<"$out" && { echo "FAIL: mistake $name: tooldata in the JSON"; fail=1; }
+  grep -q "PERS tooldata" <<<"$err" && { echo "FAIL: mistake $name: tooldata in the summary"; fail=1; }
+  run 1 "mistake $name --human" "$handeye" solve "$tmp/$name.json" --human
+  grep -q "PERS tooldata" <<<"$out$err" && { echo "FAIL: mistake $name --human: tooldata printed"; fail=1; }
+done
+expect_in "$err" "give the pose of tool0 in the base frame" "advice for inverted poses"
+
+# Five poses within a few degrees: beyond the tolerance, refused with the remedy unless accepted.
+"$generator" "$tmp/narrow.json" --poses 5 --tilts 2,5,5
+run 1 "narrow spread" "$handeye" solve "$tmp/narrow.json"
+expect_in "$err" "beyond tolerance" "narrow status"
+expect_in "$err" "the orientations span only" "narrow remedy"
+expect_in "$err" "add tilts of 15-30 deg about two axes" "narrow remedy words"
+grep -q "tooldata" <<<"$out" && { echo "FAIL: narrow: tooldata in the JSON"; fail=1; }
+run 0 "narrow spread --accept-tolerance" "$handeye" solve "$tmp/narrow.json" --accept-tolerance
+expect_in "$out" "accepted as asked" "accepted warning"
+expect_in "$out" '"rapid_tooldata"' "accepted tooldata"
+run 0 "narrow spread --tolerance 5,5" "$handeye" solve "$tmp/narrow.json" --tolerance 5,5
+expect_in "$out" '"within": true' "loose tolerance within"
+run 2 "bad --tolerance" "$handeye" solve "$example" --tolerance 0.1
+expect_in "$err" "tolerance" "tolerance named"
+run 2 "zero --tolerance" "$handeye" solve "$example" --tolerance 0,0.1
 
 # Unreadable or bad input: exit 2, naming where.
 run 2 "missing file" "$handeye" solve "$tmp/nope.json"
