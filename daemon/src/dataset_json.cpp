@@ -93,7 +93,7 @@ calib::PoseFit parse_fit(const json& value, const std::string& path, std::size_t
   if (!inliers.is_array()) throw JsonError(ipath, "expected an array of point indices, got " + json_type_name(inliers));
   for (std::size_t k = 0; k < inliers.size(); ++k) {
     const json& e = inliers[k];
-    if (!e.is_number_unsigned() || e.get<std::size_t>() >= point_count) {
+    if (!e.is_number_integer() || e.get<std::int64_t>() < 0 || e.get<std::uint64_t>() >= point_count) {
       throw JsonError(ipath + "[" + std::to_string(k) + "]",
                       "expected an index below " + std::to_string(point_count) + " (the points of the pose's profiles)");
     }

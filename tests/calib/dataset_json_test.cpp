@@ -108,6 +108,48 @@ TEST(DatasetJson, RefusalsNameThePoseAndTheField) {
   }
 }
 
+// The fit recorded with a pose comes back as it was, and the solve takes it instead of fitting
+// again.
+TEST(DatasetJson, PoseFitRoundTripsAndIsReused) {
+  synthetic::Scene scene;
+  synthetic::PosePlan plan;
+  plan.count = 10;
+  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 2, 3);
+  for (auto& pose : cap.dataset.poses) pose.fit = calib::fit_pose(pose, 12.7);
+  cap.dataset.poses[3].fit->arc.inliers.pop_back();  // so that a new fit would differ
+  const calib::Dataset back = parse_dataset(json::parse(dataset_to_json(cap.dataset).dump()));
+  for (std::size_t i = 0; i < back.poses.size(); ++i) {
+    ASSERT_TRUE(back.poses[i].fit) << i;
+    const auto& a = back.poses[i].fit->arc;
+    const auto& b = cap.dataset.poses[i].fit->arc;
+    EXPECT_EQ(a.status, b.status);
+    EXPECT_EQ(a.inliers, b.inliers);
+    EXPECT_DOUBLE_EQ(a.circle.radius, b.circle.radius);
+    EXPECT_DOUBLE_EQ(a.offset_std_mm, b.offset_std_mm);
+    EXPECT_TRUE(a.covariance.isApprox(b.covariance));
+    EXPECT_DOUBLE_EQ(back.poses[i].fit->sphere_radius_mm, 12.7);
+  }
+  const calib::CalibrationResult r = calib::calibrate(back, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_EQ(r.poses[3].arc->inliers, cap.dataset.poses[3].fit->arc.inliers);
+  // A stored fit of another radius is not reused.
+  calib::Dataset other = back;
+  other.sphere_radius_mm = 12.75;
+  EXPECT_NE(calib::calibrate(other, {}).poses[3].arc->inliers, cap.dataset.poses[3].fit->arc.inliers);
+}
+
+TEST(DatasetJson, PoseFitRefusalsNameTheField) {
+  json d = dataset_json();
+  d["poses"][1]["fit"] = {{"sphere_radius_mm", 12.7}, {"status", "ok"}, {"circle_center_mm", {0, 1}},
+                          {"circle_radius_mm", 10}, {"inliers", {0, 1, 3}}};
+  EXPECT_NE(error_of(d).find("poses[1].fit.inliers[2]: expected an index below 3"), std::string::npos) << error_of(d);
+  d["poses"][1]["fit"]["inliers"] = {0, 1};
+  d["poses"][1]["fit"]["status"] = "great";
+  EXPECT_NE(error_of(d).find("poses[1].fit.status: unknown arc fit status"), std::string::npos) << error_of(d);
+  d["poses"][1]["fit"]["status"] = "ok";
+  EXPECT_EQ(error_of(d), "(no error)");
+}
+
 TEST(DatasetJson, ResultHasTheDocumentedFields) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
@@ -117,7 +159,8 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
   ASSERT_TRUE(r.ok()) << r.reason;
   const json j = result_to_json(r);
   for (const char* key : {"method", "hand_eye", "sphere_center_base_mm", "sphere_radius_mm", "center_consistency", "residuals",
-                          "uncertainty", "observability", "y_signs", "warnings", "rapid_tooldata", "frame_note"}) {
+                          "uncertainty", "observability", "y_signs", "warnings", "rapid_tooldata", "frame_note",
+                          "plausibility", "tolerance"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j["hand_eye"]["matrix"].size(), 4u);
