@@ -3,7 +3,10 @@
 //   (a) range noise 0.02 mm only: RMS error of both methods against the Cramer-Rao bound;
 //   (b) plus robot repeatability 0.01 mm / 0.005 deg per axis: RMS error against the claimed
 //       1-sigma (the solver is told the robot's repeatability).
-//   calib_monte_carlo [--trials N]   (default 100)
+//   (c) few or narrow poses (5 poses; orientations within a few degrees) over seeds: how often the
+//       solve is accepted, refused, and whether an accepted X ever has a wrong sign or an error
+//       beyond 3x its claimed 1-sigma.
+//   calib_monte_carlo [--trials N] [--seeds N]   (default 100, 100)
 #include "handeye/calib/calibration.h"
 #include "synthetic_cell.h"
 
@@ -13,6 +16,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <numbers>
 #include <string>
 
@@ -91,9 +95,10 @@ void print(const char* label, const Tally& t) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int trials = 100;
+  int trials = 100, seeds = 100;
   for (int i = 1; i + 1 < argc; ++i) {
     if (std::strcmp(argv[i], "--trials") == 0) trials = std::atoi(argv[i + 1]);
+    if (std::strcmp(argv[i], "--seeds") == 0) seeds = std::atoi(argv[i + 1]);
   }
   synthetic::Scene scene;
   scene.samples = 400;
@@ -141,5 +146,58 @@ int main(int argc, char** argv) {
            {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
             {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}},
             {"bundle, told robot sigma 0", Method::bundle, {0.0, 0.0}}});
+
+  struct Set {
+    const char* label;
+    std::size_t poses;
+    double tilt_min, tilt_max, yaw_span;
+  };
+  std::printf("(c) few or narrow poses (%d seeds each, 80 samples x 2 profiles, range 0.02 mm, robot 0.01 mm 0.005 deg)\n",
+              seeds);
+  for (const Set& set : {Set{"5 poses, tilts 15-30 deg", 5, 15, 30, 180}, Set{"5 poses within 2-5 deg", 5, 2, 5, 5},
+                         Set{"15 poses within 3-8 deg", 15, 3, 8, 10}, Set{"8 poses, tilts 5-10 deg", 8, 5, 10, 30}}) {
+    for (bool accept : {false, true}) {
+      int ok = 0, wrong_sign = 0, beyond_3_sigma = 0;
+      std::map<std::string, int> refused;
+      double seconds = 0.0;
+      for (int seed = 1; seed <= seeds; ++seed) {
+        synthetic::Scene sc;
+        synthetic::PosePlan pl;
+        pl.count = set.poses;
+        pl.seed = static_cast<std::uint32_t>(seed);
+        pl.tilt_min_deg = set.tilt_min;
+        pl.tilt_max_deg = set.tilt_max;
+        pl.yaw_span_deg = set.yaw_span;
+        const auto cap = synthetic::capture(sc, synthetic::plan_sensor_poses(sc, pl), x, {0.01, 0.005}, 2,
+                                            static_cast<std::uint32_t>(seed) + 100u);
+        CalibrationOptions options;
+        options.accept_beyond_tolerance = accept;
+        const auto start = std::chrono::steady_clock::now();
+        const auto r = calibrate(cap.dataset, options);
+        seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        if (!r.ok()) {
+          ++refused[to_string(r.status)];
+          continue;
+        }
+        ++ok;
+        bool wrong = false;
+        for (std::size_t i = 0; i < set.poses; ++i) {
+          wrong = wrong || r.poses[i].y_sign != (cap.true_centres_sensor[i].y() > 0 ? 1 : -1);
+        }
+        wrong_sign += wrong ? 1 : 0;
+        const auto& u = r.uncertainty;
+        const double st = std::hypot(u.position_std_mm[0], u.position_std_mm[1], u.position_std_mm[2]);
+        const double sr = std::hypot(u.rotation_std_deg[0], u.rotation_std_deg[1], u.rotation_std_deg[2]);
+        const double et = (r.hand_eye.translation() - cap.hand_eye.translation()).norm();
+        const double er = Eigen::AngleAxisd(cap.hand_eye.rotation().transpose() * r.hand_eye.rotation()).angle() * kDeg;
+        beyond_3_sigma += (et > 3.0 * st || er > 3.0 * sr) ? 1 : 0;
+      }
+      std::string why;
+      for (const auto& [status, count] : refused) why += " " + status + ": " + std::to_string(count) + ";";
+      std::printf("  %-26s %-17s accepted %3d (wrong sign %d, error > 3x claimed %d); refused%s %.0f ms/solve\n", set.label,
+                  accept ? "accept-tolerance" : "default", ok, wrong_sign, beyond_3_sigma, why.empty() ? " 0;" : why.c_str(),
+                  1000.0 * seconds / seeds);
+    }
+  }
   return 0;
 }
