@@ -531,6 +531,12 @@ std::string remedy(const Dataset& dataset, const std::vector<PoseInput>& inputs,
 // The three judgements of a solution; any of them turns it into a refusal that keeps the X.
 void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationOptions& options,
            CalibrationResult& r) {
+  auto& verdict = r.verdict;
+  verdict.tolerance = options.tolerance;
+  verdict.position_std_mm = max_of(r.uncertainty.position_std_mm);
+  verdict.rotation_std_deg = max_of(r.uncertainty.rotation_std_deg);
+  verdict.within = r.uncertainty.valid && verdict.position_std_mm <= verdict.tolerance.position_mm &&
+                   verdict.rotation_std_deg <= verdict.tolerance.rotation_deg;
   r.plausibility = check_plausibility(evidence(dataset, inputs, r, options));
   if (!r.plausibility.plausible) {
     r.status = CalibrationStatus::implausible;
@@ -576,10 +582,6 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
 
   // Tolerance verdict.
   auto& v = r.verdict;
-  v.tolerance = options.tolerance;
-  v.position_std_mm = max_of(r.uncertainty.position_std_mm);
-  v.rotation_std_deg = max_of(r.uncertainty.rotation_std_deg);
-  v.within = r.uncertainty.valid && v.position_std_mm <= v.tolerance.position_mm && v.rotation_std_deg <= v.tolerance.rotation_deg;
   if (v.within) return;
   v.remedy = remedy(dataset, inputs, r, v.orientation_span_deg);
   if (r.observability.level == ObservabilityLevel::good) r.observability.level = ObservabilityLevel::weak;

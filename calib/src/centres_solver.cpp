@@ -127,17 +127,14 @@ struct RigidFit {
   double cost = std::numeric_limits<double>::infinity();
 };
 
-RigidFit rigid_fit(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
-                   const std::vector<std::size_t>& members, const Eigen::Matrix3d& start) {
+// Iterations from `cur` (at most max_iterations).
+RigidFit refine_rigid(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                      const std::vector<std::size_t>& members, RigidFit cur, int max_iterations) {
   using Matrix9 = Eigen::Matrix<double, 9, 9>;
   using Vector9 = Eigen::Matrix<double, 9, 1>;
-  RigidFit cur;
-  cur.r = start;
-  solve_translation(obs, signs, members, cur.r, cur.t, cur.c);
-  cur.cost = centre_cost(obs, signs, members, cur.r, cur.t, cur.c);
   if (!std::isfinite(cur.cost)) return cur;
   double lambda = 1e-3;
-  for (int it = 0; it < 30; ++it) {
+  for (int it = 0; it < max_iterations; ++it) {
     Matrix9 h = Matrix9::Zero();
     Vector9 g = Vector9::Zero();
     for (auto i : members) {
@@ -172,6 +169,39 @@ RigidFit rigid_fit(const std::vector<CentreObservation>& obs, const std::vector<
     if (!accepted) break;
   }
   return cur;
+}
+
+RigidFit start_at(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                  const std::vector<std::size_t>& members, const Eigen::Matrix3d& start) {
+  RigidFit cur;
+  cur.r = start;
+  solve_translation(obs, signs, members, cur.r, cur.t, cur.c);
+  cur.cost = centre_cost(obs, signs, members, cur.r, cur.t, cur.c);
+  return cur;
+}
+
+constexpr int kRigidIterations = 30;
+
+RigidFit rigid_fit(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                   const std::vector<std::size_t>& members, const Eigen::Matrix3d& start) {
+  return refine_rigid(obs, signs, members, start_at(obs, signs, members, start), kRigidIterations);
+}
+
+// From many starts: a few iterations each, then the three lowest to convergence.
+RigidFit rigid_fit_multistart(const std::vector<CentreObservation>& obs, const std::vector<int>& signs,
+                              const std::vector<std::size_t>& members, const std::vector<Eigen::Matrix3d>& starts) {
+  std::vector<RigidFit> fits;
+  fits.reserve(starts.size());
+  for (const auto& start : starts) fits.push_back(refine_rigid(obs, signs, members, start_at(obs, signs, members, start), 6));
+  const std::size_t keep = std::min<std::size_t>(3, fits.size());
+  std::partial_sort(fits.begin(), fits.begin() + static_cast<std::ptrdiff_t>(keep), fits.end(),
+                    [](const RigidFit& a, const RigidFit& b) { return a.cost < b.cost; });
+  RigidFit best;
+  for (std::size_t k = 0; k < keep; ++k) {
+    RigidFit f = refine_rigid(obs, signs, members, fits[k], kRigidIterations);
+    if (f.cost < best.cost) best = f;
+  }
+  return best;
 }
 
 // The 24 rotations of a cube: starts that reach the global minimum of a small rigid fit.
@@ -302,12 +332,7 @@ class SignBranchAndBound {
     }
     std::vector<Eigen::Matrix3d> starts{ev_.evaluate(normal, rhs, signs_, members_).hand_eye.rotation()};
     if (parent == nullptr) starts.insert(starts.end(), cube_rotations().begin(), cube_rotations().end());
-    RigidFit best;
-    for (const auto& start : starts) {
-      RigidFit f = rigid_fit(obs_, signs_, members_, start);
-      if (f.cost < best.cost) best = f;
-    }
-    return best;
+    return rigid_fit_multistart(obs_, signs_, members_, starts);
   }
 
   // The poses in members_ are assigned; `fit` is their rigid fit.
@@ -452,11 +477,7 @@ LinearHandEye rigid_hand_eye(const std::vector<Eigen::Isometry3d>& flanges,
     from = cube_rotations();
     if (obs.size() >= 5) from.push_back(SignEvaluator(obs).evaluate_all(signs).hand_eye.rotation());
   }
-  RigidFit best;
-  for (const auto& start : from) {
-    RigidFit f = rigid_fit(obs, signs, members, start);
-    if (f.cost < best.cost) best = f;
-  }
+  const RigidFit best = rigid_fit_multistart(obs, signs, members, from);
   LinearHandEye out;
   out.hand_eye.linear() = best.r;
   out.hand_eye.translation() = best.t;

@@ -92,13 +92,19 @@ TEST(CentresSolver, KnownSignsAreKept) {
   }
 }
 
-// The refined rigid cost of every assignment, by brute force: each from the linear seed, the 24
-// cube rotations and the true rotation.
+// The refined rigid cost of every assignment, by brute force: each fitted to convergence from the
+// true rotation and from 24 random ones, separately, and from the search's own default starts.
 std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t) {
   const std::size_t n = t.signs.size();
   std::vector<std::pair<double, std::vector<int>>> all;
   std::vector<Eigen::Isometry3d> flanges;
   for (const auto& o : t.problem.observations) flanges.push_back(o.flange);
+  std::vector<Eigen::Matrix3d> starts{t.hand_eye.rotation()};
+  std::mt19937 rng(99);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  while (starts.size() < 25) {
+    starts.push_back(Eigen::Quaterniond(gauss(rng), gauss(rng), gauss(rng), gauss(rng)).normalized().toRotationMatrix());
+  }
   for (std::uint64_t bits = 0; bits < (std::uint64_t{1} << n); ++bits) {
     std::vector<int> signs(n);
     std::vector<Eigen::Vector3d> centres;
@@ -108,7 +114,7 @@ std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t
       centres.emplace_back(o.circle_centre.x(), signs[i] * o.offset_mm, o.circle_centre.y());
     }
     double cost = rigid_hand_eye(flanges, centres).cost_mm2;
-    cost = std::min(cost, rigid_hand_eye(flanges, centres, {t.hand_eye.rotation()}).cost_mm2);
+    for (const auto& start : starts) cost = std::min(cost, rigid_hand_eye(flanges, centres, {start}).cost_mm2);
     all.emplace_back(cost, signs);
   }
   std::sort(all.begin(), all.end());

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <random>
 
 namespace handeye::calib {
 namespace {
@@ -123,6 +124,48 @@ TEST(Trust, FewOrNarrowPosesNeverGiveAConfidentWrongX) {
   }
   EXPECT_GT(accepted, 15);
   EXPECT_GT(refused_beyond_tolerance, 5);
+}
+
+// Five given centres within a few degrees, small cut offsets, 0.2 mm of noise: two sign
+// assignments fit about equally well with X far apart. Refused, with the other X, even when a
+// 1-sigma beyond the tolerance would be accepted.
+TEST(Trust, CloseSignAssignmentsWithDifferentXAreRefused) {
+  int ambiguous = 0;
+  for (std::uint32_t seed : {5u, 13u}) {
+    synthetic::Scene scene;
+    synthetic::PosePlan plan;
+    plan.count = 5;
+    plan.seed = seed;
+    plan.tilt_min_deg = 2.0;
+    plan.tilt_max_deg = 5.0;
+    plan.yaw_span_deg = 5.0;
+    plan.offset_min_fraction = 0.1;
+    plan.offset_max_fraction = 0.3;
+    const Eigen::Isometry3d x = synthetic::default_hand_eye();
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> gauss(0.0, 0.2);
+    Dataset d;
+    for (const auto& sensor : synthetic::plan_sensor_poses(scene, plan)) {
+      DatasetPose p;
+      p.flange = sensor * x.inverse();
+      p.sphere_centre_sensor_mm =
+          Eigen::Vector3d(sensor.inverse() * scene.sphere_centre_base + Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
+      d.poses.push_back(p);
+    }
+    CalibrationOptions options;
+    options.method = Method::centres;
+    options.accept_beyond_tolerance = true;
+    const CalibrationResult r = calibrate(d, options);
+    ASSERT_EQ(r.status, CalibrationStatus::ambiguous) << "seed " << seed << ": " << to_string(r.status) << " " << r.reason;
+    ++ambiguous;
+    EXPECT_TRUE(r.rejected());
+    ASSERT_TRUE(r.rival.has_value());
+    EXPECT_NE(r.rival->signs, r.sign_search.signs);
+    EXPECT_GT(translation_error_mm(r.rival->hand_eye, r.sign_search.candidates.front().hand_eye),
+              norm3(r.uncertainty.position_std_mm));
+    EXPECT_NE(r.reason.find("two sign assignments fit about equally well"), std::string::npos) << r.reason;
+  }
+  EXPECT_EQ(ambiguous, 2);
 }
 
 TEST(Trust, NarrowSpreadIsRefusedWithTheRemedyUnlessAccepted) {

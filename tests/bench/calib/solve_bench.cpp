@@ -1,5 +1,6 @@
 // Solve times: bundle for 24 poses x 400 inlier points (target < 20 ms), the whole pipeline, the
-// sign search for 12 (exhaustive) and 40 poses (target < 1 s), one arc fit.
+// sign search (branch and bound on the refined rigid cost) for 5 to 40 poses (target < 1 s for 40)
+// and for 5 poses within a few degrees, a refusal with its diagnosis, one arc fit.
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/centres_solver.h"
@@ -82,11 +83,14 @@ void BM_Calibrate24x400(benchmark::State& state) {
 }
 BENCHMARK(BM_Calibrate24x400)->Arg(0)->Arg(1)->ArgName("centres")->Unit(benchmark::kMillisecond);
 
-CentresProblem sign_problem(std::size_t poses) {
+CentresProblem sign_problem(std::size_t poses, double tilt_min = 15.0, double tilt_max = 30.0, double yaw_span = 180.0) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = poses;
   plan.seed = 3;
+  plan.tilt_min_deg = tilt_min;
+  plan.tilt_max_deg = tilt_max;
+  plan.yaw_span_deg = yaw_span;
   CentresProblem p;
   std::mt19937 rng(1);
   std::normal_distribution<double> gauss(0.0, 0.01);
@@ -111,7 +115,29 @@ void BM_SignSearch(benchmark::State& state) {
     state.counters["next_best/best"] = r.next_best_cost_mm2 / r.best_cost_mm2;
   }
 }
-BENCHMARK(BM_SignSearch)->Arg(8)->Arg(12)->Arg(13)->Arg(24)->Arg(40)->ArgName("poses")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SignSearch)->Arg(5)->Arg(8)->Arg(12)->Arg(13)->Arg(24)->Arg(40)->ArgName("poses")->Unit(benchmark::kMillisecond);
+
+void BM_SignSearchNarrow(benchmark::State& state) {
+  const CentresProblem p = sign_problem(static_cast<std::size_t>(state.range(0)), 2.0, 5.0, 5.0);
+  for (auto _ : state) {
+    auto r = search_signs(p);
+    benchmark::DoNotOptimize(r.signs);
+    state.counters["assignments"] = static_cast<double>(r.assignments_evaluated);
+  }
+}
+BENCHMARK(BM_SignSearchNarrow)->Arg(5)->Arg(15)->ArgName("poses")->Unit(benchmark::kMillisecond);
+
+// Positions in metres: the gate refuses, the diagnosis solves each usual mistake undone.
+void BM_CalibrateRefusedWithDiagnosis(benchmark::State& state) {
+  auto cap = arc_only_capture(12, 400);
+  for (auto& pose : cap.dataset.poses) pose.flange.translation() /= 1000.0;
+  for (auto _ : state) {
+    auto r = calibrate(cap.dataset, {});
+    if (r.status != CalibrationStatus::implausible) state.SkipWithError("not refused");
+    benchmark::DoNotOptimize(r.hand_eye);
+  }
+}
+BENCHMARK(BM_CalibrateRefusedWithDiagnosis)->Unit(benchmark::kMillisecond);
 
 void BM_ArcFit(benchmark::State& state) {
   synthetic::Scene scene;
