@@ -276,6 +276,10 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
                               fixed_text(signs.next_best_cost_mm2 / std::max(signs.best_cost_mm2, 1e-300), 2) +
                               " x the best; add poses with larger cut offsets or a known sign");
   }
+  if (!signs.exhaustive) {
+    result.warnings.push_back("the sign search stopped at its budget of " + std::to_string(signs.assignments_evaluated) +
+                              " rigid fits: the assignment is the best found, not proven the best");
+  }
   if (!result.converged) result.warnings.push_back("the solver stopped before converging");
   result.status = CalibrationStatus::ok;
 }
@@ -395,6 +399,7 @@ std::optional<double> centre_ratio_undone(const Dataset& dataset, const std::vec
   problem.sphere_radius_mm = big_r;
   problem.fit_radius = m.fit_radius;
   problem.node_budget = options.diagnosis_node_budget;
+  problem.keep_candidates = 1;
   std::vector<std::optional<PoseFit>> fits;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     const auto& in = inputs[i];
@@ -417,14 +422,28 @@ std::optional<double> centre_ratio_undone(const Dataset& dataset, const std::vec
     fits.push_back(in.fit);
   }
   if (problem.observations.size() < options.min_poses) return std::nullopt;
-  const CentresResult solved = solve_from_centres(problem);
-  if (!solved.ok) return std::nullopt;
+  // The rigid fit of the best sign assignment is the centres solve; the radius, when it is the
+  // question, needs the refinement.
   PlausibilityProblem p;
-  p.hand_eye = solved.hand_eye;
   p.robot = options.robot;
-  for (std::size_t k = 0; k < problem.observations.size(); ++k) {
-    p.poses.push_back({problem.observations[k].flange, fits[k], std::nullopt,
-                       (solved.centres_base[k] - solved.sphere_centre_base).norm()});
+  if (m.fit_radius) {
+    const CentresResult solved = solve_from_centres(problem);
+    if (!solved.ok) return std::nullopt;
+    p.hand_eye = solved.hand_eye;
+    for (std::size_t k = 0; k < problem.observations.size(); ++k) {
+      p.poses.push_back({problem.observations[k].flange, fits[k], std::nullopt,
+                         (solved.centres_base[k] - solved.sphere_centre_base).norm()});
+    }
+  } else {
+    const SignSearchResult signs = search_signs(problem);
+    if (!signs.ok) return std::nullopt;
+    const SignCandidate& best = signs.candidates.front();
+    p.hand_eye = best.hand_eye;
+    for (std::size_t k = 0; k < problem.observations.size(); ++k) {
+      const CentreObservation& o = problem.observations[k];
+      const Eigen::Vector3d centre(o.circle_centre.x(), best.signs[k] * o.offset_mm, o.circle_centre.y());
+      p.poses.push_back({o.flange, fits[k], std::nullopt, (o.flange * (best.hand_eye * centre) - best.sphere_centre_base).norm()});
+    }
   }
   return check_plausibility(p).centre_ratio;
 }

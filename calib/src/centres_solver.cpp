@@ -192,7 +192,7 @@ RigidFit rigid_fit_multistart(const std::vector<CentreObservation>& obs, const s
                               const std::vector<std::size_t>& members, const std::vector<Eigen::Matrix3d>& starts) {
   std::vector<RigidFit> fits;
   fits.reserve(starts.size());
-  for (const auto& start : starts) fits.push_back(refine_rigid(obs, signs, members, start_at(obs, signs, members, start), 6));
+  for (const auto& start : starts) fits.push_back(refine_rigid(obs, signs, members, start_at(obs, signs, members, start), 4));
   const std::size_t keep = std::min<std::size_t>(3, fits.size());
   std::partial_sort(fits.begin(), fits.begin() + static_cast<std::ptrdiff_t>(keep), fits.end(),
                     [](const RigidFit& a, const RigidFit& b) { return a.cost < b.cost; });

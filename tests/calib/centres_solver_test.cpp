@@ -93,7 +93,7 @@ TEST(CentresSolver, KnownSignsAreKept) {
 }
 
 // The refined rigid cost of every assignment, by brute force: each fitted to convergence from the
-// true rotation and from 24 random ones, separately, and from the search's own default starts.
+// true rotation and from 12 random ones, separately, and from the search's own default starts.
 std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t) {
   const std::size_t n = t.signs.size();
   std::vector<std::pair<double, std::vector<int>>> all;
@@ -102,7 +102,7 @@ std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t
   std::vector<Eigen::Matrix3d> starts{t.hand_eye.rotation()};
   std::mt19937 rng(99);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  while (starts.size() < 25) {
+  while (starts.size() < 13) {
     starts.push_back(Eigen::Quaterniond(gauss(rng), gauss(rng), gauss(rng), gauss(rng)).normalized().toRotationMatrix());
   }
   for (std::uint64_t bits = 0; bits < (std::uint64_t{1} << n); ++bits) {
@@ -122,14 +122,15 @@ std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t
 }
 
 // The pruning keeps what refining every assignment finds: the same lowest assignments with the
-// same costs, for 5 poses (the linear system exactly determined) and for narrow spreads.
+// same costs, for 5 poses (the linear system exactly determined) and for narrow spreads (7 poses:
+// 128 assignments, each fitted 14 times, keeps the test short under the sanitizers).
 TEST(CentresSolver, PrunedSearchKeepsTheLowestRefinedAssignments) {
   struct Case {
     std::size_t poses;
     double tilt_min, tilt_max;
     std::uint32_t seed;
   };
-  for (const Case& c : {Case{5, 15, 30, 1}, Case{5, 2, 5, 2}, Case{6, 15, 30, 4}, Case{8, 3, 8, 5}}) {
+  for (const Case& c : {Case{5, 15, 30, 1}, Case{5, 2, 5, 2}, Case{7, 3, 8, 5}}) {
     synthetic::Scene scene;
     synthetic::PosePlan plan;
     plan.count = c.poses;

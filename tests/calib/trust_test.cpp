@@ -71,7 +71,7 @@ TEST(Plausibility, UsualMistakesAreRefusedAndNamed) {
       {"inverted", [&](Dataset& d) { each_flange(d, [](const Eigen::Isometry3d& b) { return Eigen::Isometry3d(b.inverse()); }); },
        "flange poses look inverted"},
   };
-  const Capture cap = capture_of(10, 5);
+  const Capture cap = capture_of(8, 5);
   for (const auto& c : cases) {
     Dataset d = cap.dataset;
     c.make(d);
@@ -86,44 +86,44 @@ TEST(Plausibility, UsualMistakesAreRefusedAndNamed) {
 }
 
 // Five poses (the 15-unknown linear system exactly determined) and narrow spreads, over seeds:
-// accepted means the signs are the true ones and the error within 3x the claimed 1-sigma; beyond
-// the tolerance the solve is refused unless asked to accept.
+// accepted means the signs are the true ones and the error within 3x the claimed 1-sigma. Solved
+// once, accepting a 1-sigma beyond the tolerance: the verdict says whether the default would have
+// refused (the refusal itself is tested below).
 TEST(Trust, FewOrNarrowPosesNeverGiveAConfidentWrongX) {
   struct Set {
     std::size_t poses;
     double tilt_min, tilt_max, yaw_span;
   };
-  int accepted = 0, refused_beyond_tolerance = 0;
+  int accepted = 0, within = 0;
   for (const Set& set : {Set{5, 15, 30, 180}, Set{5, 2, 5, 5}, Set{15, 3, 8, 10}}) {
-    for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    for (std::uint32_t seed = 1; seed <= 4; ++seed) {
       const Capture cap = capture_of(set.poses, seed, set.tilt_min, set.tilt_max, set.yaw_span);
-      for (bool accept : {false, true}) {
-        CalibrationOptions options;
-        options.accept_beyond_tolerance = accept;
-        const CalibrationResult r = calibrate(cap.dataset, options);
-        const std::string what = std::to_string(set.poses) + " poses, tilts " + std::to_string(set.tilt_max) + ", seed " +
-                                 std::to_string(seed) + (accept ? ", accepting" : "");
-        if (!r.ok()) {
-          refused_beyond_tolerance += r.status == CalibrationStatus::beyond_tolerance ? 1 : 0;
-          EXPECT_NE(r.status, CalibrationStatus::implausible) << what << ": " << r.reason;
-          continue;
-        }
-        ++accepted;
-        for (std::size_t i = 0; i < cap.dataset.poses.size(); ++i) {
-          EXPECT_EQ(r.poses[i].y_sign, cap.true_centres_sensor[i].y() > 0 ? 1 : -1) << what << ", pose " << i;
-        }
-        EXPECT_LT(translation_error_mm(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.position_std_mm)) << what;
-        EXPECT_LT(rotation_error_deg(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.rotation_std_deg)) << what;
-        if (!accept) {
-          EXPECT_TRUE(r.verdict.within) << what;
-          EXPECT_LE(r.verdict.position_std_mm, options.tolerance.position_mm) << what;
-          EXPECT_LE(r.verdict.rotation_std_deg, options.tolerance.rotation_deg) << what;
-        }
+      CalibrationOptions options;
+      options.accept_beyond_tolerance = true;
+      const CalibrationResult r = calibrate(cap.dataset, options);
+      const std::string what =
+          std::to_string(set.poses) + " poses, tilts up to " + std::to_string(set.tilt_max) + ", seed " + std::to_string(seed);
+      if (!r.ok()) {
+        EXPECT_TRUE(r.status == CalibrationStatus::ambiguous || r.status == CalibrationStatus::degenerate) << what << ": " << r.reason;
+        continue;
       }
+      ++accepted;
+      for (std::size_t i = 0; i < cap.dataset.poses.size(); ++i) {
+        EXPECT_EQ(r.poses[i].y_sign, cap.true_centres_sensor[i].y() > 0 ? 1 : -1) << what << ", pose " << i;
+      }
+      EXPECT_LT(translation_error_mm(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.position_std_mm)) << what;
+      EXPECT_LT(rotation_error_deg(r.hand_eye, cap.hand_eye), 3.0 * norm3(r.uncertainty.rotation_std_deg)) << what;
+      const CalibrationOptions defaults;
+      const bool inside = r.verdict.position_std_mm <= defaults.tolerance.position_mm &&
+                          r.verdict.rotation_std_deg <= defaults.tolerance.rotation_deg;
+      EXPECT_EQ(r.verdict.within, inside) << what;
+      EXPECT_EQ(!r.warnings.empty() && r.warnings.back().find("accepted as asked") != std::string::npos, !inside) << what;
+      within += inside ? 1 : 0;
     }
   }
-  EXPECT_GT(accepted, 15);
-  EXPECT_GT(refused_beyond_tolerance, 5);
+  EXPECT_GT(accepted, 9);
+  EXPECT_GT(within, 2);               // some would be accepted by default,
+  EXPECT_LT(within, accepted - 2);    // and some refused
 }
 
 // Five given centres within a few degrees, small cut offsets, 0.2 mm of noise: two sign

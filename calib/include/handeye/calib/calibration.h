@@ -39,7 +39,7 @@ struct CalibrationOptions {
   // (this x the predicted centre 1-sigma)^2; close ones whose X differ by more than the claimed
   // 1-sigma are refused.
   double ambiguity_sigmas = 5.0;
-  std::size_t diagnosis_node_budget = 300;  // sign search budget of each diagnosis solve
+  std::size_t diagnosis_node_budget = 60;  // sign search budget of each diagnosis solve
 };
 
 enum class CalibrationStatus { ok, too_few_poses, degenerate, failed, implausible, ambiguous, beyond_tolerance };

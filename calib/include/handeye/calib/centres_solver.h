@@ -27,7 +27,7 @@ struct CentresProblem {
   bool fit_radius = false;
   // Sign search: branch and bound over the unknown signs, every node a rigid fit (below).
   std::size_t keep_candidates = 4;   // the lowest-cost assignments kept (and provably the lowest)
-  std::size_t node_budget = 20000;   // rigid fits before the search gives up proving (complete false)
+  std::size_t node_budget = 1000;    // rigid fits before the search gives up proving (exhaustive false)
 };
 
 // One sign assignment with X and c refined for it: the rigid least-squares fit of
