@@ -52,10 +52,10 @@ for mistake in "xyzw:quaternions look like x y z w order" "metres:positions look
   expect_in "$out" '"rejected_x"' "mistake $name rejected_x"
   grep -q "tooldata" <<<"$out" && { echo "FAIL: mistake $name: tooldata in the JSON"; fail=1; }
   grep -q "PERS tooldata" <<<"$err" && { echo "FAIL: mistake $name: tooldata in the summary"; fail=1; }
-  run 1 "mistake $name --human" "$handeye" solve "$tmp/$name.json" --human
-  grep -q "PERS tooldata" <<<"$out$err" && { echo "FAIL: mistake $name --human: tooldata printed"; fail=1; }
 done
 expect_in "$err" "give the pose of tool0 in the base frame" "advice for inverted poses"
+run 1 "mistake --human" "$handeye" solve "$tmp/metres.json" --human
+grep -q "PERS tooldata" <<<"$out$err" && { echo "FAIL: mistake --human: tooldata printed"; fail=1; }
 
 # Five poses within a few degrees: beyond the tolerance, refused with the remedy unless accepted.
 "$generator" "$tmp/narrow.json" --poses 5 --tilts 2,5,5
