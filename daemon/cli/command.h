@@ -4,7 +4,9 @@
 // chosen, stores its runner in `selected`. main() parses, then runs the runner it got.
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <exception>
+#include <string>
 #include <functional>
 #include <iostream>
 
@@ -19,6 +21,26 @@ enum ExitCode : int {
 };
 
 using Runner = std::function<int()>;
+
+// "MM,DEG", both finite and >= 0.
+inline bool parse_mm_deg(const std::string& text, double& out_mm, double& out_deg) {
+  const auto comma = text.find(',');
+  if (comma == std::string::npos) return false;
+  try {
+    std::size_t used = 0;
+    const std::string a = text.substr(0, comma), b = text.substr(comma + 1);
+    const double mm = std::stod(a, &used);
+    if (used != a.size()) return false;
+    const double deg = std::stod(b, &used);
+    if (used != b.size()) return false;
+    if (!std::isfinite(mm) || !std::isfinite(deg) || mm < 0 || deg < 0) return false;
+    out_mm = mm;
+    out_deg = deg;
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
 
 void add_solve_command(CLI::App& root, Runner& selected);
 void add_profile_command(CLI::App& root, Runner& selected);

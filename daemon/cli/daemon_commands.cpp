@@ -130,10 +130,14 @@ void print_verify_result(const json& r) {
             << fixed(r["stored_model_residual"].value("max_mm", 0.0), 4) << " mm\n";
   if (r.contains("hand_eye_drift") && !r["hand_eye_drift"].is_null()) {
     std::cout << "  drift of X: " << fixed(r["hand_eye_drift"].value("translation_mm", 0.0), 4) << " mm, "
-              << fixed(r["hand_eye_drift"].value("rotation_deg", 0.0), 4) << " deg\n";
-  } else if (r.contains("resolve_refused")) {
-    std::cout << "  X not re-solved: " << r["resolve_refused"].get<std::string>() << "\n";
+              << fixed(r["hand_eye_drift"].value("rotation_deg", 0.0), 4) << " deg; sphere centre shift "
+              << fixed(r.value("sphere_centre_shift_mm", 0.0), 4) << " mm\n";
   }
+  for (const auto& w : r.value("warnings", json::array())) std::cout << "  warning: " << w.get<std::string>() << "\n";
+  const std::string verdict = r.value("verdict", std::string("unknown"));
+  std::cout << "  verdict: " << (verdict == "pass" ? "PASS" : verdict == "fail" ? "FAIL" : verdict);
+  if (!r.value("reason", std::string()).empty()) std::cout << " (" << r["reason"].get<std::string>() << ")";
+  std::cout << "\n";
 }
 
 void print_run_line(const json& run) {
@@ -230,7 +234,10 @@ int finish_run(rpc::Client& client, const std::string& id, const Common& common)
     }
     std::cout << "files: " << result.value("dir", "") << "\n";
   }
-  return finished.value("state", "") == "succeeded" ? kOk : kFailed;
+  if (finished.value("state", "") != "succeeded") return kFailed;
+  // A verify that ran to its end passes only with the verdict "pass".
+  if (finished.value("kind", "") == "verify") return result["result"].value("passed", false) ? kOk : kFailed;
+  return kOk;
 }
 
 }  // namespace
@@ -328,11 +335,14 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
   });
 
   static std::string verify_run;
-  static int verify_poses = 6;
+  static int verify_poses = 10;
   auto* verify = root.add_subcommand("verify", "check a stored X at a few poses: drift in mm and deg");
   add_common(verify, common);
   verify->add_option("--run", verify_run, "calibration run whose X to check (default: the latest that succeeded)");
   verify->add_option("--poses", verify_poses, "number of poses")->check(CLI::Range(1, 100))->capture_default_str();
+  static std::string verify_tolerance;
+  verify->add_option("--tolerance", verify_tolerance,
+                     "MM,DEG: the drift of X that still passes (default: calibration.tolerance_mm/_deg)");
   verify->callback([&selected] {
     selected = [] {
       return guarded([] {
@@ -340,6 +350,16 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
         c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
         json params = {{"poses", verify_poses}};
         if (!verify_run.empty()) params["run"] = verify_run;
+        if (!verify_tolerance.empty()) {
+          double mm = 0.0, deg = 0.0;
+          if (!parse_mm_deg(verify_tolerance, mm, deg) || mm <= 0.0 || deg <= 0.0) {
+            std::cerr << "handeye verify: --tolerance: expected MM,DEG (two positive numbers), got \"" << verify_tolerance
+                      << "\"\n";
+            return static_cast<int>(kUsage);
+          }
+          params["tolerance_mm"] = mm;
+          params["tolerance_deg"] = deg;
+        }
         const auto started = c.call("calibration.verify", params);
         std::cerr << "verify run " << started["run"].get<std::string>() << " against " << started.value("against_run", "")
                   << "\n";

@@ -2,6 +2,8 @@
 // with --human only the summary, on stdout. Exit 0 solved, 1 degenerate, unsolvable or refused
 // (implausible, ambiguous signs, beyond the tolerance: no tooldata), 2 bad input.
 #include "command.h"
+
+#include <fmt/format.h>
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
 #include "handeye/io/dataset_json.h"
@@ -27,31 +29,8 @@ struct SolveArgs {
   bool accept_tolerance = false;
 };
 
-std::string f(double v, int precision = 3) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", precision, v);
-  return buf;
-}
+std::string f(double v, int precision = 3) { return fmt::format("{:.{}f}", v, precision); }
 
-// "MM,DEG", both finite and >= 0.
-bool parse_mm_deg(const std::string& text, double& out_mm, double& out_deg) {
-  const auto comma = text.find(',');
-  if (comma == std::string::npos) return false;
-  try {
-    std::size_t used = 0;
-    const std::string a = text.substr(0, comma), b = text.substr(comma + 1);
-    const double mm = std::stod(a, &used);
-    if (used != a.size()) return false;
-    const double deg = std::stod(b, &used);
-    if (used != b.size()) return false;
-    if (!std::isfinite(mm) || !std::isfinite(deg) || mm < 0 || deg < 0) return false;
-    out_mm = mm;
-    out_deg = deg;
-    return true;
-  } catch (const std::exception&) {
-    return false;
-  }
-}
 
 std::string summary(const calib::CalibrationResult& r, const std::string& file, double ratio_limit) {
   std::ostringstream s;

@@ -233,7 +233,7 @@ TEST_F(ServiceRun, FullRunWithSixtyFourClientsWatching) {
   EXPECT_EQ(runs["runs"][0]["id"], id);
 
   // Verify against it: small drift.
-  const auto v = c.call("calibration.verify", {{"poses", 6}});
+  const auto v = c.call("calibration.verify", {{"poses", 10}});
   EXPECT_EQ(v["against_run"], id);
   const json vf = wait_finished(c);
   ASSERT_EQ(vf["state"], "succeeded") << vf.dump();
@@ -246,6 +246,16 @@ TEST_F(ServiceRun, FullRunWithSixtyFourClientsWatching) {
               vr["hand_eye_drift"]["rotation_deg"].get<double>());
   EXPECT_LT(vr["hand_eye_drift"]["translation_mm"].get<double>(), 0.3);
   EXPECT_LT(vr["hand_eye_drift"]["rotation_deg"].get<double>(), 0.2);
+  std::printf("[ figures  ] verify: verdict %s (%s), new 1-sigma %s mm\n", vr["verdict"].get<std::string>().c_str(),
+              vr["reason"].get<std::string>().c_str(), vr["new_uncertainty"]["position_std_mm"].dump().c_str());
+  EXPECT_EQ(vr["passed"].get<bool>(), vr["verdict"] == "pass");
+  EXPECT_EQ(vr["verdict"], "pass") << vr.dump();
+  // The same poses against a tolerance the drift cannot meet: the verdict says so.
+  const auto strict = c.call("calibration.verify", {{"poses", 6}, {"tolerance_mm", 1e-5}, {"tolerance_deg", 1e-5}});
+  ASSERT_EQ(wait_finished(c)["state"], "succeeded");
+  const auto sr = read_json(run_dir(strict["run"]) / "result.json");
+  EXPECT_FALSE(sr["passed"].get<bool>()) << sr.dump();
+  EXPECT_NE(sr["verdict"], "pass");
 }
 
 TEST_F(ServiceRun, CancelMidMoveStopsTheRobotAndKeepsTheRecord) {

@@ -88,6 +88,9 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
   r.read("plan_file", c.plan_file);
   r.read_choice("method", c.method, {"bundle", "centres"});
+  r.read("tolerance_mm", c.tolerance_mm, 1e-6, 100.0);
+  r.read("tolerance_deg", c.tolerance_deg, 1e-6, 90.0);
+  r.read("accept_beyond_tolerance", c.accept_beyond_tolerance);
   r.finish();
 }
 
@@ -174,7 +177,10 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"coarse_pose_count", c.calibration.coarse_pose_count},
         {"speed_mm_s", c.calibration.speed_mm_s},
         {"plan_file", c.calibration.plan_file},
-        {"method", c.calibration.method}}},
+        {"method", c.calibration.method},
+        {"tolerance_mm", c.calibration.tolerance_mm},
+        {"tolerance_deg", c.calibration.tolerance_deg},
+        {"accept_beyond_tolerance", c.calibration.accept_beyond_tolerance}}},
   };
 }
 

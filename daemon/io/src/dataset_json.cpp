@@ -267,6 +267,36 @@ json dataset_to_json(const calib::Dataset& dataset) {
   return json{{"sphere_radius_mm", dataset.sphere_radius_mm}, {"poses", std::move(poses)}};
 }
 
+json verify_result_to_json(const calib::VerifyResult& r) {
+  json per_pose = json::array();
+  for (const auto& rms : r.stored_pose_rms_mm) per_pose.push_back(rms ? json(*rms) : json(nullptr));
+  json j = {{"kind", "verify"},
+            {"verdict", calib::to_string(r.status)},
+            {"passed", r.passed()},
+            {"reason", r.reason},
+            {"warnings", r.warnings},
+            {"poses", r.fits.size()},
+            {"stored_model_residual",
+             {{"rms_mm", r.stored_residual_rms_mm},
+              {"max_mm", r.stored_residual_max_mm},
+              {"per_pose_rms_mm", per_pose},
+              {"points", r.points}}}};
+  if (r.resolved) {
+    const Eigen::Vector3d& dt = r.drift_translation_mm;
+    j["hand_eye_drift"] = {{"translation_mm", dt.norm()},
+                           {"translation_delta_mm", {dt.x(), dt.y(), dt.z()}},
+                           {"rotation_deg", r.drift_rotation_deg}};
+    j["sphere_centre_shift_mm"] = r.sphere_shift_mm;
+    j["new_hand_eye"] = {{"position_mm", calib::abb_position(r.hand_eye)},
+                         {"quaternion", calib::abb_quaternion(r.hand_eye)}};
+    j["new_uncertainty"] = {{"position_std_mm", r.uncertainty.position_std_mm},
+                            {"rotation_std_deg", r.uncertainty.rotation_std_deg}};
+  } else {
+    j["hand_eye_drift"] = nullptr;
+  }
+  return j;
+}
+
 std::string rapid_tooldata(const Eigen::Isometry3d& hand_eye, std::string_view name) {
   const auto t = calib::abb_position(hand_eye);
   const auto q = calib::abb_quaternion(hand_eye);

@@ -4,7 +4,9 @@
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/calib/calibration.h"
+#include "handeye/calib/pose_fit.h"
 #include "handeye/calib/sphere_arc.h"
+#include "handeye/calib/verify.h"
 #include "handeye/common/errors.h"
 #include "handeye/io/dataset_json.h"
 #include "handeye/io/logging.h"
@@ -36,6 +38,8 @@ calib::CalibrationOptions solve_options(const Config& config) {
   o.robot.position_mm = config.robot.repeatability_mm;
   o.robot.rotation_deg = config.robot.repeatability_deg;
   o.standoff_mm = config.calibration.standoff_mm;
+  o.tolerance = {config.calibration.tolerance_mm, config.calibration.tolerance_deg};
+  o.accept_beyond_tolerance = config.calibration.accept_beyond_tolerance;
   return o;
 }
 
@@ -216,42 +220,29 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
         for (const auto& p : profile.points_mm) points.emplace_back(p[0], p[1]);
         recorded.profiles.push_back(std::move(points));
       }
-      // The arc fits (RANSAC over every profile) run off the loop, like the solve.
-      auto fits = std::make_shared<std::vector<calib::ArcFitResult>>();
-      std::function<void()> fit_work = [fits, profiles = recorded.profiles, radius = cal.sphere_radius_mm] {
-        for (const auto& points : profiles) {
-          calib::ArcFitProblem problem;
-          problem.points_mm = points;
-          problem.sphere_radius_mm = radius;
-          fits->push_back(calib::fit_sphere_arc(problem));
-        }
+      // The pose's one fit (calib::fit_pose: every profile of the pose merged) runs off the loop,
+      // like the solve; the dataset keeps it, and the solve and verify reuse it.
+      auto fit = std::make_shared<calib::PoseFit>();
+      std::function<void()> fit_work = [fit, &recorded, radius = cal.sphere_radius_mm] {
+        *fit = calib::fit_pose(recorded, radius);
       };
       auto fit_task = setup_.run_off_loop(std::move(fit_work));
       co_await std::move(fit_task);
       check_cancelled();
-      std::vector<Eigen::Vector2d> inliers;
-      std::size_t usable = 0;
-      std::string arc_reason;
-      for (std::size_t k = 0; k < fits->size(); ++k) {
-        const calib::ArcFitResult& arc = (*fits)[k];
-        if (arc.arc_usable()) {
-          ++usable;
-          for (auto i : arc.inliers) inliers.push_back(recorded.profiles[k][i]);
-        } else if (arc_reason.empty()) {
-          arc_reason = arc.reason.empty() ? calib::to_string(arc.status) : arc.reason;
-        }
-      }
-      if (usable == 0) {
+      if (!fit->usable()) {
         co_return PoseOutcome{PoseOutcome::Kind::bad,
-                              "no profile shows the sphere's arc (" + std::to_string(profiles.size()) +
-                                  " profiles; first refusal: " + arc_reason + ")"};
+                              fmt::format("the sphere's arc is not usable in the {} profiles merged ({})",
+                                          profiles.size(),
+                                          fit->arc.reason.empty() ? calib::to_string(fit->arc.status) : fit->arc.reason)};
       }
+      const std::size_t inliers = fit->arc.inliers.size();
+      recorded.fit = *fit;
       dataset_.poses.push_back(std::move(recorded));
-      inliers_.push_back(std::move(inliers));
       recorded_plan_index_.push_back(pose.index);
       co_await save_dataset();
       co_return PoseOutcome{PoseOutcome::Kind::recorded,
-                            std::to_string(usable) + " of " + std::to_string(profiles.size()) + " profiles fitted"};
+                            fmt::format("{} profiles, {} arc points, rms {:.3f} mm", profiles.size(), inliers,
+                                        fit->arc.rms_mm)};
     } catch (const abb::LimitError& e) {
       co_return PoseOutcome{PoseOutcome::Kind::skipped, e.what()};
     } catch (const CommandError& e) {
@@ -293,6 +284,9 @@ asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
   const calib::Dataset snapshot = dataset_;
   auto options = solve_options(setup_.config);
   options.drop_outliers = false;
+  // A few coarse poses rarely meet the final tolerance; the coarse X only places the rest of the
+  // plan. The gate and the sign checks still refuse a coarse X that does not fit.
+  options.accept_beyond_tolerance = true;
   // Named, not a temporary of the co_await: GCC 12 destroys those twice.
   auto coarse = std::make_shared<calib::CalibrationResult>();
   std::function<void()> work = [coarse, snapshot, options] { *coarse = calib::calibrate(snapshot, options); };
@@ -360,75 +354,38 @@ asio::awaitable<void> CalibrationRun::solve() {
 asio::awaitable<void> CalibrationRun::verify() {
   const auto& stored = *setup_.stored;
   report("comparing", "against run " + stored.run_id);
-  // How far the new points lie from the stored sphere seen through the stored X.
-  json per_pose = json::array();
-  double sum2 = 0.0, worst = 0.0;
-  std::size_t n = 0;
-  for (std::size_t i = 0; i < dataset_.poses.size(); ++i) {
-    const Eigen::Isometry3d bx = dataset_.poses[i].flange * stored.hand_eye;
-    double pose_sum2 = 0.0;
-    for (const auto& q : inliers_[i]) {
-      const double r = (bx * Eigen::Vector3d(q.x(), 0.0, q.y()) - stored.sphere_centre_base).norm() - stored.sphere_radius_mm;
-      pose_sum2 += r * r;
-      worst = std::max(worst, std::abs(r));
-    }
-    const std::size_t m = inliers_[i].size();
-    sum2 += pose_sum2;
-    n += m;
-    per_pose.push_back(m > 0 ? std::sqrt(pose_sum2 / static_cast<double>(m)) : 0.0);
-  }
-  json result = {{"kind", "verify"},
-                 {"against_run", stored.run_id},
-                 {"poses", dataset_.poses.size()},
-                 {"stored_hand_eye", {{"position_mm", calib::abb_position(stored.hand_eye)},
-                                      {"quaternion", calib::abb_quaternion(stored.hand_eye)}}},
-                 {"stored_model_residual",
-                  {{"rms_mm", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
-                   {"max_mm", worst},
-                   {"per_pose_rms_mm", per_pose},
-                   {"points", n}}}};
-  // X refined from the stored one with the new points (the bundle method seeded at the stored
-  // X, so a mirror solution of a few poses cannot be picked): how far it moved.
-  calib::BundleProblem problem;
+  calib::VerifyProblem problem;
+  problem.hand_eye = stored.hand_eye;
+  problem.sphere_centre_base = stored.sphere_centre_base;
   problem.sphere_radius_mm = stored.sphere_radius_mm;
+  problem.poses = dataset_.poses;
   problem.robot.position_mm = setup_.config.robot.repeatability_mm;
   problem.robot.rotation_deg = setup_.config.robot.repeatability_deg;
-  problem.initial_hand_eye = stored.hand_eye;
-  problem.initial_sphere_centre = stored.sphere_centre_base;
-  for (std::size_t i = 0; i < dataset_.poses.size(); ++i) {
-    problem.poses.push_back(calib::BundlePose{dataset_.poses[i].flange, inliers_[i]});
-  }
-  auto refined = std::make_shared<calib::BundleResult>();
-  std::function<void()> work = [refined, problem] { *refined = calib::solve_bundle(problem); };
+  problem.tolerance = {setup_.config.calibration.tolerance_mm, setup_.config.calibration.tolerance_deg};
+  auto verdict = std::make_shared<calib::VerifyResult>();
+  std::function<void()> work = [verdict, problem] { *verdict = calib::verify(problem); };
   auto task = setup_.run_off_loop(std::move(work));
   co_await std::move(task);
-  if (refined->ok) {
-    const Eigen::Isometry3d& now = refined->hand_eye;
-    const Eigen::Vector3d dt = now.translation() - stored.hand_eye.translation();
-    const double angle_deg =
-        Eigen::AngleAxisd(stored.hand_eye.rotation().transpose() * now.rotation()).angle() * 180.0 / M_PI;
-    result["hand_eye_drift"] = {{"translation_mm", dt.norm()},
-                                {"translation_delta_mm", {dt.x(), dt.y(), dt.z()}},
-                                {"rotation_deg", angle_deg}};
-    result["sphere_centre_shift_mm"] = (refined->sphere_centre_base - stored.sphere_centre_base).norm();
-    result["new_hand_eye"] = {{"position_mm", calib::abb_position(now)}, {"quaternion", calib::abb_quaternion(now)}};
-    result["new_uncertainty"] = {{"position_std_mm", refined->uncertainty.position_std_mm},
-                                 {"rotation_std_deg", refined->uncertainty.rotation_std_deg}};
-  } else {
-    result["hand_eye_drift"] = nullptr;
-    result["resolve_refused"] = refined->reason;
-    warn("verify: X could not be refined from " + std::to_string(dataset_.poses.size()) + " poses (" +
-         refined->reason + "); only the residual against the stored model is given");
-  }
+  json result = verify_result_to_json(*verdict);
+  result["against_run"] = stored.run_id;
+  result["stored_hand_eye"] = {{"position_mm", calib::abb_position(stored.hand_eye)},
+                               {"quaternion", calib::abb_quaternion(stored.hand_eye)}};
+  for (const auto& w : verdict->warnings) warn("verify: " + w);
   auto written = std::make_shared<const json>(result);
   auto written_off_loop = write_off_loop([this, written] { files_.write_result(*written); });
   co_await std::move(written_off_loop);
   record_.summary = {{"against_run", stored.run_id},
-                     {"stored_model_residual_rms_mm", result["stored_model_residual"]["rms_mm"]}};
-  if (!result["hand_eye_drift"].is_null()) {
-    record_.summary["drift_mm"] = result["hand_eye_drift"]["translation_mm"];
-    record_.summary["drift_deg"] = result["hand_eye_drift"]["rotation_deg"];
+                     {"verdict", calib::to_string(verdict->status)},
+                     {"stored_model_residual_rms_mm", verdict->stored_residual_rms_mm}};
+  if (verdict->resolved) {
+    record_.summary["drift_mm"] = verdict->drift_translation_mm.norm();
+    record_.summary["drift_deg"] = verdict->drift_rotation_deg;
   }
+  if (!verdict->passed()) {
+    log("warning", std::string("verify ") + calib::to_string(verdict->status) + ": " + verdict->reason);
+  }
+  // The run did its job (the poses were measured and judged) whatever the verdict; the verdict
+  // is the result's, and `handeye verify` exits 1 unless it is pass.
   finish(RunState::succeeded, "");
 }
 

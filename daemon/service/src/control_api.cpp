@@ -217,8 +217,11 @@ json calibration_start(ServiceCore& s, const json& p, const rpc::Caller& caller)
 json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller) {
   JsonObjectReader r(rpc::object_params(p), "params");
   const auto requested = read_run_id(r);
-  int count = 6;
+  int count = 10;  // six poses determine X only to about 0.05 mm per axis, half the default tolerance
   r.read("poses", count, 1, 100);
+  Config config = s.config;
+  r.read("tolerance_mm", config.calibration.tolerance_mm, 1e-6, 100.0);
+  r.read("tolerance_deg", config.calibration.tolerance_deg, 1e-6, 90.0);
   r.finish();
   if (s.devices.holder()) {
     throw rpc::server_error(ServerError::busy, "calibration.verify refused: " + *s.devices.holder());
@@ -260,7 +263,7 @@ json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller
   setup.id = s.store.create_run();
   auto lease = s.acquire(devices::Use::verify_run, "verify run " + setup.id + " is going", "calibration.verify");
   setup.kind = RunKind::verify;
-  setup.config = s.config;
+  setup.config = std::move(config);
   setup.plan = std::move(plan);
   setup.plan_generated = false;
   setup.stored = stored;

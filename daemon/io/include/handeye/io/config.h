@@ -76,6 +76,11 @@ struct CalibrationConfig {
   double speed_mm_s = 100.0;
   std::string plan_file;               // empty: generate the plan from the fields above
   std::string method = "bundle";       // "bundle" or "centres"
+  // The largest 1-sigma of X (per axis) a solve accepts, and the drift a verify passes; beyond
+  // it a solve is refused unless accept_beyond_tolerance (docs/calibration.md).
+  double tolerance_mm = 0.1;
+  double tolerance_deg = 0.1;
+  bool accept_beyond_tolerance = false;
 };
 
 struct DaemonConfig {

@@ -4,6 +4,7 @@
 //   poses[3].flange.quaternion: norm 1.0200 differs from 1 by more than 0.001
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/dataset.h"
+#include "handeye/calib/verify.h"
 #include "handeye/io/json_reader.h"
 
 #include <nlohmann/json.hpp>
@@ -24,6 +25,9 @@ nlohmann::json dataset_to_json(const calib::Dataset& dataset);
 nlohmann::json result_to_json(const calib::CalibrationResult& result);
 // A refusal: {"status": "degenerate", "reason": "..."} plus what is known per pose.
 nlohmann::json failure_to_json(const calib::CalibrationResult& result);
+
+// A verify's verdict (calib::verify) as the result.json of a verify run.
+nlohmann::json verify_result_to_json(const calib::VerifyResult& result);
 
 // RAPID declaration of X as a tool: PERS tooldata <name> := [TRUE,[[x,y,z],[q1,q2,q3,q4]],load];
 std::string rapid_tooldata(const Eigen::Isometry3d& hand_eye, std::string_view name = "tGocator");

@@ -101,7 +101,6 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   RunFiles files_;
   RunRecord record_;
   calib::Dataset dataset_;  // the capture so far; dataset.json after every pose
-  std::vector<std::vector<Eigen::Vector2d>> inliers_;  // per recorded pose: arc inliers of its profiles
   std::vector<std::size_t> recorded_plan_index_;
   std::size_t current_ = 0;  // index into plan.poses of the pose in flight
   bool replanned_ = false;
