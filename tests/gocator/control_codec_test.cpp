@@ -1,5 +1,5 @@
 // Control channel codec. Fixtures are bytes written by hand from the tables of
-// shared/reference/gocator-protocol.md (checked against GoSDK's GoControl.c), not produced by the
+// the protocol tables of docs/gocator-driver.md (checked against GoSDK's GoControl.c), not produced by the
 // encoder under test.
 #include "handeye/gocator/control_codec.h"
 

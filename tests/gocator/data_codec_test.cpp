@@ -1,5 +1,5 @@
 // Data and health channel codec. The fixtures are bytes written by hand from the offset tables of
-// shared/reference/gocator-protocol.md (checked against GoSDK's GoDataTypes.c, GoHealth.c and
+// the protocol tables of docs/gocator-driver.md (checked against GoSDK's GoDataTypes.c, GoHealth.c and
 // GoSerializer.c); round trips through the sensor-side encoder come on top, not instead.
 #include "handeye/gocator/data_codec.h"
 #include "handeye/gocator/data_encode.h"

@@ -6,7 +6,7 @@
 // the sensor, y = z x x. The origin is the centre of the measurement range and of the field of
 // view; a profile lies in y = 0. Distance from the sensor's reference face s = kStandoffCentreMm - z.
 //
-// Figures: LMI's datasheet as transcribed in shared/reference/gocator-protocol.md (clearance
+// Figures: LMI's Gocator 2340 datasheet (clearance
 // 190 mm, range 190-400 mm, FOV 96 mm near to 194 mm far). The 1280 points per profile and the
 // emitter/camera layout are not from a datasheet: they are this project's modelling choices and
 // are marked as such below. Plain C++ (no Eigen): the driver and the fuzzers include it too.
