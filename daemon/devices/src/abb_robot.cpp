@@ -94,7 +94,7 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
 
   boost::asio::awaitable<void> stop() override { co_await client_.stop(); }
 
-  void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
+  void on_state_change(StateCallback callback) override { publisher_.on_change(std::move(callback)); }
 
  private:
   static abb::ClientOptions options(const RobotConfig& c) {
@@ -116,12 +116,7 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
     pose_time_ = std::chrono::steady_clock::now();
   }
 
-  void publish() {
-    const Status now = status();
-    if (now.state == last_.state && now.reason == last_.reason) return;
-    last_ = now;
-    if (callback_) callback_(now);
-  }
+  void publish() { publisher_.publish(status()); }
 
   // Holds the robot only while it asks for the pose, weakly while it sleeps: a robot that is
   // closed or destroyed ends the loop at its next wake-up.
@@ -151,8 +146,7 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
   bool closed_ = false;
   std::optional<abb::FlangePose> pose_;
   std::chrono::steady_clock::time_point pose_time_{};
-  Status last_;
-  StateCallback callback_;
+  StatusPublisher publisher_;
 };
 
 }  // namespace

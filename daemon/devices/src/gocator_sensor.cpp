@@ -114,7 +114,7 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     co_return profiles;
   }
 
-  void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
+  void on_state_change(StateCallback callback) override { publisher_.on_change(std::move(callback)); }
 
  private:
   static gocator::ClientConfig client_config(const SensorConfig& c) {
@@ -155,12 +155,7 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     }
   }
 
-  void publish() {
-    const Status now = status();
-    if (now.state == last_.state && now.reason == last_.reason) return;
-    last_ = now;
-    if (callback_) callback_(now);
-  }
+  void publish() { publisher_.publish(status()); }
 
   gocator::TriggerMode trigger_;
   std::chrono::milliseconds idle_stop_;
@@ -169,8 +164,7 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
   std::uint64_t captures_started_ = 0;
   bool acquisition_started_ = false;
   bool capturing_ = false;
-  Status last_;
-  StateCallback callback_;
+  StatusPublisher publisher_;
 };
 
 }  // namespace

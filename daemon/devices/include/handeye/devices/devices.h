@@ -33,6 +33,22 @@ struct Status {
 
 using StateCallback = std::function<void(const Status&)>;
 
+// Hands a device's status to its callback once per change of state or reason: the drivers report
+// every step of a reconnect, the service wants to hear only what changed.
+class StatusPublisher {
+ public:
+  void on_change(StateCallback callback) { callback_ = std::move(callback); }
+  void publish(const Status& now) {
+    if (now.state == last_.state && now.reason == last_.reason) return;
+    last_ = now;
+    if (callback_) callback_(now);
+  }
+
+ private:
+  Status last_;
+  StateCallback callback_;
+};
+
 class Sensor {
  public:
   virtual ~Sensor() = default;
