@@ -33,6 +33,34 @@ json read_json(const fs::path& file) {
   return json::parse(in);
 }
 
+// Waits (bounded) until `done(status)` holds; the daemon's status is the event source here.
+bool wait_status(rpc::Client& c, const std::function<bool(const json&)>& done, std::chrono::seconds limit = 30s) {
+  const auto until = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < until) {
+    if (done(c.call("status"))) return true;
+    std::this_thread::sleep_for(10ms);
+  }
+  return false;
+}
+
+bool both_ready(const json& status) { return status["sensor"]["state"] == "ready" && status["robot"]["state"] == "ready"; }
+
+std::string held_by(const json& status) {
+  const auto& h = status["daemon"]["devices_held_by"];
+  return h.is_string() ? h.get<std::string>() : std::string();
+}
+
+// The reply to a request sent with send_line: notifications that arrive first are skipped.
+json next_reply(rpc::Client& c, std::chrono::seconds limit = 60s) {
+  const auto until = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < until) {
+    auto m = c.next_message(1s);
+    if (m && m->contains("id")) return *m;
+  }
+  ADD_FAILURE() << "no reply within " << limit.count() << " s";
+  return {};
+}
+
 class ServiceRun : public ::testing::Test {
  protected:
   // Runs f on the loop thread (devices, cell and service live there) and returns its value.
@@ -86,14 +114,8 @@ class ServiceRun : public ::testing::Test {
       service->start();
       return 0;
     });
-    // Both devices ready.
     rpc::Client c(config.daemon.socket_path);
-    for (int i = 0; i < 100; ++i) {
-      const auto s = c.call("status");
-      if (s["sensor"]["state"] == "ready" && s["robot"]["state"] == "ready") return;
-      std::this_thread::sleep_for(50ms);
-    }
-    FAIL() << "devices did not become ready";
+    ASSERT_TRUE(wait_status(c, both_ready)) << "devices did not become ready";
   }
   void TearDown() override {
     on_loop([&] {
@@ -408,7 +430,7 @@ TEST_F(ServiceRun, MethodErrors) {
     return 0;
   });
   rpc::Client c2(config.daemon.socket_path);
-  for (int i = 0; i < 100 && c2.call("status")["robot"]["state"] != "ready"; ++i) std::this_thread::sleep_for(50ms);
+  ASSERT_TRUE(wait_status(c2, [](const json& s) { return s["robot"]["state"] == "ready"; }));
   try {
     c2.call("robot.move", {{"position_mm", {400, 0, 800}}, {"quaternion", {0, 1, 0, 0}}});
     ADD_FAILURE();
@@ -433,20 +455,6 @@ TEST_F(ServiceRun, MethodErrors) {
 }
 
 }  // namespace
-// Waits (bounded) until `done(status)` holds; the daemon's status is the event source here.
-bool wait_status(rpc::Client& c, const std::function<bool(const json&)>& done, std::chrono::seconds limit = 30s) {
-  const auto until = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < until) {
-    if (done(c.call("status"))) return true;
-    std::this_thread::sleep_for(10ms);
-  }
-  return false;
-}
-
-std::string held_by(const json& status) {
-  const auto& h = status["daemon"]["devices_held_by"];
-  return h.is_string() ? h.get<std::string>() : std::string();
-}
 
 TEST_F(ServiceRun, AReloadDuringACaptureKeepsTheSensorTheCaptureUses) {
   // Before one owner held the devices, a reload that changed the sensor's settings destroyed the
@@ -473,14 +481,9 @@ TEST_F(ServiceRun, AReloadDuringACaptureKeepsTheSensorTheCaptureUses) {
   std::ofstream(cfg) << to_json(changed, true).dump();
   EXPECT_FALSE(on_loop([&] { return service->reload(); }).has_value());
   // The capture ends on the sensor it started with, with every profile it asked for.
-  std::optional<json> reply;
-  while (!reply) {
-    auto m = capturing.next_message(60s);
-    ASSERT_TRUE(m.has_value()) << "no reply to the capture";
-    if (m->contains("id")) reply = *m;
-  }
-  ASSERT_TRUE(reply->contains("result")) << reply->dump();
-  EXPECT_EQ((*reply)["result"]["profiles"].size(), 200u);
+  const json reply = next_reply(capturing);
+  ASSERT_TRUE(reply.contains("result")) << reply.dump();
+  EXPECT_EQ(reply["result"]["profiles"].size(), 200u);
   // Then the new settings apply and the new sensor comes up.
   EXPECT_EQ(c.call("config.get")["sensor"]["keepalive_interval_ms"], 1500);
   EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty() && s["sensor"]["state"] == "ready"; }));
@@ -507,13 +510,8 @@ TEST_F(ServiceRun, ACalibrationStartDuringAManualMoveIsRefusedNamingTheMove) {
     EXPECT_EQ(e.code(), -32000);
   }
   EXPECT_TRUE(c.call("runs.list")["runs"].empty());  // nothing was started, nothing half-recorded
-  std::optional<json> reply;
-  while (!reply) {
-    auto m = mover.next_message(60s);
-    ASSERT_TRUE(m.has_value()) << "no reply to the move";
-    if (m->contains("id")) reply = *m;
-  }
-  EXPECT_TRUE(reply->contains("result")) << reply->dump();
+  const json reply = next_reply(mover);
+  EXPECT_TRUE(reply.contains("result")) << reply.dump();
   EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty(); }));
 }
 
