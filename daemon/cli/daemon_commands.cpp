@@ -1,6 +1,8 @@
 // The client side of handeyed: status, calibrate, cancel, result, verify, runs, watch, call.
 // Each talks JSON-RPC over the control socket (handeye/rpc/client.h).
 #include "command.h"
+#include "handeye/io/bounded_file.h"
+#include "handeye/io/json_reader.h"
 #include "handeye/rpc/client.h"
 
 #include <nlohmann/json.hpp>
@@ -12,7 +14,6 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -261,28 +262,29 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
   });
 
   static std::string plan_file;
+  static std::string plan_name;
   static bool no_wait = false;
   auto* calibrate = root.add_subcommand("calibrate", "run a calibration and show its progress and result");
   add_common(calibrate, common);
-  calibrate->add_option("--plan", plan_file, "pose plan file (JSON) instead of the generated plan");
+  auto* plan_option = calibrate->add_option(
+      "--plan", plan_file, "pose plan file (JSON), read by this command with your rights and sent inline");
+  calibrate->add_option("--plan-name", plan_name, "a plan of the daemon's calibration.plan_dir, by its file name")
+      ->excludes(plan_option);
   calibrate->add_flag("--no-wait", no_wait, "print the run id and return at once");
   calibrate->callback([&selected] {
     selected = [] {
       return guarded([] {
         json params = json::object();
         if (!plan_file.empty()) {
-          std::ifstream in(plan_file);
-          if (!in) {
-            std::cerr << "handeye: cannot open the plan file " << plan_file << "\n";
+          // Read here and sent inline: handeyed opens no file a client names.
+          try {
+            params["plan"] = parse_json_text(read_regular_file(plan_file, kMaxPlanBytes, "plan file"), plan_file);
+          } catch (const InputError& e) {
+            std::cerr << "handeye calibrate: --plan: " << e.what() << "\n";
             return static_cast<int>(kUsage);
           }
-          const json plan = json::parse(in, nullptr, false, true);
-          if (plan.is_discarded()) {
-            std::cerr << "handeye: " << plan_file << " is not valid JSON\n";
-            return static_cast<int>(kUsage);
-          }
-          params["plan"] = plan;  // sent inline: the daemon's sandbox may not see the user's files
         }
+        if (!plan_name.empty()) params["plan_name"] = plan_name;
         rpc::Client c(common.socket);
         c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
         const auto started = c.call("calibration.start", params);

@@ -4,7 +4,8 @@ add_library(handeye_io STATIC
   src/config.cpp
   src/dataset_json.cpp
   src/logging.cpp
-  src/atomic_file.cpp)
+  src/atomic_file.cpp
+  src/bounded_file.cpp)
 target_include_directories(handeye_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(handeye_io PUBLIC handeye::calib handeye::driver_common spdlog::spdlog nlohmann_json::nlohmann_json)
 handeye_warnings(handeye_io)

@@ -114,6 +114,10 @@ void DeviceOwner::Lease::release() {
   impl_.reset();
 }
 
+void DeviceOwner::Lease::set_holder(std::string holder) const {
+  if (impl_) impl_->holder = std::move(holder);
+}
+
 DeviceOwner::DeviceOwner(boost::asio::any_io_executor executor, SensorConfig sensor, RobotConfig robot,
                          DeviceFactory factory)
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(sensor), std::move(robot), std::move(factory))) {}

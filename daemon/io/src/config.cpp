@@ -3,6 +3,7 @@
 #include "handeye/io/json_reader.h"
 
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 
 namespace handeye {
@@ -87,6 +88,10 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("speed_mm_s", c.speed_mm_s, 0.1, 2000.0);
   if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
   r.read("plan_file", c.plan_file);
+  r.read("plan_dir", c.plan_dir);
+  if (!c.plan_dir.empty() && !std::filesystem::path(c.plan_dir).is_absolute()) {
+    throw JsonError(r.path_of("plan_dir"), "expected an absolute directory path");
+  }
   r.read_choice("method", c.method, {"bundle", "centres"});
   r.read("tolerance_mm", c.tolerance_mm, 1e-6, 100.0);
   r.read("tolerance_deg", c.tolerance_deg, 1e-6, 90.0);
@@ -177,6 +182,7 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"coarse_pose_count", c.calibration.coarse_pose_count},
         {"speed_mm_s", c.calibration.speed_mm_s},
         {"plan_file", c.calibration.plan_file},
+        {"plan_dir", c.calibration.plan_dir},
         {"method", c.calibration.method},
         {"tolerance_mm", c.calibration.tolerance_mm},
         {"tolerance_deg", c.calibration.tolerance_deg},

@@ -1,8 +1,9 @@
 #include "handeye/io/json_reader.h"
 
+#include "handeye/io/bounded_file.h"
+
+#include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 namespace handeye {
 namespace {
@@ -158,16 +159,36 @@ void read_pose_fields(JsonObjectReader& reader, Pose& pose, bool required) {
   pose = normalized(pose, reader.path_of("quaternion"));
 }
 
-nlohmann::json read_json_file(const std::filesystem::path& file, const std::string& what) {
-  std::ifstream in(file);
-  if (!in) throw JsonError(file.string(), "cannot open the " + what);
-  std::stringstream text;
-  text << in.rdbuf();
+nlohmann::json parse_json_text(const std::string& text, const std::string& path) {
   try {
-    return nlohmann::json::parse(text.str(), nullptr, true, /*ignore_comments=*/true);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for 1e999
-    throw JsonError(file.string(), std::string("not valid JSON: ") + e.what());
+    return nlohmann::json::parse(text, nullptr, true, /*ignore_comments=*/true);
+  } catch (const nlohmann::json::parse_error& e) {
+    // e.byte is the 1-based offset of the byte that ended the parse.
+    const std::size_t end = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
+    std::size_t line = 1, column = 1;
+    for (std::size_t i = 0; i < end; ++i) {
+      if (text[i] == '\n') {
+        ++line;
+        column = 1;
+      } else {
+        ++column;
+      }
+    }
+    throw JsonError(path, "not valid JSON at line " + std::to_string(line) + ", column " + std::to_string(column));
+  } catch (const nlohmann::json::exception&) {  // out_of_range for 1e999
+    throw JsonError(path, "not valid JSON: a number is out of range");
   }
+}
+
+nlohmann::json read_json_file(const std::filesystem::path& file, const std::string& what, std::size_t max_bytes) {
+  std::string text;
+  try {
+    text = read_regular_file(file, max_bytes, what);
+  } catch (const InputError& e) {
+    // "<file>: <problem>" as the JsonError of that path.
+    throw JsonError(file.string(), std::string(e.what()).substr(file.string().size() + 2));
+  }
+  return parse_json_text(text, file.string());
 }
 
 JsonError in_file(const JsonError& error, const std::filesystem::path& file) {

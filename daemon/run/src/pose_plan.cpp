@@ -1,5 +1,6 @@
 #include "handeye/run/pose_plan.h"
 
+#include "handeye/io/bounded_file.h"
 #include "handeye/io/json_reader.h"
 
 #include <fmt/format.h>
@@ -282,13 +283,35 @@ PosePlan parse_pose_plan(const nlohmann::json& json, const std::string& source) 
 }
 
 PosePlan load_pose_plan_file(const std::filesystem::path& file, const WorkspaceConfig& workspace) {
-  PosePlan plan = parse_json_file(file, "pose plan file",
-                                  [&](const nlohmann::json& json) { return parse_pose_plan(json, file.string()); });
+  PosePlan plan = parse_json_file(
+      file, "pose plan file", [&](const nlohmann::json& json) { return parse_pose_plan(json, file.string()); },
+      kMaxPlanBytes);
   try {
     check_plan_in_workspace(plan, workspace);
   } catch (const PlanError& e) {
     throw PlanError(file.string() + ": " + e.what(), e.pose_index());
   }
+  return plan;
+}
+
+std::string plan_name_rule(const CalibrationConfig& calibration) {
+  if (calibration.plan_dir.empty()) {
+    return "refused: no calibration.plan_dir is configured, so no plan can be named; send the plan inline as params.plan";
+  }
+  return "refused: a plan is named by the plain file name (no '/', not '..') of a regular file of at most " +
+         std::to_string(kMaxPlanBytes) + " bytes in calibration.plan_dir";
+}
+
+PosePlan load_plan_from_dir(const CalibrationConfig& calibration, const std::string& name,
+                            const WorkspaceConfig& workspace, const std::string& field) {
+  const std::string text = read_client_file(calibration.plan_dir, name, kMaxPlanBytes, field, plan_name_rule(calibration));
+  PosePlan plan;
+  try {
+    plan = parse_pose_plan(parse_json_text(text, ""), "plan " + name + " of calibration.plan_dir");
+  } catch (const JsonError& e) {
+    throw JsonError(field, e.what());
+  }
+  check_plan_in_workspace(plan, workspace);
   return plan;
 }
 

@@ -1,6 +1,8 @@
 #include "handeye/run/run_store.h"
 
 #include "handeye/io/atomic_file.h"
+#include "handeye/io/bounded_file.h"
+#include "handeye/io/json_reader.h"
 
 #include <spdlog/spdlog.h>
 
@@ -13,8 +15,6 @@
 #include <algorithm>
 #include <chrono>
 #include <ctime>
-#include <fstream>
-#include <sstream>
 
 namespace handeye {
 
@@ -23,12 +23,15 @@ using nlohmann::json;
 
 namespace {
 
+// A run's file, or nothing when it is missing, not a regular file, too large or not JSON.
 std::optional<json> read_json_file(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) return std::nullopt;
-  std::stringstream text;
-  text << in.rdbuf();
-  json value = json::parse(text.str(), nullptr, false);
+  std::string text;
+  try {
+    text = read_regular_file(file, kMaxJsonFileBytes, "run file");
+  } catch (const InputError&) {
+    return std::nullopt;
+  }
+  json value = json::parse(text, nullptr, false);
   if (value.is_discarded()) return std::nullopt;
   return value;
 }

@@ -4,10 +4,12 @@
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/sphere_arc.h"
 #include "handeye/common/errors.h"
+#include "handeye/io/bounded_file.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/run/pose_plan.h"
 #include "service_core.h"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -59,15 +61,36 @@ json arc_json(const calib::ArcFitResult& arc) {
   return j;
 }
 
-// A plan from params: "plan" (inline, the plan file format), "plan_file", or the configuration.
-PosePlan plan_from_params(JsonObjectReader& r, const json& params, const Config& config, bool& generated) {
-  std::string plan_file;
-  r.read("plan_file", plan_file);
+// `work` on the solver thread, its value back on the loop (file reads: a slow disk must not stall
+// the loop).
+template <class T>
+asio::awaitable<T> value_off_loop(ServiceCore& core, std::function<T()> work) {
+  auto value = std::make_shared<std::optional<T>>();
+  auto task = core.off_loop([value, work = std::move(work)] { *value = work(); });
+  co_await std::move(task);
+  co_return std::move(**value);
+}
+
+// A plan from params: "plan" (inline, the plan file format), "plan_name" (a file in
+// calibration.plan_dir), or the configuration's (calibration.plan_file, else generated). The
+// daemon opens no path a client gives: "plan_file" is refused without looking at it.
+asio::awaitable<PosePlan> plan_from_params(ServiceCore& core, JsonObjectReader& r, const json& params,
+                                           const Config& config, bool& generated) {
+  ServiceCore* s = &core;  // the handler holds the core while this runs
+  if (r.has("plan_file")) {
+    throw rpc::invalid_params("params.plan_file",
+                              "not accepted: handeyed opens no file a client names; send the plan inline as params.plan "
+                              "(handeye calibrate --plan FILE does), or name a plan of calibration.plan_dir in "
+                              "params.plan_name");
+  }
+  std::string plan_name;
+  r.read("plan_name", plan_name);
+  const bool named = r.has("plan_name");
   generated = false;
   try {
     if (params.contains("plan")) {
       r.object("plan");  // marks it read; parse_pose_plan names its fields
-      if (!plan_file.empty()) throw rpc::invalid_params("params.plan", "give plan or plan_file, not both");
+      if (named) throw rpc::invalid_params("params.plan", "give plan or plan_name, not both");
       PosePlan plan;
       try {
         plan = parse_pose_plan(params["plan"], "inline plan");
@@ -75,17 +98,28 @@ PosePlan plan_from_params(JsonObjectReader& r, const json& params, const Config&
         throw JsonError("params.plan." + e.path(), std::string(e.what()).substr(e.path().empty() ? 0 : e.path().size() + 2));
       }
       check_plan_in_workspace(plan, config.robot.workspace);
-      return plan;
+      co_return plan;
     }
-    if (!plan_file.empty()) {
+    if (named) {
+      // Named, not a temporary of the co_await: GCC 12 destroys those twice.
+      auto loaded = value_off_loop<PosePlan>(*s, [config, plan_name] {
+        return load_plan_from_dir(config.calibration, plan_name, config.robot.workspace, "params.plan_name");
+      });
       try {
-        return load_pose_plan_file(plan_file, config.robot.workspace);
-      } catch (const JsonError& e) {
-        throw rpc::invalid_params("params.plan_file", e.what());
+        co_return co_await std::move(loaded);
+      } catch (const ClientFileRefused& e) {
+        throw rpc::invalid_params(e.field(), plan_name_rule(config.calibration));
       }
     }
     generated = config.calibration.plan_file.empty();
-    return make_pose_plan(config.calibration, config.robot);
+    if (generated) co_return make_pose_plan(config.calibration, config.robot);
+    auto loaded = value_off_loop<PosePlan>(*s, [config] { return make_pose_plan(config.calibration, config.robot); });
+    try {
+      co_return co_await std::move(loaded);
+    } catch (const JsonError& e) {
+      // The operator's file, named by calibration.plan_file: a plan error, not the client's params.
+      throw rpc::server_error(ServerError::plan_error, std::string("calibration.plan_file: ") + e.what());
+    }
   } catch (const PlanError& e) {
     json extra = json::object();
     if (e.pose_index()) extra["pose"] = *e.pose_index();
@@ -101,6 +135,29 @@ std::optional<std::string> read_run_id(JsonObjectReader& r) {
   return id;
 }
 
+// The largest sensor.capture: a profile with its points is about 37 kB of reply, serialised on
+// the event loop, so with points a capture is capped where that takes a few ms; without points a
+// profile is a few hundred bytes.
+constexpr int kMaxCaptureWithPoints = 100;
+constexpr int kMaxCapture = 1000;
+
+json capture_json(const std::vector<gocator::Profile>& got, double sphere_radius_mm, bool points) {
+  json list = json::array();
+  for (const auto& profile : got) {
+    calib::ArcFitProblem problem;
+    problem.sphere_radius_mm = sphere_radius_mm;
+    for (const auto& pt : profile.points_mm) problem.points_mm.emplace_back(pt[0], pt[1]);
+    json item = {{"frame", profile.frame_index},
+                 {"timestamp_us", profile.timestamp_us},
+                 {"source", profile.source},
+                 {"point_count", profile.points_mm.size()},
+                 {"arc", arc_json(calib::fit_sphere_arc(problem))}};
+    if (points) item["points_mm"] = profile.points_mm;
+    list.push_back(std::move(item));
+  }
+  return list;
+}
+
 asio::awaitable<json> sensor_capture(ServiceCore& core, const json& p) {
   ServiceCore* s = &core;  // the handler holds the core while this runs
   const auto cal = s->config.calibration;
@@ -108,31 +165,29 @@ asio::awaitable<json> sensor_capture(ServiceCore& core, const json& p) {
   int count = cal.profiles_per_pose;
   int timeout_ms = 0;
   bool points = true;
-  r.read("count", count, 1, 1000);
-  r.read("timeout_ms", timeout_ms, 0, 600000);
   r.read("points", points);
+  r.read("count", count, 1, kMaxCapture);
+  if (points && count > kMaxCaptureWithPoints) {
+    throw JsonError(r.path_of("count"), fmt::format("expected at most {} profiles with points (up to {} with \"points\": "
+                                                    "false), got {}",
+                                                    kMaxCaptureWithPoints, kMaxCapture, count));
+  }
+  r.read("timeout_ms", timeout_ms, 0, 600000);
   r.finish();
   s->require_devices(true, false);
   auto lease = s->acquire(devices::Use::capture, "a sensor.capture of " + std::to_string(count) + " profiles",
                           "sensor.capture");
   if (timeout_ms == 0) timeout_ms = 2000 + 100 * count;
-  const auto profiles = co_await device_call("sensor", [&]() -> asio::awaitable<json> {
-    const auto got = co_await lease.sensor().capture(static_cast<std::size_t>(count), std::chrono::milliseconds(timeout_ms));
-    json list = json::array();
-    for (const auto& profile : got) {
-      calib::ArcFitProblem problem;
-      problem.sphere_radius_mm = cal.sphere_radius_mm;
-      for (const auto& pt : profile.points_mm) problem.points_mm.emplace_back(pt[0], pt[1]);
-      json item = {{"frame", profile.frame_index},
-                   {"timestamp_us", profile.timestamp_us},
-                   {"source", profile.source},
-                   {"point_count", profile.points_mm.size()},
-                   {"arc", arc_json(calib::fit_sphere_arc(problem))}};
-      if (points) item["points_mm"] = profile.points_mm;
-      list.push_back(std::move(item));
-    }
-    co_return list;
+  auto captured = device_call("sensor", [&]() -> asio::awaitable<json> {
+    auto received = co_await lease.sensor().capture(static_cast<std::size_t>(count), std::chrono::milliseconds(timeout_ms));
+    auto got = std::make_shared<const std::vector<gocator::Profile>>(std::move(received));
+    // The arc fits and the JSON of many profiles take long enough to stall every client: off the loop.
+    auto described = value_off_loop<json>(*s, [got, radius = cal.sphere_radius_mm, points] {
+      return capture_json(*got, radius, points);
+    });
+    co_return co_await std::move(described);
   });
+  const json profiles = co_await std::move(captured);
   co_return json{{"profiles", profiles}, {"sphere_radius_mm", cal.sphere_radius_mm}};
 }
 
@@ -180,38 +235,45 @@ asio::awaitable<json> robot_move(ServiceCore& core, const json& p, const rpc::Ca
   });
 }
 
-json calibration_plan(const ServiceCore& s, const json& p) {
+asio::awaitable<json> calibration_plan(ServiceCore& core, const json& p) {
+  ServiceCore* s = &core;  // the handler holds the core while this runs
   const auto& params = rpc::object_params(p);
   JsonObjectReader r(params, "params");
   bool generated = false;
-  PosePlan plan = plan_from_params(r, params, s.config, generated);
+  const Config config = s->config;
+  auto planned = plan_from_params(*s, r, params, config, generated);
+  PosePlan plan = co_await std::move(planned);
   r.finish();
   json j = to_json(plan);
   j["source"] = plan.source;
   j["count"] = plan.poses.size();
-  return j;
+  co_return j;
 }
 
-json calibration_start(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+asio::awaitable<json> calibration_start(ServiceCore& core, const json& p, const rpc::Caller& caller) {
+  ServiceCore* s = &core;  // the handler holds the core while this runs
   const auto& params = rpc::object_params(p);
   JsonObjectReader r(params, "params");
-  Config config = s.config;
+  Config config = s->config;
   r.read("two_stage", config.calibration.two_stage);
   bool generated = false;
-  PosePlan plan = plan_from_params(r, params, config, generated);
+  auto planned = plan_from_params(*s, r, params, config, generated);
+  PosePlan plan = co_await std::move(planned);
   r.finish();
-  s.require_devices(true, true);
+  s->require_devices(true, true);
+  // The lease first: a start refused as busy leaves nothing behind in the run store.
+  auto lease = s->acquire(devices::Use::calibration_run, "a calibration run is starting", "calibration.start");
   RunSetup setup;
-  setup.id = s.store.create_run();
-  auto lease = s.acquire(devices::Use::calibration_run, "calibration run " + setup.id + " is going", "calibration.start");
+  setup.id = s->store.create_run();
+  lease.set_holder("calibration run " + setup.id + " is going");
   setup.kind = RunKind::calibration;
   setup.config = std::move(config);
   setup.plan = std::move(plan);
   setup.plan_generated = generated;
   const auto poses = setup.plan.poses.size();
   const auto source = setup.plan.source;
-  const auto id = s.start_run(std::move(setup), std::move(lease), caller);
-  return {{"run", id}, {"poses", poses}, {"plan_source", source}};
+  const auto id = s->start_run(std::move(setup), std::move(lease), caller);
+  co_return json{{"run", id}, {"poses", poses}, {"plan_source", source}};
 }
 
 json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller) {
@@ -223,9 +285,6 @@ json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller
   r.read("tolerance_mm", config.calibration.tolerance_mm, 1e-6, 100.0);
   r.read("tolerance_deg", config.calibration.tolerance_deg, 1e-6, 90.0);
   r.finish();
-  if (s.devices.holder()) {
-    throw rpc::server_error(ServerError::busy, "calibration.verify refused: " + *s.devices.holder());
-  }
   std::optional<RunRecord> against;
   if (requested) {
     against = s.store.load(*requested);
@@ -259,9 +318,11 @@ json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller
   plan.source = "verify: " + std::to_string(count) + " poses of the plan placed with the X of run " + against->id;
   const std::size_t n = std::min<std::size_t>(static_cast<std::size_t>(count), full.poses.size());
   for (std::size_t k = 0; k < n; ++k) plan.poses.push_back(full.poses[k * full.poses.size() / n]);
+  // The lease first: a verify refused as busy leaves nothing behind in the run store.
+  auto lease = s.acquire(devices::Use::verify_run, "a verify run is starting", "calibration.verify");
   RunSetup setup;
   setup.id = s.store.create_run();
-  auto lease = s.acquire(devices::Use::verify_run, "verify run " + setup.id + " is going", "calibration.verify");
+  lease.set_holder("verify run " + setup.id + " is going");
   setup.kind = RunKind::verify;
   setup.config = std::move(config);
   setup.plan = std::move(plan);
@@ -364,11 +425,11 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   });
   d.add("calibration.plan", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);
-    co_return calibration_plan(*s, p);
+    co_return co_await calibration_plan(*s, p);
   });
   d.add("calibration.start", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
-    co_return calibration_start(*s, p, c);
+    co_return co_await calibration_start(*s, p, c);
   });
   d.add("calibration.verify", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);

@@ -58,6 +58,9 @@ class DeviceOwner {
     const DeviceSet& devices() const { return devices_; }
     explicit operator bool() const { return static_cast<bool>(impl_); }
     void release();
+    // Renames the holder while the lease is held ("calibration run <id> is going" once the run
+    // has its id: the id is made only after the lease is taken).
+    void set_holder(std::string holder) const;
     // Waits until both of the lease's devices are usable (true), `timeout` passes or `stop`
     // returns true at a wake-up (false). Woken by the devices' state changes and by wake().
     boost::asio::awaitable<bool> wait_usable(std::chrono::milliseconds timeout, std::function<bool()> stop = {});

@@ -74,7 +74,8 @@ struct CalibrationConfig {
   bool two_stage = true;
   int coarse_pose_count = 6;
   double speed_mm_s = 100.0;
-  std::string plan_file;               // empty: generate the plan from the fields above
+  std::string plan_file;               // the operator's plan; empty: generate it from the fields above
+  std::string plan_dir;                // where clients may name plans (params.plan_name); empty: nowhere
   std::string method = "bundle";       // "bundle" or "centres"
   // The largest 1-sigma of X (per axis) a solve accepts, and the drift a verify passes; beyond
   // it a solve is refused unless accept_beyond_tolerance (docs/calibration.md).

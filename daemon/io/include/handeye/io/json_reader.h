@@ -79,17 +79,29 @@ void read_pose_fields(JsonObjectReader& reader, Pose& pose, bool required = true
 // "expected a number" style name of a JSON value's type, for messages.
 std::string json_type_name(const nlohmann::json& value);
 
-// Reads a JSON file (comments allowed). `what` names the file in errors: "cannot open the
-// configuration file". Throws JsonError with the file name as the path.
-nlohmann::json read_json_file(const std::filesystem::path& file, const std::string& what);
+// The largest JSON file read by default: a dataset of many poses with every profile point is tens
+// of MB.
+inline constexpr std::size_t kMaxJsonFileBytes = std::size_t{256} << 20;
+
+// Parses JSON text (comments allowed). A syntax error is a JsonError at `path` giving the line
+// and column only: nlohmann's own message quotes the bytes it last read, and the text may be a
+// file its sender may not see.
+nlohmann::json parse_json_text(const std::string& text, const std::string& path);
+
+// Reads a JSON file (comments allowed): a regular file of at most max_bytes (bounded_file.h).
+// `what` names the file in errors: "cannot open the configuration file". Throws JsonError with
+// the file name as the path.
+nlohmann::json read_json_file(const std::filesystem::path& file, const std::string& what,
+                              std::size_t max_bytes = kMaxJsonFileBytes);
 
 // The same error with the file name in front of its key path: "f.json: robot.port: ...".
 JsonError in_file(const JsonError& error, const std::filesystem::path& file);
 
 // read_json_file, then parse(json); a JsonError of parse comes back prefixed with the file name.
 template <class Parse>
-auto parse_json_file(const std::filesystem::path& file, const std::string& what, Parse parse) {
-  const nlohmann::json json = read_json_file(file, what);
+auto parse_json_file(const std::filesystem::path& file, const std::string& what, Parse parse,
+                     std::size_t max_bytes = kMaxJsonFileBytes) {
+  const nlohmann::json json = read_json_file(file, what, max_bytes);
   try {
     return parse(json);
   } catch (const JsonError& e) {

@@ -78,7 +78,8 @@ PosePlanRequest nominal_plan_request(const CalibrationConfig& calibration, const
 PosePlan plan_calibration_poses(const PosePlanRequest& request);
 
 // The nominal plan of a configuration: from calibration.plan_file when set (read and checked
-// against the workspace), generated otherwise. Throws PlanError or JsonError.
+// against the workspace: file I/O, keep it off the event loop), generated otherwise. Throws
+// PlanError or JsonError.
 PosePlan make_pose_plan(const CalibrationConfig& calibration, const RobotConfig& robot);
 
 // Two-stage run: poses [first_pose, pose_count) of the same designs, placed with the coarse
@@ -94,9 +95,21 @@ void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& worksp
 // The plan file format above. Throws JsonError naming the pose and field (quaternion norm off by
 // more than 1e-3 refused; nearer, normalised). Does not check the workspace.
 PosePlan parse_pose_plan(const nlohmann::json& json, const std::string& source);
-// Reads, parses and checks against the workspace. Throws JsonError (prefixed by the file name) or
-// PlanError.
+// Reads (a regular file of at most kMaxPlanBytes), parses and checks against the workspace. For
+// files the reader may read anyway: the operator's calibration.plan_file, the CLI's --plan. Throws
+// JsonError (prefixed by the file name; syntax errors give line and column only) or PlanError.
 PosePlan load_pose_plan_file(const std::filesystem::path& file, const WorkspaceConfig& workspace);
+
+// The refusal of a plan a client names by `field`: the same words whatever was wrong, so that
+// they tell nothing about what the name points at.
+std::string plan_name_rule(const CalibrationConfig& calibration);
+
+// The plan a client names as `name` in calibration.plan_dir (bounded_file.h: a plain name, a
+// regular file of at most kMaxPlanBytes, no symlink out of the directory). Throws
+// ClientFileRefused(field, plan_name_rule), JsonError at `field` (syntax: line and column only;
+// otherwise the plan's key path and rule, as for an inline plan) or PlanError.
+PosePlan load_plan_from_dir(const CalibrationConfig& calibration, const std::string& name,
+                            const WorkspaceConfig& workspace, const std::string& field);
 
 // The plan as the file format above, with each pose's design when it has one.
 nlohmann::json to_json(const PosePlan& plan);
