@@ -4,6 +4,9 @@
 // the other clients. Against the simulated cell.
 #include "sim_service_fixture.h"
 
+#include "handeye/io/bounded_file.h"
+#include "handeye/run/run_store.h"
+
 #include <gmock/gmock.h>
 #include <sys/stat.h>
 
@@ -171,20 +174,72 @@ TEST_F(ClientInput, WithoutPlanDirNoNameIsTaken) {
 }
 
 TEST_F(ClientInput, AStartOrVerifyRefusedAsBusyLeavesNoRunDirectory) {
+  // A succeeded calibration to verify against, as a finished run leaves it.
+  const fs::path runs = fs::path(config.daemon.state_dir) / "runs";
+  const fs::path old_run = runs / "20200101T000000Z";
+  fs::create_directories(old_run);
+  RunRecord record;
+  record.id = old_run.filename().string();
+  record.state = RunState::succeeded;
+  record.started_utc = record.finished_utc = "2020-01-01T00:00:00Z";
+  std::ofstream(old_run / "run.json") << to_json(record).dump();
+  std::ofstream(old_run / "result.json")
+      << json{{"hand_eye", {{"position_mm", config.calibration.nominal_hand_eye.position_mm},
+                            {"quaternion", config.calibration.nominal_hand_eye.quaternion}}},
+              {"sphere_center_base_mm", config.calibration.sphere_center_base_mm},
+              {"sphere_radius_mm", config.calibration.sphere_radius_mm}}
+             .dump();
   start();
   rpc::Client c(config.daemon.socket_path);
   rpc::Client capturing(config.daemon.socket_path, 60s);
   capturing.send_line(R"({"jsonrpc":"2.0","id":1,"method":"sensor.capture","params":{"count":100,"points":false}})");
   ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("sensor.capture") != std::string::npos; }));
-  const fs::path runs = fs::path(config.daemon.state_dir) / "runs";
-  const std::size_t before = entries_in(runs);
   const Refusal start_refused = refusal_of(c, "calibration.start", json::object());
   EXPECT_EQ(start_refused.code, -32000);
   EXPECT_THAT(start_refused.message, HasSubstr("calibration.start refused: a sensor.capture"));
-  EXPECT_EQ(entries_in(runs), before) << "a refused start left a run directory";
+  const Refusal verify_refused = refusal_of(c, "calibration.verify", json::object());
+  EXPECT_EQ(verify_refused.code, -32000);
+  EXPECT_THAT(verify_refused.message, HasSubstr("calibration.verify refused: a sensor.capture"));
+  EXPECT_EQ(entries_in(runs), 1u) << "a refused start or verify left a run directory";
   const json reply = reply_of(capturing);
   EXPECT_TRUE(reply.contains("result")) << reply.dump();
   EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty(); }));
+}
+
+TEST_F(ClientInput, StatusIsAnsweredWhileTheLargestCaptureIsDescribed) {
+  start();
+  rpc::Client c(config.daemon.socket_path);
+  // Beyond the cap, refused naming the field and the cap.
+  const Refusal too_many = refusal_of(c, "sensor.capture", {{"count", 101}});
+  EXPECT_EQ(too_many.data["field"], "params.count");
+  EXPECT_THAT(too_many.message, HasSubstr("at most 100 profiles with points"));
+
+  // The largest capture with points; another client asks for status all the while. Each status
+  // reply is an event of its own: the replies must keep coming while the capture is described
+  // and serialised (the old code fitted and built 1000 profiles on the loop: 2.7 s of silence).
+  rpc::Client capturing(config.daemon.socket_path, 60s);
+  capturing.send_line(R"({"jsonrpc":"2.0","id":1,"method":"sensor.capture","params":{"count":100}})");
+  ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("sensor.capture") != std::string::npos; }));
+  std::optional<json> reply;
+  int answered = 0;
+  auto slowest = std::chrono::steady_clock::duration::zero();
+  while (!reply) {
+    const auto asked = std::chrono::steady_clock::now();
+    c.call("status");
+    slowest = std::max(slowest, std::chrono::steady_clock::now() - asked);
+    ++answered;
+    if (auto m = capturing.next_message(0ms); m && m->contains("id")) reply = *m;
+  }
+  ASSERT_TRUE(reply->contains("result")) << reply->dump().substr(0, 300);
+  EXPECT_EQ((*reply)["result"]["profiles"].size(), 100u);
+  EXPECT_FALSE((*reply)["result"]["profiles"][0]["points_mm"].empty());
+  const auto slowest_ms = std::chrono::duration_cast<std::chrono::milliseconds>(slowest).count();
+  RecordProperty("slowest_status_ms", static_cast<int>(slowest_ms));
+  RecordProperty("status_replies", answered);
+  std::printf("status during a capture of 100 profiles with points: %d replies, slowest %lld ms\n", answered,
+              static_cast<long long>(slowest_ms));
+  EXPECT_GT(answered, 1);
+  EXPECT_LT(slowest_ms, 1000) << "a status call waited behind the capture";
 }
 
 }  // namespace

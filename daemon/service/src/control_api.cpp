@@ -276,7 +276,15 @@ asio::awaitable<json> calibration_start(ServiceCore& core, const json& p, const 
   co_return json{{"run", id}, {"poses", poses}, {"plan_source", source}};
 }
 
-json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+// The stored run a verify checks and its result.json, read off the loop (a store of many runs is
+// many files).
+struct VerifyTarget {
+  std::optional<RunRecord> against;
+  std::optional<json> result;
+};
+
+asio::awaitable<json> calibration_verify(ServiceCore& core, const json& p, const rpc::Caller& caller) {
+  ServiceCore& s = core;  // the handler holds the core while this runs
   JsonObjectReader r(rpc::object_params(p), "params");
   const auto requested = read_run_id(r);
   int count = 10;  // six poses determine X only to about 0.05 mm per axis, half the default tolerance
@@ -285,19 +293,24 @@ json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller
   r.read("tolerance_mm", config.calibration.tolerance_mm, 1e-6, 100.0);
   r.read("tolerance_deg", config.calibration.tolerance_deg, 1e-6, 90.0);
   r.finish();
-  std::optional<RunRecord> against;
+  auto found = value_off_loop<VerifyTarget>(s, [store = &s.store, requested] {
+    VerifyTarget t;
+    t.against = requested ? store->load(*requested) : store->latest_succeeded(RunKind::calibration);
+    if (t.against) t.result = store->load_result(t.against->id);
+    return t;
+  });
+  const VerifyTarget target = co_await std::move(found);
+  const auto& against = target.against;
   if (requested) {
-    against = s.store.load(*requested);
     if (!against) throw rpc::server_error(ServerError::not_found, "no run " + *requested, {{"field", "params.run"}});
     if (against->kind != RunKind::calibration || against->state != RunState::succeeded) {
       throw rpc::server_error(ServerError::not_found, "run " + *requested + " is not a succeeded calibration",
                               {{"field", "params.run"}});
     }
-  } else {
-    against = s.store.latest_succeeded(RunKind::calibration);
-    if (!against) throw rpc::server_error(ServerError::not_found, "no succeeded calibration run to verify against");
+  } else if (!against) {
+    throw rpc::server_error(ServerError::not_found, "no succeeded calibration run to verify against");
   }
-  const auto result = s.store.load_result(against->id);
+  const auto& result = target.result;
   if (!result) throw rpc::server_error(ServerError::not_found, "run " + against->id + " has no result.json");
   StoredCalibration stored;
   try {
@@ -329,7 +342,7 @@ json calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller
   setup.plan_generated = false;
   setup.stored = stored;
   const auto id = s.start_run(std::move(setup), std::move(lease), caller);
-  return {{"run", id}, {"poses", n}, {"against_run", against->id}};
+  co_return json{{"run", id}, {"poses", n}, {"against_run", against->id}};
 }
 
 json calibration_cancel(ServiceCore& s, const rpc::Caller& caller) {
@@ -433,7 +446,7 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   });
   d.add("calibration.verify", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
-    co_return calibration_verify(*s, p, c);
+    co_return co_await calibration_verify(*s, p, c);
   });
   d.add("calibration.cancel", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
