@@ -104,7 +104,7 @@ TEST_F(ClientInput, APlanIsNamedOnlyInsidePlanDirAndEveryOtherNameGetsTheSameRef
   EXPECT_EQ(first.code, -32602);
   EXPECT_EQ(first.data["field"], "params.plan_name");
   EXPECT_THAT(first.message, HasSubstr("calibration.plan_dir"));
-  for (const std::string name : {"../secret.json", (dir / "secret.json").string(), "/etc/passwd", "out.json",
+  for (const std::string& name : std::vector<std::string>{"../secret.json", (dir / "secret.json").string(), "/etc/passwd", "out.json",
                                  "zero.json", "fifo.json", "sub", "big.json", "..", ".", "", "sub/../good.json"}) {
     const Refusal r = refusal_of(c, "calibration.plan", {{"plan_name", name}});
     EXPECT_EQ(r.code, -32602) << name;
