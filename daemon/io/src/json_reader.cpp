@@ -176,7 +176,7 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& path)
     }
     throw JsonError(path, "not valid JSON at line " + std::to_string(line) + ", column " + std::to_string(column));
   } catch (const nlohmann::json::exception&) {  // out_of_range for 1e999
-    throw JsonError(path, "not valid JSON: a number is out of range");
+    throw JsonError(path, "not valid JSON: number overflow (a number out of range)");
   }
 }
 
