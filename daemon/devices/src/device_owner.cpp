@@ -83,6 +83,23 @@ struct DeviceOwner::Impl : std::enable_shared_from_this<Impl> {
     }
   }
 
+  static boost::asio::awaitable<void> wait_connecting(std::shared_ptr<Impl> self, bool sensor, bool robot,
+                                                     std::chrono::milliseconds timeout) {
+    auto on_its_way = [](const auto& device) {
+      if (!device) return false;
+      const auto state = device->status().state;
+      return state == State::connecting || state == State::disconnected;
+    };
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (true) {
+      // Read anew at every wake-up: a reload may have brought new devices.
+      const bool waiting = (sensor && on_its_way(self->current.sensor)) || (robot && on_its_way(self->current.robot));
+      const auto now = std::chrono::steady_clock::now();
+      if (!waiting || self->closed || !self->current.sensor || now >= until) co_return;
+      co_await self->changed.wait_for(until - now);
+    }
+  }
+
   void released() {
     holder.reset();
     holder_use.reset();
@@ -162,6 +179,10 @@ void DeviceOwner::on_state_change(StateCallback callback) { impl_->callback = st
 
 boost::asio::awaitable<bool> DeviceOwner::wait_usable(std::chrono::milliseconds timeout) {
   return Impl::wait_usable(impl_, impl_->current, timeout, {});
+}
+
+boost::asio::awaitable<void> DeviceOwner::wait_connecting(bool sensor, bool robot, std::chrono::milliseconds timeout) {
+  return Impl::wait_connecting(impl_, sensor, robot, timeout);
 }
 
 boost::asio::awaitable<bool> DeviceOwner::Lease::wait_usable(std::chrono::milliseconds timeout,

@@ -474,18 +474,16 @@ asio::awaitable<void> CalibrationRun::close_out() {
   log(record_.state == RunState::succeeded ? "info" : "warning",
       std::string("run ") + to_string(record_.state) + (record_.reason.empty() ? "" : ": " + record_.reason));
   auto dataset = std::make_shared<const json>(dataset_.poses.empty() ? json() : dataset_to_json(dataset_));
-  auto error = std::make_shared<std::string>();
-  auto written_off_loop = write_off_loop([this, dataset, error, record = record_] {
-    try {
-      if (!dataset->is_null()) files_.write_dataset(*dataset);
-      files_.write_record(record);
-      files_.sync_log();
-    } catch (const std::exception& e) {
-      *error = e.what();
-    }
+  // The outcome is written with the run's end reserve (run_store.h); what could not be written
+  // becomes a warning of the record, so the API says it too.
+  auto written = std::make_shared<RunRecord>(record_);
+  auto outcome = std::make_shared<OutcomeWrite>();
+  auto written_off_loop = write_off_loop([this, dataset, written, outcome] {
+    *outcome = files_.write_outcome(*written, dataset->is_null() ? nullptr : dataset.get());
   });
   co_await std::move(written_off_loop);
-  if (!error->empty()) spdlog::error("run {}: cannot write its files: {}", setup_.id, *error);
+  record_ = *written;
+  for (const auto& error : outcome->errors) spdlog::error("run {}: cannot write its files: {}", setup_.id, error);
   finished_ = true;
   lease_.release();  // the devices are free (and a pending reload applies) before anyone is told
   report(to_string(record_.state), record_.reason);

@@ -1,10 +1,12 @@
 #include "handeye/run/run_store.h"
 
-#include "handeye/io/atomic_file.h"
+#include "handeye/common/errors.h"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -15,6 +17,7 @@
 #include <ctime>
 #include <fstream>
 #include <sstream>
+#include <system_error>
 
 namespace handeye {
 
@@ -31,6 +34,20 @@ std::optional<json> read_json_file(const fs::path& file) {
   json value = json::parse(text.str(), nullptr, false);
   if (value.is_discarded()) return std::nullopt;
   return value;
+}
+
+constexpr const char* kEndReserve = ".end-reserve";
+constexpr const char* kLockFile = "handeyed.lock";
+
+// The errors of a state dir the daemon may read but not write.
+bool read_only_error(int err) { return err == EROFS || err == EACCES || err == EPERM; }
+
+std::string lock_holder(int fd) {
+  char text[32] = {};
+  const ssize_t n = ::pread(fd, text, sizeof(text) - 1, 0);
+  std::string pid(text, n > 0 ? static_cast<std::size_t>(n) : 0);
+  while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
+  return pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos ? std::string() : pid;
 }
 
 std::string utc_format(const char* format) {
@@ -120,35 +137,127 @@ RunRecord run_record_from_json(const json& j) {
   return r;
 }
 
-RunStore::RunStore(fs::path state_dir) : runs_dir_(std::move(state_dir) / "runs") {
+const char* const kUnrecordedEndReason =
+    "handeyed did not record how this run ended: it stopped during the run (a crash, a kill or a power loss) or "
+    "could not write run.json at the end (its log of that time says which); the dataset holds the poses recorded "
+    "until then";
+
+RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
+    : state_dir_(std::move(state_dir)),
+      runs_dir_(state_dir_ / "runs"),
+      writer_(file_writer ? std::move(file_writer) : FileWriter(write_file_atomically)) {
   std::error_code ec;
+  fs::create_directories(state_dir_, ec);
+  if (ec && !fs::is_directory(state_dir_)) {
+    throw std::runtime_error(state_dir_.string() + ": cannot create the state dir: " + ec.message());
+  }
+  // The lock comes first: a second daemon must not read-modify-write anything of the first's.
+  const fs::path lock_file = state_dir_ / kLockFile;
+  lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  const bool lock_writable = lock_fd_ >= 0;
+  if (lock_fd_ < 0) {
+    const int err = errno;
+    if (!read_only_error(err)) throw std::runtime_error(lock_file.string() + ": cannot open: " + std::strerror(err));
+    read_only_reason_ = lock_file.string() + ": " + std::strerror(err);
+    lock_fd_ = ::open(lock_file.c_str(), O_RDONLY | O_CLOEXEC);  // flock works on a read-only descriptor
+  }
+  if (lock_fd_ >= 0 && ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    const std::string pid = lock_holder(lock_fd_);
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    if (err == EWOULDBLOCK) {
+      throw BusyError(state_dir_.string() + ": the state dir is in use by another handeyed" +
+                      (pid.empty() ? std::string() : " (pid " + pid + ")") + "; one daemon per state dir (" +
+                      lock_file.string() + " is locked)");
+    }
+    throw std::runtime_error(lock_file.string() + ": cannot lock: " + std::strerror(err));
+  }
+  if (lock_writable) {
+    // For the message of a second daemon; a full disk may refuse it, which changes nothing else.
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(lock_fd_, 0) == 0 && ::pwrite(lock_fd_, pid.data(), pid.size(), 0) < 0) {
+      spdlog::debug("{}: cannot write the pid: {}", lock_file.string(), std::strerror(errno));
+    }
+  }
+  if (!read_only_reason_.empty()) return;
   fs::create_directories(runs_dir_, ec);
-  if (ec) throw std::runtime_error(runs_dir_.string() + ": cannot create the run directory: " + ec.message());
+  if (ec) {
+    if (!read_only_error(ec.value())) {
+      throw std::runtime_error(runs_dir_.string() + ": cannot create the run directory: " + ec.message());
+    }
+    read_only_reason_ = runs_dir_.string() + ": " + ec.message();
+    return;
+  }
+  // Creating a directory may be allowed where writing a file is not (a full disk is not read-only:
+  // create_run refuses then, when there is no room for a run's reserve).
+  const fs::path probe = runs_dir_ / ".write-probe";
+  try {
+    writer_(probe, "");
+    fs::remove(probe, ec);
+  } catch (const std::system_error& e) {
+    if (e.code() != std::errc::no_space_on_device) read_only_reason_ = e.what();
+  } catch (const std::exception& e) {
+    read_only_reason_ = e.what();
+  }
+}
+
+RunStore::~RunStore() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);
 }
 
 std::string RunStore::create_run() {
-  const std::string base = utc_format("%Y%m%dT%H%M%SZ");
-  for (int n = 1; n < 1000; ++n) {
-    const std::string id = n == 1 ? base : base + "-" + std::to_string(n);
-    std::error_code ec;
-    if (fs::create_directory(runs_dir_ / id, ec)) return id;
-    if (ec) throw std::runtime_error((runs_dir_ / id).string() + ": cannot create: " + ec.message());
+  if (!writable()) {
+    throw std::runtime_error("the state dir cannot be written (" + read_only_reason_ + "): handeyed is read-only");
   }
-  throw std::runtime_error("cannot find a free run id under " + runs_dir_.string());
+  const std::string base = utc_format("%Y%m%dT%H%M%SZ");
+  std::string id;
+  for (int n = 1; n < 1000 && id.empty(); ++n) {
+    const std::string candidate = n == 1 ? base : base + "-" + std::to_string(n);
+    std::error_code ec;
+    if (fs::create_directory(runs_dir_ / candidate, ec)) id = candidate;
+    else if (ec) throw std::runtime_error((runs_dir_ / candidate).string() + ": cannot create: " + ec.message());
+  }
+  if (id.empty()) throw std::runtime_error("cannot find a free run id under " + runs_dir_.string());
+  const fs::path reserve = run_dir(id) / kEndReserve;
+  const int fd = ::open(reserve.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  const int err = fd < 0 ? errno : ::posix_fallocate(fd, 0, static_cast<off_t>(kEndReserveBytes));
+  if (fd >= 0) ::close(fd);
+  if (err != 0) {
+    std::error_code ec;
+    fs::remove_all(run_dir(id), ec);
+    throw std::runtime_error(fmt::format("{}: no room for a run: cannot reserve {} KiB for its record: {}",
+                                         runs_dir_.string(), kEndReserveBytes / 1024, std::strerror(err)));
+  }
+  return id;
 }
 
 std::vector<std::string> RunStore::recover_interrupted() {
+  if (!writable()) return {};
+  // This daemon holds the lock: every temporary file here is a leftover of a killed writer.
+  std::size_t temps = remove_atomic_write_temps(state_dir_) + remove_atomic_write_temps(runs_dir_);
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(runs_dir_, ec)) {
+    std::error_code entry_ec;
+    if (!entry.is_directory(entry_ec)) continue;
+    temps += remove_atomic_write_temps(entry.path());
+    fs::remove(entry.path() / kEndReserve, entry_ec);
+  }
+  if (temps > 0) spdlog::info("removed {} temporary files of writes a stopped handeyed left unfinished", temps);
   std::vector<std::string> ids;
   for (const auto& record : list()) {
     if (record.state != RunState::running) continue;
     RunRecord r = record;
     r.state = RunState::interrupted;
-    r.reason = "handeyed stopped while the run was going (crash or power loss); the dataset holds the poses "
-               "recorded until then";
+    r.reason = kUnrecordedEndReason;
     r.finished_utc = utc_now_iso8601();
-    RunFiles files(*this, r.id);
-    files.write_record(r);
-    ids.push_back(r.id);
+    try {
+      writer_(run_dir(r.id) / "run.json", to_json(r).dump(2) + "\n");
+      ids.push_back(r.id);
+    } catch (const std::exception& e) {
+      spdlog::error("run {} was left running by an earlier handeyed and cannot be marked interrupted: {}", r.id,
+                    e.what());
+    }
   }
   return ids;
 }
@@ -188,7 +297,8 @@ std::optional<RunRecord> RunStore::latest_succeeded(RunKind kind) const {
   return std::nullopt;
 }
 
-RunFiles::RunFiles(const RunStore& store, std::string id) : id_(std::move(id)), dir_(store.run_dir(id_)) {
+RunFiles::RunFiles(const RunStore& store, std::string id)
+    : id_(std::move(id)), dir_(store.run_dir(id_)), writer_(store.writer()) {
   // Opened once; a failure here is reported by log() (the run goes on without its log file).
   log_fd_ = ::open((dir_ / "run.log").c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
 }
@@ -197,15 +307,54 @@ RunFiles::~RunFiles() {
   if (log_fd_ >= 0) ::close(log_fd_);
 }
 
-void RunFiles::write_record(const RunRecord& record) { write_file_atomically(dir_ / "run.json", to_json(record).dump(2) + "\n"); }
+void RunFiles::write_record(const RunRecord& record) { writer_(dir_ / "run.json", to_json(record).dump(2) + "\n"); }
 
-void RunFiles::write_dataset(const json& dataset) {
-  write_file_atomically(dir_ / "dataset.json", dataset.dump(1) + "\n");
+void RunFiles::write_dataset(const json& dataset) { writer_(dir_ / "dataset.json", dataset.dump(1) + "\n"); }
+
+void RunFiles::write_result(const json& result) { writer_(dir_ / "result.json", result.dump(2) + "\n"); }
+
+void RunFiles::write_plan(const json& plan) { writer_(dir_ / "plan.json", plan.dump(2) + "\n"); }
+
+bool RunFiles::release_reserve() { return ::unlink((dir_ / kEndReserve).c_str()) == 0; }
+
+OutcomeWrite RunFiles::write_outcome(RunRecord& record, const json* dataset) {
+  OutcomeWrite out;
+  if (dataset) {
+    try {
+      write_dataset(*dataset);
+    } catch (const std::exception& e) {
+      out.errors.push_back(e.what());
+      record.warnings.push_back(std::string("dataset.json could not be written at the end (") + e.what() +
+                                "); it holds the poses up to the last one written");
+    }
+  }
+  try {
+    write_record(record);
+    out.record_written = true;
+  } catch (const std::exception& first) {
+    std::string error = first.what();
+    if (release_reserve()) {
+      try {
+        write_record(record);
+        out.record_written = true;
+      } catch (const std::exception& second) {
+        error = second.what();
+      }
+    }
+    if (!out.record_written) {
+      out.errors.push_back(error);
+      record.warnings.push_back("run.json could not be written (" + error +
+                                "): on disk the run still says \"running\"; the next start marks it interrupted");
+    }
+  }
+  try {
+    sync_log();
+  } catch (const std::exception& e) {
+    out.errors.push_back(e.what());
+  }
+  release_reserve();
+  return out;
 }
-
-void RunFiles::write_result(const json& result) { write_file_atomically(dir_ / "result.json", result.dump(2) + "\n"); }
-
-void RunFiles::write_plan(const json& plan) { write_file_atomically(dir_ / "plan.json", plan.dump(2) + "\n"); }
 
 void RunFiles::log(const std::string& level, const std::string& message) {
   if (log_fd_ < 0) throw std::runtime_error((dir_ / "run.log").string() + ": cannot open for appending");

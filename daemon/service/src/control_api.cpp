@@ -346,11 +346,15 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   });
   d.add("sensor.capture", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);
+    auto connected = s->wait_connecting_devices(true, false);
+    co_await std::move(connected);
     co_return co_await sensor_capture(*s, p);
   });
   d.add("robot.pose", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);
     JsonObjectReader(rpc::object_params(p), "params").finish();
+    auto connected = s->wait_connecting_devices(false, true);
+    co_await std::move(connected);
     s->require_devices(false, true);
     auto robot = s->devices.robot();
     // Named, not a temporary of the co_await: GCC 12 destroys those twice (here: the robot).
@@ -360,6 +364,8 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   });
   d.add("robot.move", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
+    auto connected = s->wait_connecting_devices(false, true);
+    co_await std::move(connected);
     co_return co_await robot_move(*s, p, c);
   });
   d.add("calibration.plan", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
@@ -368,10 +374,16 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   });
   d.add("calibration.start", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
+    s->require_writable_state("calibration.start");
+    auto connected = s->wait_connecting_devices(true, true);
+    co_await std::move(connected);
     co_return calibration_start(*s, p, c);
   });
   d.add("calibration.verify", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
+    s->require_writable_state("calibration.verify");
+    auto connected = s->wait_connecting_devices(true, true);
+    co_await std::move(connected);
     co_return calibration_verify(*s, p, c);
   });
   d.add("calibration.cancel", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {

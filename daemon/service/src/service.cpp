@@ -55,14 +55,19 @@ ServiceCore::ServiceCore(asio::io_context& io_context, Config cfg, ServiceOption
     : io(io_context),
       config(std::move(cfg)),
       options(std::move(opts)),
-      store(config.daemon.state_dir),
+      store(config.daemon.state_dir, options.state_writer),
       devices(io.get_executor(), config.sensor, config.robot) {
   server = std::make_unique<rpc::Server>(io, dispatcher, server_options(config));
 }
 
 void ServiceCore::start() {
+  if (!store.writable()) {
+    spdlog::warn("the state dir {} cannot be written ({}): handeyed runs read-only; runs can be read, none can be "
+                 "started, and runs an earlier handeyed left running keep their run.json",
+                 config.daemon.state_dir, store.read_only_reason());
+  }
   for (const auto& id : store.recover_interrupted()) {
-    spdlog::warn("run {} was left running by an earlier handeyed; marked interrupted", id);
+    spdlog::warn("run {} was left running by an earlier handeyed; its end was not recorded; marked interrupted", id);
   }
   std::optional<int> activated;
   if (options.use_activated_socket) activated = systemd::activated_socket();
@@ -110,6 +115,7 @@ void ServiceCore::update_status() {
   } else {
     text = "idle";
   }
+  if (!store.writable()) text += "; read-only state dir";
   if (const auto sensor = devices.sensor(); sensor && devices.robot()) {
     text += fmt::format("; sensor {}, robot {}", devices::to_string(sensor->status().state),
                         devices::to_string(devices.robot()->status().state));
@@ -263,6 +269,20 @@ void ServiceCore::require_devices(bool need_sensor, bool need_robot) const {
   if (need_robot) check(devices::Device::robot, devices.robot()->status());
 }
 
+asio::awaitable<void> ServiceCore::wait_connecting_devices(bool need_sensor, bool need_robot) {
+  auto self = shared_from_this();
+  auto settled = self->devices.wait_connecting(need_sensor, need_robot, self->options.device_connect_wait);
+  co_await std::move(settled);
+}
+
+void ServiceCore::require_writable_state(const std::string& what) const {
+  if (store.writable()) return;
+  throw rpc::server_error(rpc::ServerError::run_failed,
+                          what + " refused: the state dir cannot be written (" + store.read_only_reason() +
+                              "); handeyed runs read-only",
+                          {{"state_dir", config.daemon.state_dir}});
+}
+
 json ServiceCore::status_json() const {
   const auto stats = server->stats();
   const auto holder = devices.holder();
@@ -274,6 +294,8 @@ json ServiceCore::status_json() const {
               {"devices_held_by", holder ? json(*holder) : json(nullptr)},
               {"socket", server->path()},
               {"state_dir", config.daemon.state_dir},
+              {"state_dir_writable", store.writable()},
+              {"state_dir_problem", store.writable() ? json(nullptr) : json(store.read_only_reason())},
               {"config_file", options.config_file.string()},
               {"manual_motion", config.robot.allow_manual_motion},
               {"clients", stats.clients},

@@ -37,6 +37,11 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   // The guard: refused while stopping, or while the devices are held (a run, a move, a capture).
   devices::DeviceOwner::Lease acquire(devices::Use use, const std::string& holder, const std::string& what);
   void require_devices(bool sensor, bool robot) const;
+  // Waits (bounded by options.device_connect_wait) for the named devices while they are still
+  // connecting; require_devices() then says what they came to.
+  boost::asio::awaitable<void> wait_connecting_devices(bool sensor, bool robot);
+  // Refuses a run (run_failed) when the state dir cannot be written; `what` names the request.
+  void require_writable_state(const std::string& what) const;
 
   boost::asio::io_context& io;
   Config config;

@@ -103,6 +103,10 @@ class DeviceOwner {
   // Waits until both devices are usable or `timeout` passes; false on timeout. An event wait
   // (woken by the devices' state changes), not a poll.
   boost::asio::awaitable<bool> wait_usable(std::chrono::milliseconds timeout);
+  // Waits while one of the named devices is still on its way to its first verdict: connecting,
+  // or started but not yet connecting (disconnected). Returns when none is (ready, busy or fault:
+  // the caller then reads the status), the owner closes, or `timeout` passes. An event wait.
+  boost::asio::awaitable<void> wait_connecting(bool sensor, bool robot, std::chrono::milliseconds timeout);
 
  private:
   std::shared_ptr<Impl> impl_;

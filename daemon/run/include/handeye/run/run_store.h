@@ -8,6 +8,18 @@
 // leaves each of them whole: at worst the pose in flight is missing from dataset.json. run.log
 // is appended line by line and synced when the run ends: a crash may lose its last lines, never
 // an earlier one.
+//
+// The state dir holds one handeyed at a time: the store takes an exclusive flock on
+// <state_dir>/handeyed.lock before it reads or writes anything, and a second daemon is refused
+// (BusyError naming the holder's pid) without touching a file. A state dir the daemon cannot write
+// (read-only file system, no permission) opens read-only: the runs can be listed and read, no run
+// can be started, and nothing is relabelled.
+//
+// Every run directory also holds a reserve while its run goes (.end-reserve, RunStore::kEndReserveBytes):
+// when the disk fills up mid-run, freeing it makes room for the run.json that records how the run
+// ended, so the record on disk says what the API said.
+#include "handeye/io/atomic_file.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
@@ -51,18 +63,41 @@ std::string utc_now_iso8601();
 // Whether `id` may name a run directory (letters, digits, '-', '_', '.', not starting with '.').
 bool valid_run_id(const std::string& id);
 
+// What a run whose end was not recorded is relabelled with at the next start. handeyed cannot
+// tell a crash from a run.json it could not write (its log of that time can), so it says both.
+extern const char* const kUnrecordedEndReason;
+
 class RunStore {
  public:
-  // Creates <state_dir>/runs when missing. Throws std::runtime_error when it cannot.
-  explicit RunStore(std::filesystem::path state_dir);
+  static constexpr std::size_t kEndReserveBytes = 64 * 1024;
+
+  // Takes the state dir's lock (BusyError when another handeyed holds it), creates
+  // <state_dir>/runs when missing and probes whether the dir can be written; when it cannot
+  // (read-only file system, permission) the store opens read-only (writable() is false). Throws
+  // std::runtime_error when the dir can be neither used nor read. `writer` replaces every file
+  // write of the store and its runs (tests inject failures); empty: write_file_atomically.
+  explicit RunStore(std::filesystem::path state_dir, FileWriter file_writer = {});
+  ~RunStore();
+  RunStore(const RunStore&) = delete;
+  RunStore& operator=(const RunStore&) = delete;
 
   const std::filesystem::path& runs_dir() const { return runs_dir_; }
   std::filesystem::path run_dir(const std::string& id) const { return runs_dir_ / id; }
+  const FileWriter& writer() const { return writer_; }
 
-  // Makes a fresh run directory; ids sort by start time ("20261212T135216Z", "-2" on a clash).
+  bool writable() const { return read_only_reason_.empty(); }
+  // Why the state dir is read-only ("/var/lib/handeyed/runs: Read-only file system"); empty when writable.
+  const std::string& read_only_reason() const { return read_only_reason_; }
+
+  // Makes a fresh run directory with its end reserve; ids sort by start time
+  // ("20261212T135216Z", "-2" on a clash). Throws std::runtime_error naming the dir and the cause
+  // (read-only, no room for the reserve: nothing is left behind then).
   std::string create_run();
 
-  // Runs left "running" by a daemon that died are marked interrupted; returns their ids.
+  // Start-up of a writable store: removes the temporary files of atomic writes (and the end
+  // reserves) a killed daemon left, then marks runs left "running" interrupted with
+  // kUnrecordedEndReason. Returns their ids. A run that cannot be relabelled is logged and left
+  // as it is. Does nothing on a read-only store.
   std::vector<std::string> recover_interrupted();
 
   // Newest first. Unreadable run directories are skipped (and logged).
@@ -73,7 +108,17 @@ class RunStore {
   std::optional<RunRecord> latest_succeeded(RunKind kind = RunKind::calibration) const;
 
  private:
+  std::filesystem::path state_dir_;
   std::filesystem::path runs_dir_;
+  FileWriter writer_;
+  int lock_fd_ = -1;
+  std::string read_only_reason_;
+};
+
+// What write_outcome() managed.
+struct OutcomeWrite {
+  bool record_written = false;
+  std::vector<std::string> errors;  // one per file that could not be written, naming it and the cause
 };
 
 // Writer of one run's files; every write_* replaces its file atomically. The write_* calls may run
@@ -92,14 +137,22 @@ class RunFiles {
   void write_dataset(const nlohmann::json& dataset);
   void write_result(const nlohmann::json& result);
   void write_plan(const nlohmann::json& plan);
+  // The end of a run: the last dataset (when given), then run.json, then run.log synced and the
+  // end reserve removed. A dataset that cannot be written becomes a warning of `record`; a run.json
+  // that cannot be written is retried once the reserve is freed, and if it still fails `record`
+  // gets a warning saying that run.json on disk still says "running". Never throws.
+  OutcomeWrite write_outcome(RunRecord& record, const nlohmann::json* dataset);
   // Appends "<UTC time> <level> <message>" to run.log (one write, no sync).
   void log(const std::string& level, const std::string& message);
   // Syncs run.log to the disk (at the end of a run).
   void sync_log();
 
  private:
+  bool release_reserve();
+
   std::string id_;
   std::filesystem::path dir_;
+  FileWriter writer_;
   int log_fd_ = -1;
 };
 

@@ -7,6 +7,7 @@
 // Service is a handle on a shared core: every coroutine and callback of the daemon holds the core
 // (a shared_ptr, or a weak_ptr while it sleeps), never a raw pointer to the Service, so work that
 // is still suspended when the Service goes away finds a closed core, not freed memory.
+#include "handeye/io/atomic_file.h"
 #include "handeye/io/config.h"
 #include "handeye/rpc/server.h"
 
@@ -30,6 +31,12 @@ struct ServiceOptions {
   bool use_activated_socket = true;   // take the socket systemd passes, when it passes one
   // How long a pose waits for a lost device (tests shorten it).
   std::chrono::milliseconds reconnect_wait{30000};
+  // How long a device call (calibration.start, calibration.verify, sensor.capture, robot.move,
+  // robot.pose) waits for a device that is still connecting (just after start-up or socket
+  // activation) before it is refused; shorter than the 10 s a `handeye` command waits for a reply.
+  std::chrono::milliseconds device_connect_wait{5000};
+  // Every file write of the run store (tests inject failures); empty: write_file_atomically.
+  FileWriter state_writer;
 };
 
 struct ServiceCore;
@@ -41,8 +48,12 @@ class Service {
   Service(const Service&) = delete;
   Service& operator=(const Service&) = delete;
 
-  // Binds the control socket (or adopts systemd's), starts the devices, marks runs a crash left
-  // "running" as interrupted, tells systemd READY=1 and starts the watchdog. Throws on failure.
+  // The constructor takes the state dir's lock (run_store.h): BusyError when another handeyed
+  // holds it, before anything is read or written.
+  // start() removes what a killed daemon left (temporary files), marks runs whose end was not
+  // recorded as interrupted, binds the control socket (or adopts systemd's), starts the devices,
+  // tells systemd READY=1 and starts the watchdog. Throws on failure. A state dir that cannot be
+  // written is no failure: the daemon runs read-only (status says so) and refuses runs.
   void start();
   // SIGTERM: STOPPING=1, a running run is cancelled (robot stopped), then the socket closes and
   // `on_stopped` runs (the main loop ends). Returns at once.
