@@ -6,6 +6,7 @@
 
 #include "handeye/common/errors.h"
 #include "handeye/io/atomic_file.h"
+#include "handeye/io/logging.h"
 #include "handeye/rpc/client.h"
 #include "handeye/run/run_store.h"
 #include "handeye/service/service.h"
@@ -16,6 +17,7 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/use_awaitable.hpp>
+#include <boost/asio/write.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <spdlog/spdlog.h>
@@ -85,10 +87,10 @@ class HeldLink : public std::enable_shared_from_this<HeldLink> {
       auto client = std::make_shared<tcp::socket>(co_await self->acceptor_.async_accept(asio::use_awaitable));
       auto server = std::make_shared<tcp::socket>(self->io_);
       co_await server->async_connect(tcp::endpoint(asio::ip::address_v4::loopback(), target), asio::use_awaitable);
-      asio::co_spawn(self->io_, pump(client, server), asio::detached);
-      asio::co_spawn(self->io_, pump(server, client), asio::detached);
+      asio::co_spawn(self->io_, pump(client, server), logging::log_escaped_exception("the held link"));
+      asio::co_spawn(self->io_, pump(server, client), logging::log_escaped_exception("the held link"));
     };
-    asio::co_spawn(io_, join, asio::detached);
+    asio::co_spawn(io_, join, logging::log_escaped_exception("the held link"));
   }
 
  private:
