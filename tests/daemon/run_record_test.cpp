@@ -234,7 +234,7 @@ TEST_F(RunRecordTest, FullDiskRunEndsOnDiskInTheStateTheApiReported) {
   start_service(options());
   wait_devices_ready();
   rpc::Client c(config.daemon.socket_path, 30s);
-  c.call("subscribe", {{"topics", {"run"}}});
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
   const std::string id = c.call("calibration.start")["run"];
   bool filled = false;
   const auto finished = wait_finished(c, [&](const json& p) {
@@ -267,7 +267,7 @@ TEST_F(RunRecordTest, UnwritableEndIsReportedAndNotBlamedOnACrashAtTheNextStart)
   std::string id;
   {
     rpc::Client c(config.daemon.socket_path, 30s);
-    c.call("subscribe", {{"topics", {"run"}}});
+    c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
     id = c.call("calibration.start")["run"].get<std::string>();
     const auto finished = wait_finished(c, [&](const json& p) {
       if (p["stage"] == "pose done") *failing = true;
@@ -337,7 +337,7 @@ TEST_F(RunRecordTest, SecondDaemonIsRefusedAndTouchesNothing) {
   start_service(options());
   wait_devices_ready();
   rpc::Client c(config.daemon.socket_path, 30s);
-  c.call("subscribe", {{"topics", {"run"}}});
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
   const std::string id = c.call("calibration.start")["run"];
   bool tried = false;
   std::string refusal;

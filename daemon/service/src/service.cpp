@@ -106,7 +106,8 @@ void ServiceCore::update_status() {
   std::string text;
   if (stopping) {
     text = "stopping: " + stop_reason;
-  } else if (running_run()) {
+  } else if (running_run() && run->progress().is_object()) {
+    // A run has no progress until its first report; a device may change state before that.
     const auto p = run->progress();
     text = fmt::format("{} run {}: pose {}/{} {}", to_string(run->kind()), run->id(), p.value("pose", 0),
                        p.value("total", 0), p.value("stage", std::string()));
