@@ -258,7 +258,7 @@ TEST_F(RunRecordTest, UnwritableEndIsReportedAndNotBlamedOnACrashAtTheNextStart)
   auto failing = std::make_shared<std::atomic<bool>>(false);
   auto so = options();
   so.state_writer = [failing](const fs::path& file, std::string_view content) {
-    if (*failing) throw std::system_error(EIO, std::generic_category(), file.string() + ": write: Input/output error");
+    if (*failing) throw std::system_error(EIO, std::generic_category(), file.string() + ": write");
     write_file_atomically(file, content);
   };
   make_cell();
@@ -296,7 +296,7 @@ TEST_F(RunRecordTest, ReadOnlyStateDirStartsReadOnlyAndRefusesRuns) {
   const std::string before = read_text(run_json("20261212T135216Z"));
   auto so = options();
   so.state_writer = [](const fs::path& file, std::string_view) {
-    throw std::system_error(EROFS, std::generic_category(), file.string() + ": cannot create a temporary file: Read-only file system");
+    throw std::system_error(EROFS, std::generic_category(), file.string() + ": cannot create a temporary file");
   };
   make_cell();
   start_service(so);

@@ -17,8 +17,9 @@ constexpr std::size_t kTempSuffix = 6;  // mkstemp's XXXXXX
 
 [[noreturn]] void fail(const std::filesystem::path& file, const char* step) {
   const int err = errno;
-  // The code lets a caller tell a full disk (ENOSPC) from a read-only one (EROFS).
-  throw std::system_error(err, std::generic_category(), file.string() + ": " + step + ": " + std::strerror(err));
+  // The code lets a caller tell a full disk (ENOSPC) from a read-only one (EROFS); what() ends
+  // in the error's text ("...: write: No space left on device").
+  throw std::system_error(err, std::generic_category(), file.string() + ": " + step);
 }
 
 }  // namespace
