@@ -11,3 +11,4 @@ handeye_add_test(daemon_handeyed_systemd_test SOURCES handeyed_systemd_test.cpp 
 add_dependencies(daemon_handeyed_systemd_test handeyed)
 handeye_add_test(daemon_client_input_test SOURCES client_input_test.cpp LIBS handeye::service handeye::sim_cell)
 add_dependencies(daemon_client_input_test handeye)
+handeye_add_test(daemon_run_record_test SOURCES run_record_test.cpp LIBS handeye::service handeye::sim_cell)
