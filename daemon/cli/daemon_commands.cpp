@@ -1,4 +1,4 @@
-// The client side of handeyed: status, calibrate, cancel, result, verify, runs, watch, call.
+// The client side of handeyed: status, calibrate, cancel, stop, result, verify, runs, watch, call.
 // Each talks JSON-RPC over the control socket (handeye/rpc/client.h).
 #include "command.h"
 #include "handeye/rpc/client.h"
@@ -306,6 +306,27 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
         const auto r = c.call("calibration.cancel");
         std::cout << "run " << r.value("run", "") << " cancelling\n";
         return kOk;
+      });
+    };
+  });
+
+  auto* stop = root.add_subcommand("stop", "stop whatever moves the robot: the run going, a verify, a manual move");
+  add_common(stop, common);
+  stop->callback([&selected] {
+    selected = [] {
+      return guarded([] {
+        rpc::Client c(common.socket);
+        const auto r = c.call("robot.stop");
+        if (common.json_output) {
+          std::cout << r.dump(2) << "\n";
+        } else {
+          if (!r["run"].is_null()) std::cout << "run " << r["run"].get<std::string>() << " cancelling\n";
+          if (r.value("manual_move", false)) std::cout << "manual move stopped\n";
+          if (r.value("stop_sent", false)) std::cout << "STOP sent to the robot\n";
+          else std::cout << "STOP not sent: " << r.value("stop_error", "") << "\n";
+        }
+        // Not sent is a failure to report even though the controller stops a robot whose client went.
+        return r.value("stop_sent", false) ? kOk : kFailed;
       });
     };
   });

@@ -2,6 +2,7 @@
 add_library(handeye_service STATIC
   src/service.cpp
   src/control_api.cpp
+  src/stop_motion.cpp
   src/systemd_notify.cpp)
 target_include_directories(handeye_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(handeye_service PUBLIC handeye::run handeye::rpc PRIVATE PkgConfig::SYSTEMD)

@@ -9,3 +9,4 @@ handeye_add_test(daemon_rpc_server_test SOURCES rpc_server_test.cpp LIBS handeye
 handeye_add_test(daemon_service_run_test SOURCES service_run_test.cpp LIBS handeye::service handeye::sim_cell)
 handeye_add_test(daemon_handeyed_systemd_test SOURCES handeyed_systemd_test.cpp LIBS handeye::service)
 add_dependencies(daemon_handeyed_systemd_test handeyed)
+handeye_add_test(daemon_rpc_server_limits_test SOURCES rpc_server_limits_test.cpp LIBS handeye::rpc)

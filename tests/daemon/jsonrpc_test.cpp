@@ -146,7 +146,7 @@ TEST_F(DispatcherTest, ServerErrorsCarryKind) {
 }
 
 TEST_F(DispatcherTest, ServerErrorCodesStayInTheirRange) {
-  for (int code = -32000; code >= -32010; --code) {
+  for (int code = -32000; code >= -32011; --code) {
     const auto e = server_error(static_cast<ServerError>(code), "x").error();
     EXPECT_LE(e.code, -32000);
     EXPECT_GE(e.code, -32099);

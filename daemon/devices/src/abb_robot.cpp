@@ -93,6 +93,7 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
   }
 
   boost::asio::awaitable<void> stop() override { co_await client_.stop(); }
+  std::uint64_t links_lost() const override { return client_.disconnects(); }
 
   void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
 

@@ -56,9 +56,14 @@ void read_robot(JsonObjectReader r, RobotConfig& c) {
     }
   }
   r.read("max_speed_mm_s", c.max_speed_mm_s, 0.1, 2000.0);
+  r.read("min_speed_mm_s", c.min_speed_mm_s, 0.01, 2000.0);
+  if (c.min_speed_mm_s > c.max_speed_mm_s) throw JsonError(r.path_of("min_speed_mm_s"), "must not exceed max_speed_mm_s");
   r.read("default_speed_mm_s", c.default_speed_mm_s, 0.1, 2000.0);
   if (c.default_speed_mm_s > c.max_speed_mm_s) {
     throw JsonError(r.path_of("default_speed_mm_s"), "must not exceed max_speed_mm_s");
+  }
+  if (c.default_speed_mm_s < c.min_speed_mm_s) {
+    throw JsonError(r.path_of("default_speed_mm_s"), "must not be below min_speed_mm_s");
   }
   r.read("allow_manual_motion", c.allow_manual_motion);
   r.read("repeatability_mm", c.repeatability_mm, 0.0, 10.0);
@@ -86,11 +91,13 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("coarse_pose_count", c.coarse_pose_count, 4, 1000);
   r.read("speed_mm_s", c.speed_mm_s, 0.1, 2000.0);
   if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
+  if (c.speed_mm_s < robot.min_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not be below robot.min_speed_mm_s");
   r.read("plan_file", c.plan_file);
   r.read_choice("method", c.method, {"bundle", "centres"});
   r.read("tolerance_mm", c.tolerance_mm, 1e-6, 100.0);
   r.read("tolerance_deg", c.tolerance_deg, 1e-6, 90.0);
   r.read("accept_beyond_tolerance", c.accept_beyond_tolerance);
+  r.read("resume_after_robot_reconnect", c.resume_after_robot_reconnect);
   r.finish();
 }
 
@@ -103,6 +110,7 @@ void read_daemon(JsonObjectReader r, DaemonConfig& d) {
   r.read("max_clients", d.max_clients, 1, 4096);
   r.read("max_request_bytes", d.max_request_bytes, 1024, std::size_t{64} << 20);
   r.read("client_queue_capacity", d.client_queue_capacity, 1, 1 << 20);
+  r.read("idle_timeout_ms", d.idle_timeout_ms, 0, 24 * 3600 * 1000);
   r.finish();
 }
 
@@ -134,7 +142,8 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"state_dir", c.daemon.state_dir},
         {"max_clients", c.daemon.max_clients},
         {"max_request_bytes", c.daemon.max_request_bytes},
-        {"client_queue_capacity", c.daemon.client_queue_capacity}}},
+        {"client_queue_capacity", c.daemon.client_queue_capacity},
+        {"idle_timeout_ms", c.daemon.idle_timeout_ms}}},
       {"sensor",
        {{"host", c.sensor.host},
         {"control_port", c.sensor.control_port},
@@ -155,6 +164,7 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"reconnect", reconnect_json(c.robot.reconnect)},
         {"workspace", {{"min", c.robot.workspace.min}, {"max", c.robot.workspace.max}}},
         {"max_speed_mm_s", c.robot.max_speed_mm_s},
+        {"min_speed_mm_s", c.robot.min_speed_mm_s},
         {"default_speed_mm_s", c.robot.default_speed_mm_s},
         {"allow_manual_motion", c.robot.allow_manual_motion},
         {"repeatability_mm", c.robot.repeatability_mm},
@@ -180,7 +190,8 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"method", c.calibration.method},
         {"tolerance_mm", c.calibration.tolerance_mm},
         {"tolerance_deg", c.calibration.tolerance_deg},
-        {"accept_beyond_tolerance", c.calibration.accept_beyond_tolerance}}},
+        {"accept_beyond_tolerance", c.calibration.accept_beyond_tolerance},
+        {"resume_after_robot_reconnect", c.calibration.resume_after_robot_reconnect}}},
   };
 }
 

@@ -51,6 +51,7 @@ std::string kind_name(ServerError e) {
     case ServerError::too_many_clients: return "too_many_clients";
     case ServerError::shutting_down: return "shutting_down";
     case ServerError::plan_error: return "plan_error";
+    case ServerError::stopped: return "stopped";
   }
   return "server_error";
 }

@@ -16,6 +16,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <array>
 #include <filesystem>
 #include <system_error>
 
@@ -27,12 +28,15 @@ using nlohmann::json;
 
 struct Session {
   Session(local::socket s, std::size_t capacity)
-      : socket(std::move(s)), outgoing(capacity), wake(socket.get_executor()) {}
+      : socket(std::move(s)), outgoing(capacity), wake(socket.get_executor()), idle(socket.get_executor()) {}
   local::socket socket;
   BoundedQueue<std::string> outgoing;
   asio::steady_timer wake;  // the writer sleeps on it while the queue is empty
+  asio::steady_timer idle;  // the idle watch sleeps on it until the client would be idle
   Caller caller;
   std::set<std::string> topics;
+  std::chrono::steady_clock::time_point last_request = std::chrono::steady_clock::now();
+  bool handling = false;      // a request of this client is being handled
   bool closing = false;       // no more reads; the writer flushes and closes
   bool reader_done = false;
   bool writer_done = false;
@@ -73,7 +77,10 @@ struct Server::Impl {
   static asio::awaitable<void> accept_loop(std::shared_ptr<Impl> self);
   static asio::awaitable<void> read_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> session);
   static asio::awaitable<void> write_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> session);
+  static asio::awaitable<void> idle_watch(std::shared_ptr<Impl> self, std::shared_ptr<Session> session);
   static asio::awaitable<void> refuse(std::shared_ptr<Impl> self, local::socket socket);
+  static asio::awaitable<void> serve_over_limit(std::shared_ptr<Impl> self, local::socket socket);
+  std::string too_many_clients_line(const json& id) const;
 
   asio::io_context& io;
   // Owned by the service, which stops the server before it goes: no coroutine touches it after
@@ -86,6 +93,7 @@ struct Server::Impl {
   bool stopped = false;
   std::uint64_t next_client_id = 1;
   std::map<std::uint64_t, std::shared_ptr<Session>> sessions;
+  int over_limit_reading = 0;  // clients over the limit whose first request is being read
   ServerStats stats;
 };
 
@@ -156,9 +164,14 @@ asio::awaitable<void> Server::Impl::accept_loop(std::shared_ptr<Impl> self) {
       continue;
     }
     if (static_cast<int>(self->sessions.size()) >= self->options.max_clients) {
-      ++self->stats.refused;
-      asio::co_spawn(self->io, refuse(self, std::move(socket)),
-                     logging::log_escaped_exception("a refusal to a client over the limit"));
+      if (self->over_limit_reading < self->options.max_over_limit_clients && !self->options.served_when_full.empty()) {
+        asio::co_spawn(self->io, serve_over_limit(self, std::move(socket)),
+                       logging::log_escaped_exception("a client over the limit"));
+      } else {
+        ++self->stats.refused;
+        asio::co_spawn(self->io, refuse(self, std::move(socket)),
+                       logging::log_escaped_exception("a refusal to a client over the limit"));
+      }
       continue;
     }
     ++self->stats.accepted;
@@ -169,22 +182,87 @@ asio::awaitable<void> Server::Impl::accept_loop(std::shared_ptr<Impl> self) {
     self->sessions.emplace(id, session);
     asio::co_spawn(self->io, read_loop(self, session), logging::log_escaped_exception("a client's reader"));
     asio::co_spawn(self->io, write_loop(self, session), logging::log_escaped_exception("a client's writer"));
+    asio::co_spawn(self->io, idle_watch(self, session), logging::log_escaped_exception("a client's idle watch"));
   }
+}
+
+std::string Server::Impl::too_many_clients_line(const json& id) const {
+  return to_line(make_error(id, server_error(ServerError::too_many_clients,
+                                             "too many clients (" + std::to_string(options.max_clients) +
+                                                 ", daemon.max_clients); this connection is closed")
+                                    .error())) +
+         "\n";
 }
 
 asio::awaitable<void> Server::Impl::refuse(std::shared_ptr<Impl> self, local::socket socket) {
   spdlog::warn("control socket: refusing a client, already {} connected (daemon.max_clients)", self->sessions.size());
-  const auto line =
-      to_line(make_error(nullptr, server_error(ServerError::too_many_clients,
-                                               "too many clients (" + std::to_string(self->options.max_clients) + ")")
-                                      .error())) +
-      "\n";
+  const auto line = self->too_many_clients_line(nullptr);
   Deadline deadline(socket.get_executor(), std::chrono::seconds(1), [&socket] {
     boost::system::error_code ignored;
     socket.close(ignored);
   });
   boost::system::error_code ec;
   co_await asio::async_write(socket, asio::buffer(line), asio::redirect_error(asio::use_awaitable, ec));
+  socket.close(ec);
+}
+
+// A client over the limit: its first request is read (bounded in time and size). A single request
+// for a method of served_when_full is served, so that a full server can still be told to stop;
+// anything else gets -32008 with the request's id. Then the sending side is shut and what the
+// client still sends is read until it closes: closing with unread bytes would reset the
+// connection and the client might never see the reply.
+asio::awaitable<void> Server::Impl::serve_over_limit(std::shared_ptr<Impl> self, local::socket socket) {
+  ++self->over_limit_reading;
+  const auto caller = peer_of(socket, self->next_client_id++);
+  boost::system::error_code ec;
+  std::string buffer;
+  std::size_t n = 0;
+  {
+    Deadline read_deadline(socket.get_executor(), self->options.over_limit_read_timeout, [&socket] {
+      boost::system::error_code ignored;
+      socket.close(ignored);
+    });
+    const std::size_t limit = self->options.max_line_bytes;
+    n = co_await asio::async_read_until(socket, asio::dynamic_buffer(buffer, limit + 1), '\n',
+                                        asio::redirect_error(asio::use_awaitable, ec));
+  }
+  --self->over_limit_reading;
+  if (self->stopped) co_return;
+  std::string line;
+  if (!ec) line = buffer.substr(0, n - 1);
+  else if (ec == asio::error::eof) line = buffer;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  std::string reply;
+  json id = nullptr;
+  const ParsedLine parsed = parse_line(line);
+  const Request* request = nullptr;
+  if (!parsed.batch && parsed.entries.size() == 1) request = std::get_if<Request>(&parsed.entries.front());
+  if (request) id = request->id;
+  if (request && self->options.served_when_full.contains(request->method)) {
+    ++self->stats.served_over_limit;
+    ++self->stats.requests;
+    spdlog::info("control socket: {} over the limit of {} clients: serving its {}", caller.describe(),
+                 self->options.max_clients, request->method);
+    auto served = co_await self->dispatcher.handle_line(line, caller);
+    if (self->stopped) co_return;
+    if (served) reply = std::move(*served) + "\n";
+  } else {
+    ++self->stats.refused;
+    spdlog::warn("control socket: refusing {}{}, already {} connected (daemon.max_clients)", caller.describe(),
+                 request ? " (" + request->method + ")" : std::string(), self->sessions.size());
+    if (!(request && request->notification)) reply = self->too_many_clients_line(id);
+  }
+  Deadline deadline(socket.get_executor(), std::chrono::seconds(1), [&socket] {
+    boost::system::error_code ignored;
+    socket.close(ignored);
+  });
+  if (!reply.empty()) co_await asio::async_write(socket, asio::buffer(reply), asio::redirect_error(asio::use_awaitable, ec));
+  socket.shutdown(local::socket::shutdown_send, ec);
+  // Until the client closes (or the deadline): a bounded buffer, reused.
+  std::array<char, 4096> sink{};
+  while (!ec && socket.is_open()) {
+    co_await socket.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
+  }
   socket.close(ec);
 }
 
@@ -200,6 +278,28 @@ void Server::Impl::close(Session& session) {
   session.socket.shutdown(local::socket::shutdown_both, ec);
   session.socket.close(ec);
   session.wake.cancel();
+  session.idle.cancel();
+}
+
+asio::awaitable<void> Server::Impl::idle_watch(std::shared_ptr<Impl> self, std::shared_ptr<Session> session) {
+  while (!session->closing && !self->stopped) {
+    const auto timeout = self->options.idle_timeout;
+    if (timeout.count() <= 0) co_return;
+    const auto now = std::chrono::steady_clock::now();
+    // A subscriber waits for notifications and a caller for its reply: neither is idle.
+    if (!session->topics.empty() || session->handling) session->last_request = now;
+    const auto due = session->last_request + timeout;
+    if (now >= due) {
+      ++self->stats.idle_closed;
+      spdlog::info("control socket: {} sent nothing for {} ms (daemon.idle_timeout_ms); closed",
+                   session->caller.describe(), timeout.count());
+      self->close(*session);
+      co_return;
+    }
+    session->idle.expires_at(due);
+    boost::system::error_code ec;
+    co_await session->idle.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+  }
 }
 
 asio::awaitable<void> Server::Impl::read_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> session) {
@@ -211,6 +311,7 @@ asio::awaitable<void> Server::Impl::read_loop(std::shared_ptr<Impl> self, std::s
     const std::size_t n = co_await asio::async_read_until(session->socket, asio::dynamic_buffer(buffer, limit + 1),
                                                           '\n', asio::redirect_error(asio::use_awaitable, ec));
     if (self->stopped) co_return;
+    session->last_request = std::chrono::steady_clock::now();
     if (ec == asio::error::not_found) {
       spdlog::warn("control socket: {} sent a line longer than {} bytes; closing it", session->caller.describe(), limit);
       self->push(*session, to_line(make_error(nullptr, Error{kInvalidRequest,
@@ -238,7 +339,10 @@ asio::awaitable<void> Server::Impl::read_loop(std::shared_ptr<Impl> self, std::s
       continue;  // blank lines (a person pressing enter in socat) are ignored
     }
     ++self->stats.requests;
+    session->handling = true;
     auto reply = co_await self->dispatcher.handle_line(line, session->caller);
+    session->handling = false;
+    session->last_request = std::chrono::steady_clock::now();
     if (self->stopped) co_return;
     if (reply) self->push(*session, std::move(*reply) + "\n");
     if (ec) break;

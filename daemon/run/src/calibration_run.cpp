@@ -29,6 +29,10 @@ using namespace std::chrono_literals;
 namespace {
 
 struct Cancelled {};
+// Not an Error: a pose's retries must not catch it.
+struct RobotLinkLost {
+  std::string reason;
+};
 
 double seconds(std::chrono::steady_clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
@@ -82,6 +86,7 @@ CalibrationRun::CalibrationRun(asio::any_io_executor executor, RunSetup setup, d
   record_.plan_source = setup_.plan.source;
   record_.planned_poses = setup_.plan.poses.size();
   dataset_.sphere_radius_mm = setup_.config.calibration.sphere_radius_mm;
+  robot_links_lost_at_start_ = robot_.links_lost();
 }
 
 void CalibrationRun::log(const std::string& level, const std::string& message) {
@@ -125,6 +130,20 @@ void CalibrationRun::check_cancelled() const {
   if (cancelled_) throw Cancelled{};
 }
 
+void CalibrationRun::check_robot_link(const std::string& what_failed) const {
+  if (setup_.config.calibration.resume_after_robot_reconnect) return;
+  const auto status = robot_.status();
+  const bool lost_now = !status.usable();
+  if (!lost_now && robot_.links_lost() == robot_links_lost_at_start_) return;
+  std::string how = lost_now ? fmt::format("the robot is {}{}", devices::to_string(status.state),
+                                           status.reason.empty() ? "" : ": " + status.reason)
+                             : std::string("the robot's connection was lost and made again");
+  if (!what_failed.empty()) how += "; " + what_failed;
+  throw RobotLinkLost{fmt::format("the robot link was lost during the run ({}); the run does not resume motion after a "
+                                  "reconnect (calibration.resume_after_robot_reconnect is false)",
+                                  how)};
+}
+
 void CalibrationRun::cancel(const std::string& reason) {
   if (finished_ || cancelled_) return;
   cancelled_ = true;
@@ -155,7 +174,8 @@ asio::awaitable<void> CalibrationRun::sleep(std::chrono::milliseconds duration) 
 
 asio::awaitable<void> CalibrationRun::wait_devices() {
   // The drivers reconnect on their own (with backoff); a pose waits for them up to reconnect_wait,
-  // woken by their state changes (and by cancel()).
+  // woken by their state changes (and by cancel()). The robot only when the run may resume.
+  check_robot_link("");
   if (robot_.status().usable() && sensor_.status().usable()) co_return;
   report("waiting for devices", !robot_.status().usable() ? "robot " + std::string(devices::to_string(robot_.status().state))
                                                            : "sensor " + std::string(devices::to_string(sensor_.status().state)));
@@ -259,6 +279,7 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
       last_error = e.what();
     }
     check_cancelled();
+    check_robot_link(last_error);
     // A transient fault: the drivers reconnect on their own; retry this pose once they are back.
     if (attempt < setup_.attempts_per_pose) {
       warn("pose " + std::to_string(pose.index) + ": attempt " + std::to_string(attempt) + " failed (" + last_error +
@@ -454,6 +475,9 @@ asio::awaitable<void> CalibrationRun::run() {
     co_await execute();
   } catch (const Cancelled&) {
     finish(RunState::cancelled, cancel_reason_);
+  } catch (const RobotLinkLost& e) {
+    if (cancelled_) finish(RunState::cancelled, cancel_reason_);
+    else finish(RunState::failed, e.reason);
   } catch (const std::exception& e) {
     if (cancelled_) finish(RunState::cancelled, cancel_reason_);
     else finish(RunState::failed, e.what());

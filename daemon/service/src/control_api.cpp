@@ -8,6 +8,7 @@
 #include "handeye/run/pose_plan.h"
 #include "service_core.h"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -161,23 +162,41 @@ asio::awaitable<json> robot_move(ServiceCore& core, const json& p, const rpc::Ca
                               {{"field", field}, {"min", robot.workspace.min[i]}, {"max", robot.workspace.max[i]}});
     }
   }
-  if (!(speed > 0.0) || speed > robot.max_speed_mm_s) {
+  // Written so that NaN fails too; a denormal or zero speed is not a move anyone means.
+  if (!(speed >= robot.min_speed_mm_s && speed <= robot.max_speed_mm_s)) {
     throw rpc::server_error(ServerError::outside_limits,
-                            "params.speed_mm_s: " + std::to_string(speed) + " mm/s is outside (0, " +
-                                std::to_string(robot.max_speed_mm_s) + "] (robot.max_speed_mm_s)",
-                            {{"field", "params.speed_mm_s"}, {"max", robot.max_speed_mm_s}});
+                            fmt::format("params.speed_mm_s: {} mm/s is outside [{}, {}] (robot.min_speed_mm_s, "
+                                        "robot.max_speed_mm_s)",
+                                        speed, robot.min_speed_mm_s, robot.max_speed_mm_s),
+                            {{"field", "params.speed_mm_s"}, {"min", robot.min_speed_mm_s}, {"max", robot.max_speed_mm_s}});
   }
   s->require_devices(false, true);
   auto lease = s->acquire(devices::Use::manual_move, "a manual move by " + caller.describe(), "robot.move");
   spdlog::info("robot.move by {}: to [{:.3f}, {:.3f}, {:.3f}] mm at {} mm/s ({})", caller.describe(),
                target.position_mm[0], target.position_mm[1], target.position_mm[2], speed, kind);
-  co_return co_await device_call("robot", [&]() -> asio::awaitable<json> {
-    const auto reached =
-        co_await lease.robot().move(target, kind == "joint" ? abb::MoveKind::joint : abb::MoveKind::linear, speed);
-    co_return json{{"reached", devices::to_json(reached)},
-                   {"error_mm", abb::distance_mm(reached, target)},
-                   {"error_deg", abb::rotation_angle_deg(reached.quaternion, target.quaternion)}};
-  });
+  s->manual_move_stopped_by.reset();
+  try {
+    co_return co_await device_call("robot", [&]() -> asio::awaitable<json> {
+      const auto reached =
+          co_await lease.robot().move(target, kind == "joint" ? abb::MoveKind::joint : abb::MoveKind::linear, speed);
+      co_return json{{"reached", devices::to_json(reached)},
+                     {"error_mm", abb::distance_mm(reached, target)},
+                     {"error_deg", abb::rotation_angle_deg(reached.quaternion, target.quaternion)}};
+    });
+  } catch (const rpc::RpcException& e) {
+    // The controller only says "motion error: stopped"; the caller is told who stopped it.
+    if (!s->manual_move_stopped_by) throw;
+    json extra = {{"device", "robot"}, {"stopped_by", *s->manual_move_stopped_by}, {"robot_said", e.what()}};
+    if (const auto robot_pose = lease.robot().last_pose()) extra["last_pose"] = devices::to_json(*robot_pose);
+    throw rpc::server_error(ServerError::stopped, "robot.move stopped before it reached its target: " +
+                                                      *s->manual_move_stopped_by, extra);
+  }
+}
+
+asio::awaitable<json> robot_stop(ServiceCore& core, const json& p, const rpc::Caller& caller) {
+  JsonObjectReader(rpc::object_params(p), "params").finish();
+  auto stopped = core.stop_motion("robot.stop by " + caller.describe());
+  co_return co_await std::move(stopped);
 }
 
 json calibration_plan(const ServiceCore& s, const json& p) {
@@ -361,6 +380,10 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   d.add("robot.move", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
     auto s = core_of(weak);
     co_return co_await robot_move(*s, p, c);
+  });
+  d.add("robot.stop", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return co_await robot_stop(*s, p, c);
   });
   d.add("calibration.plan", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);

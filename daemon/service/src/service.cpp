@@ -29,6 +29,9 @@ rpc::ServerOptions server_options(const Config& config) {
   o.max_line_bytes = config.daemon.max_request_bytes;
   o.queue_capacity = config.daemon.client_queue_capacity;
   o.max_clients = config.daemon.max_clients;
+  o.idle_timeout = std::chrono::milliseconds(config.daemon.idle_timeout_ms);
+  // A full server must still let an operator stop the robot and see what is going on.
+  o.served_when_full = {"calibration.cancel", "robot.stop", "status"};
   return o;
 }
 
@@ -135,15 +138,19 @@ void ServiceCore::request_stop(const std::string& reason) {
   spdlog::info("stopping: {}", reason);
   notifier.stopping("stopping: " + reason);
   auto finish = [](std::shared_ptr<ServiceCore> core) -> asio::awaitable<void> {
-    // The run stops the robot and writes its files; it is given a bounded time, and its end
-    // (on_finished) wakes this wait.
-    if (auto run = core->run; run && !run->finished()) {
-      WakeSignal ended(core->io.get_executor());
+    // STOP whatever moves the robot (a run is cancelled, a manual move stopped). The run then
+    // writes its files; it is given a bounded time, and its end (on_finished) wakes this wait.
+    auto run = core->running_run() ? core->run : nullptr;
+    WakeSignal ended(core->io.get_executor());
+    if (run) {
       run->on_finished([&ended, weak = std::weak_ptr<ServiceCore>(core)](const RunRecord& record) {
         if (auto c = weak.lock()) c->server->notify("run.finished", to_json(record));
         ended.notify_all();
       });
-      run->cancel(core->stop_reason);
+    }
+    auto stopped = core->stop_motion(core->stop_reason);
+    co_await std::move(stopped);
+    if (run) {
       const auto until = std::chrono::steady_clock::now() + 20s;
       while (!run->finished() && std::chrono::steady_clock::now() < until) {
         co_await ended.wait_for(until - std::chrono::steady_clock::now());

@@ -37,6 +37,10 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   // The guard: refused while stopping, or while the devices are held (a run, a move, a capture).
   devices::DeviceOwner::Lease acquire(devices::Use use, const std::string& holder, const std::string& what);
   void require_devices(bool sensor, bool robot) const;
+  // robot.stop, and the first step of a stop request: cancels a run (calibration or verify) and
+  // marks a manual move as stopped, both for `reason`, and sends STOP whatever is moving
+  // (stop_motion.cpp). The result says what was stopped and whether STOP reached the controller.
+  boost::asio::awaitable<nlohmann::json> stop_motion(std::string reason);
 
   boost::asio::io_context& io;
   Config config;
@@ -48,6 +52,8 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   systemd::Notifier notifier;
   devices::DeviceOwner devices;
   std::shared_ptr<CalibrationRun> run;
+  // Why the manual move in flight was stopped (robot.stop, SIGTERM); reset when a move starts.
+  std::optional<std::string> manual_move_stopped_by;
   bool stopping = false;
   bool stopped = false;
   bool shut = false;

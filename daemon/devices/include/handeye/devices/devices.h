@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -65,6 +66,9 @@ class Robot {
   virtual boost::asio::awaitable<abb::FlangePose> move(const abb::FlangePose& target, abb::MoveKind kind,
                                                        double speed_mm_s) = 0;
   virtual boost::asio::awaitable<void> stop() = 0;
+  // Connections lost since the robot was made: a run compares it to tell a link that came back
+  // from one that never went.
+  virtual std::uint64_t links_lost() const = 0;
   virtual void on_state_change(StateCallback callback) = 0;
 };
 

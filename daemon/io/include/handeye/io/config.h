@@ -50,6 +50,9 @@ struct RobotConfig {
   ReconnectConfig reconnect;
   WorkspaceConfig workspace;
   double max_speed_mm_s = 250.0;
+  // The slowest speed a move may ask for: anything slower (0, a denormal, a negative) is not a
+  // physical request and is refused before anything is sent.
+  double min_speed_mm_s = 1.0;
   double default_speed_mm_s = 50.0;
   bool allow_manual_motion = false;
   // Repeatability of the reported flange pose, passed to the solver (1-sigma).
@@ -81,6 +84,9 @@ struct CalibrationConfig {
   double tolerance_mm = 0.1;
   double tolerance_deg = 0.1;
   bool accept_beyond_tolerance = false;
+  // Whether a run goes on moving the robot after its link was lost and came back. Off: a lost
+  // robot link fails the run, naming the reason (a production cell wants a person to look first).
+  bool resume_after_robot_reconnect = false;
 };
 
 struct DaemonConfig {
@@ -89,6 +95,8 @@ struct DaemonConfig {
   int max_clients = 64;
   std::size_t max_request_bytes = 1 << 20;
   std::size_t client_queue_capacity = 256;  // outgoing messages per client before drops
+  // A client that sends nothing for this long (and is not subscribed) is closed; 0: never.
+  int idle_timeout_ms = 300000;
 };
 
 struct Config {

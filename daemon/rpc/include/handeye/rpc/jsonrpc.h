@@ -33,6 +33,7 @@ enum class ServerError : int {
   too_many_clients = -32008,   // kind "too_many_clients": sent before closing a connection over the limit
   shutting_down = -32009,      // kind "shutting_down"
   plan_error = -32010,         // kind "plan_error": the pose plan cannot be made or leaves the workspace
+  stopped = -32011,            // kind "stopped": robot.stop (or the daemon's stop) ended the motion
 };
 std::string kind_name(ServerError e);
 

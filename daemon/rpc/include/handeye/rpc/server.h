@@ -4,6 +4,10 @@
 // a bounded outgoing queue; notifications are pushed onto every subscriber's queue without ever
 // waiting, so a slow or stuck client delays nobody: its queue drops the oldest lines (counted)
 // and a write that does not finish within write_timeout closes that client.
+// A client that sends nothing for idle_timeout, is not subscribed and has no request in flight
+// is closed, so idle connections cannot hold every slot. A client over max_clients still has its
+// first request read: a method of served_when_full (the ones that stop things, and status) is
+// served, anything else gets the -32008 error reply; then the connection is closed.
 #include "handeye/rpc/dispatch.h"
 
 #include <boost/asio/io_context.hpp>
@@ -25,12 +29,23 @@ struct ServerOptions {
   std::size_t queue_capacity = 256;      // outgoing lines per client
   int max_clients = 64;
   std::chrono::milliseconds write_timeout{10000};
+  // Closes a client that sent nothing for this long (not while subscribed or while its request
+  // runs); zero: never.
+  std::chrono::milliseconds idle_timeout{0};
+  // Methods still served, one request per connection, to a client over max_clients.
+  std::set<std::string> served_when_full;
+  // How long a client over the limit has to send its first request, and how many such clients
+  // are read at once (beyond that they get the -32008 reply without being read).
+  std::chrono::milliseconds over_limit_read_timeout{2000};
+  int max_over_limit_clients = 16;
 };
 
 struct ServerStats {
   std::size_t clients = 0;
   std::uint64_t accepted = 0;
-  std::uint64_t refused = 0;         // over max_clients
+  std::uint64_t refused = 0;         // over max_clients, sent -32008
+  std::uint64_t served_over_limit = 0;  // over max_clients, request of served_when_full served
+  std::uint64_t idle_closed = 0;     // closed after idle_timeout
   std::uint64_t requests = 0;        // lines handled
   std::uint64_t dropped_lines = 0;   // outgoing lines dropped by full client queues
   std::uint64_t write_timeouts = 0;  // clients closed because they did not read

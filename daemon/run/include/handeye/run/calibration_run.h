@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -92,6 +93,9 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   void finish(RunState state, const std::string& reason);
   boost::asio::awaitable<void> close_out();
   void check_cancelled() const;
+  // Unless the configuration lets a run resume motion after a reconnect, a robot link that was
+  // lost since the run started ends it (failed, naming `what_failed` when there is one).
+  void check_robot_link(const std::string& what_failed) const;
 
   boost::asio::any_io_executor executor_;
   RunSetup setup_;
@@ -104,6 +108,7 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   std::vector<std::size_t> recorded_plan_index_;
   std::size_t current_ = 0;  // index into plan.poses of the pose in flight
   bool replanned_ = false;
+  std::uint64_t robot_links_lost_at_start_ = 0;
   bool cancelled_ = false;
   std::string cancel_reason_;
   bool decided_ = false;   // finish() has set the outcome
