@@ -10,3 +10,5 @@ handeye_add_test(daemon_service_run_test SOURCES service_run_test.cpp LIBS hande
 handeye_add_test(daemon_handeyed_systemd_test SOURCES handeyed_systemd_test.cpp LIBS handeye::service)
 add_dependencies(daemon_handeyed_systemd_test handeyed)
 handeye_add_test(daemon_rpc_server_limits_test SOURCES rpc_server_limits_test.cpp LIBS handeye::rpc)
+handeye_add_test(daemon_service_stop_test SOURCES service_stop_test.cpp LIBS handeye::service handeye::sim_cell)
+add_dependencies(daemon_service_stop_test handeyed)

@@ -1,0 +1,313 @@
+// Every motion can be stopped, against the simulated cell: robot.stop ends a manual move (which
+// fails saying who stopped it) and cancels a run; SIGTERM to the handeyed binary sends STOP during
+// a manual move; non-physical speeds are refused before anything is sent; a robot link lost mid-run
+// fails the run unless calibration.resume_after_robot_reconnect lets it go on.
+
+#include "handeye/rpc/client.h"
+#include "handeye/service/service.h"
+#include "handeye/sim/cell.h"
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/post.hpp>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <spdlog/spdlog.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <thread>
+
+namespace handeye {
+namespace {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+using testing::HasSubstr;
+
+// A move far enough to last seconds on a cell at speedup 2.
+const char* kSlowMove =
+    R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,150,430],"quaternion":[0,0,1,0],"speed_mm_s":20}})";
+
+class ServiceStop : public ::testing::Test {
+ protected:
+  template <class F>
+  auto on_loop(F f) {
+    std::promise<decltype(f())> p;
+    boost::asio::post(io, [&] {
+      try {
+        p.set_value(f());
+      } catch (...) {
+        p.set_exception(std::current_exception());
+      }
+    });
+    return p.get_future().get();
+  }
+  void SetUp() override {
+    spdlog::set_level(spdlog::level::warn);
+    dir = fs::temp_directory_path() / ("handeye_stop_" + std::to_string(::getpid()) + "_" +
+                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    config = load_config_file(fs::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
+    config.daemon.socket_path = (dir / "h.sock").string();
+    config.daemon.state_dir = (dir / "state").string();
+    config.calibration.settle_ms = 20;
+    config.calibration.pose_count = 10;
+    config.calibration.coarse_pose_count = 6;
+    config.calibration.min_good_poses = 6;
+    config.sensor.reconnect = {100, 500};
+    config.robot.reconnect = {100, 500};
+    config.robot.allow_manual_motion = true;
+  }
+  void start_cell(double speedup) {
+    on_loop([&] {
+      sim::CellOptions options;
+      options.speedup = speedup;
+      options.seed = 7;
+#if defined(__SANITIZE_ADDRESS__)
+      options.scene.profile_rate_hz = 25.0;  // rendering is ~50x slower under ASan
+#endif
+      cell = std::make_unique<sim::SimulatedCell>(io.get_executor(), options);
+      config.robot.port = cell->robot_port();
+      config.sensor.control_port = cell->sensor_control_port();
+      config.sensor.data_port = cell->sensor_data_port();
+      config.sensor.health_port = cell->sensor_health_port();
+      return 0;
+    });
+  }
+  void start(double speedup = 25.0) {
+    start_cell(speedup);
+    on_loop([&] {
+      ServiceOptions so;
+      so.use_activated_socket = false;
+      so.reconnect_wait = 10s;
+      service = std::make_unique<Service>(io, config, so);
+      service->start();
+      return 0;
+    });
+    wait_ready();
+  }
+  void wait_ready() {
+    for (int i = 0; i < 200; ++i) {
+      try {
+        rpc::Client c(config.daemon.socket_path);
+        const auto s = c.call("status");
+        if (s["sensor"]["state"] == "ready" && s["robot"]["state"] == "ready") return;
+      } catch (const rpc::NoDaemonError&) {
+        // the daemon process is still starting
+      }
+      std::this_thread::sleep_for(50ms);
+    }
+    FAIL() << "devices did not become ready";
+  }
+  // Waits (bounded) until the mock robot is in the middle of a move.
+  bool wait_moving() {
+    for (int i = 0; i < 1000; ++i) {
+      if (on_loop([&] { return cell->robot().moving(); })) return true;
+      std::this_thread::sleep_for(10ms);
+    }
+    return false;
+  }
+  void TearDown() override {
+    on_loop([&] {
+      service.reset();
+      cell.reset();
+      return 0;
+    });
+    work.reset();
+    io.stop();
+    thread.join();
+    fs::remove_all(dir);
+  }
+  json wait_finished(rpc::Client& c, const std::function<void(const json&)>& each = {}) {
+    const auto until = std::chrono::steady_clock::now() + 120s;
+    while (std::chrono::steady_clock::now() < until) {
+      auto m = c.next_message(1s);
+      if (!m || !m->contains("method")) continue;
+      if ((*m)["method"] == "run.finished") return (*m)["params"];
+      if ((*m)["method"] == "run.progress" && each) each((*m)["params"]);
+    }
+    ADD_FAILURE() << "no run.finished";
+    return {};
+  }
+  static json reply_of(rpc::Client& c) {
+    for (;;) {
+      auto m = c.next_message(60s);
+      if (!m) return {};
+      if (m->contains("id")) return *m;
+    }
+  }
+
+  boost::asio::io_context io;
+  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work{io.get_executor()};
+  std::thread thread{[this] { io.run(); }};
+  fs::path dir;
+  Config config;
+  std::unique_ptr<sim::SimulatedCell> cell;
+  std::unique_ptr<Service> service;
+};
+
+TEST_F(ServiceStop, RobotStopEndsAManualMoveWhichFailsSayingWhoStoppedIt) {
+  start(2.0);
+  rpc::Client mover(config.daemon.socket_path, 60s);
+  mover.send_line(kSlowMove);
+  ASSERT_TRUE(wait_moving());
+  const auto t0 = std::chrono::steady_clock::now();
+  rpc::Client c(config.daemon.socket_path);
+  const json stopped = c.call("robot.stop");
+  EXPECT_EQ(stopped["manual_move"], true);
+  EXPECT_TRUE(stopped["run"].is_null());
+  EXPECT_EQ(stopped["stop_sent"], true);
+  const json reply = reply_of(mover);
+  const auto latency = std::chrono::steady_clock::now() - t0;
+  ASSERT_TRUE(reply.contains("error")) << reply.dump();
+  EXPECT_EQ(reply["error"]["code"], -32011);
+  EXPECT_EQ(reply["error"]["data"]["kind"], "stopped");
+  EXPECT_THAT(reply["error"]["message"].get<std::string>(), HasSubstr("robot.move stopped before it reached its target: robot.stop by client"));
+  EXPECT_FALSE(on_loop([&] { return cell->robot().moving(); }));
+  EXPECT_EQ(on_loop([&] { return cell->robot().stop_reason(); }), "STOP");
+  std::printf("[ figures  ] robot.stop to the manual move's error reply: %.0f ms\n",
+              std::chrono::duration<double, std::milli>(latency).count());
+  // Nothing moving: STOP still goes out and nothing is reported stopped.
+  const json idle = c.call("robot.stop");
+  EXPECT_EQ(idle["manual_move"], false);
+  EXPECT_TRUE(idle["run"].is_null());
+  EXPECT_EQ(idle["stop_sent"], true);
+}
+
+TEST_F(ServiceStop, RobotStopCancelsTheRunGoing) {
+  start(2.0);
+  rpc::Client c(config.daemon.socket_path);
+  c.call("subscribe", {{"topics", {"run.finished"}}});
+  const std::string id = c.call("calibration.start")["run"];
+  ASSERT_TRUE(wait_moving());
+  rpc::Client stopper(config.daemon.socket_path);
+  const json stopped = stopper.call("robot.stop");
+  EXPECT_EQ(stopped["run"], id);
+  EXPECT_EQ(stopped["stop_sent"], true);
+  const json finished = wait_finished(c);
+  EXPECT_EQ(finished["state"], "cancelled");
+  EXPECT_THAT(finished["reason"].get<std::string>(), HasSubstr("robot.stop by client"));
+  EXPECT_FALSE(on_loop([&] { return cell->robot().moving(); }));
+  EXPECT_EQ(on_loop([&] { return cell->robot().stop_reason(); }), "STOP");
+}
+
+TEST_F(ServiceStop, NonPhysicalSpeedsAreRefusedBeforeAnythingIsSent) {
+  start();
+  rpc::Client c(config.daemon.socket_path);
+  const auto started = on_loop([&] { return cell->robot().moves_started(); });
+  // 5e-324 is the smallest denormal: it once passed a `> 0` check and went out as MOVE L 0.
+  for (const std::string speed : {"5e-324", "0", "-1", "0.5", "1e-300"}) {
+    c.send_line(R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,0,430],"quaternion":[0,0,1,0],"speed_mm_s":)" +
+                speed + "}}");
+    const json reply = reply_of(c);
+    ASSERT_TRUE(reply.contains("error")) << speed << ": " << reply.dump();
+    EXPECT_EQ(reply["error"]["code"], -32003) << speed;
+    EXPECT_EQ(reply["error"]["data"]["field"], "params.speed_mm_s");
+    EXPECT_EQ(reply["error"]["data"]["min"], 1.0);
+    EXPECT_THAT(reply["error"]["message"].get<std::string>(), HasSubstr("robot.min_speed_mm_s"));
+  }
+  EXPECT_EQ(on_loop([&] { return cell->robot().moves_started(); }), started) << "nothing may reach the robot";
+}
+
+TEST_F(ServiceStop, ARobotLinkLostMidRunFailsTheRunNamingTheReason) {
+  start(4.0);
+  rpc::Client c(config.daemon.socket_path);
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
+  const std::string id = c.call("calibration.start")["run"];
+  bool dropped = false;
+  std::chrono::steady_clock::time_point t_drop{};
+  const json finished = wait_finished(c, [&](const json& p) {
+    if (dropped || p["stage"] != "moving" || p["recorded"] != 2) return;
+    dropped = true;
+    // The controller drops the link halfway through this move, once; it then takes the
+    // reconnect as before, so a run that resumed by itself would go on and succeed.
+    const auto stops = on_loop([&] {
+      mock::MockAbbFaults faults;
+      faults.drop_mid_move = true;
+      cell->robot().set_faults(faults);
+      return cell->robot().stops();
+    });
+    for (int i = 0; i < 1000 && on_loop([&] { return cell->robot().stops(); }) == stops; ++i) {
+      std::this_thread::sleep_for(5ms);
+    }
+    t_drop = std::chrono::steady_clock::now();
+    on_loop([&] {
+      cell->robot().set_faults({});
+      return 0;
+    });
+  });
+  const auto detection = std::chrono::steady_clock::now() - t_drop;
+  ASSERT_TRUE(dropped);
+  EXPECT_EQ(finished["id"], id);
+  EXPECT_EQ(finished["state"], "failed");
+  EXPECT_THAT(finished["reason"].get<std::string>(), HasSubstr("the robot link was lost during the run"));
+  EXPECT_THAT(finished["reason"].get<std::string>(), HasSubstr("calibration.resume_after_robot_reconnect is false"));
+  EXPECT_EQ(finished["recorded_poses"], 2);
+  std::printf("[ figures  ] link dropped mid-move to run.finished (failed): %.0f ms\n",
+              std::chrono::duration<double, std::milli>(detection).count());
+}
+
+TEST_F(ServiceStop, WithResumeOnTheRunGoesOnAfterTheRobotLinkComesBack) {
+  config.calibration.resume_after_robot_reconnect = true;
+  start(4.0);
+  rpc::Client c(config.daemon.socket_path);
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
+  c.call("calibration.start");
+  bool dropped = false;
+  const json finished = wait_finished(c, [&](const json& p) {
+    if (dropped || p["stage"] != "moving" || p["recorded"] != 2) return;
+    dropped = true;
+    const auto stops = on_loop([&] {
+      mock::MockAbbFaults faults;
+      faults.drop_mid_move = true;
+      cell->robot().set_faults(faults);
+      return cell->robot().stops();
+    });
+    for (int i = 0; i < 1000 && on_loop([&] { return cell->robot().stops(); }) == stops; ++i) {
+      std::this_thread::sleep_for(5ms);
+    }
+    on_loop([&] {
+      cell->robot().set_faults({});
+      return 0;
+    });
+  });
+  ASSERT_TRUE(dropped);
+  EXPECT_EQ(finished["state"], "succeeded") << finished.dump();
+  EXPECT_GE(on_loop([&] { return cell->robot().sessions(); }), 2u) << "the link was made again";
+}
+
+// The binary: SIGTERM during a manual move sends STOP (the controller is told, not just left
+// when its client goes), then handeyed exits 0.
+TEST_F(ServiceStop, SigtermToHandeyedDuringAManualMoveSendsStop) {
+  start_cell(2.0);
+  const fs::path config_file = dir / "handeyed.json";
+  std::ofstream(config_file) << to_json(config, true).dump(2);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string binary = std::string(HANDEYE_BINARY_DIR) + "/bin/handeyed";
+    ::execl(binary.c_str(), binary.c_str(), "--config", config_file.c_str(), "--log-level", "warn", nullptr);
+    ::_exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  wait_ready();
+  rpc::Client mover(config.daemon.socket_path, 60s);
+  mover.send_line(kSlowMove);
+  const bool moving = wait_moving();
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);  // handeyed bounds its own stop
+  ASSERT_TRUE(moving);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_FALSE(on_loop([&] { return cell->robot().moving(); }));
+  EXPECT_EQ(on_loop([&] { return cell->robot().stop_reason(); }), "STOP");
+}
+
+}  // namespace
+}  // namespace handeye
