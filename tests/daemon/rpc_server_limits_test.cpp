@@ -28,8 +28,9 @@ namespace fs = std::filesystem;
 class ServerLimits : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir = fs::temp_directory_path() / ("handeye_rpc_limits_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    // Short: a Unix socket path has at most 107 bytes.
+    dir = fs::temp_directory_path() / ("handeye_limits_" + std::to_string(::getpid()) + "_" +
+                                       std::to_string(::testing::UnitTest::GetInstance()->current_test_info()->line()));
     fs::remove_all(dir);
     fs::create_directories(dir);
     path = (dir / "s.sock").string();

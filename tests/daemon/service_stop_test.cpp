@@ -50,8 +50,9 @@ class ServiceStop : public ::testing::Test {
   }
   void SetUp() override {
     spdlog::set_level(spdlog::level::warn);
+    // Short: a Unix socket path has at most 107 bytes.
     dir = fs::temp_directory_path() / ("handeye_stop_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+                                       std::to_string(::testing::UnitTest::GetInstance()->current_test_info()->line()));
     fs::remove_all(dir);
     fs::create_directories(dir);
     config = load_config_file(fs::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
