@@ -11,11 +11,17 @@ function(handeye_add_test name)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   handeye_warnings(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS "${HANDEYE_TEST_LABELS}")
+  if("tsan" IN_LIST HANDEYE_TEST_LABELS)
+    set_property(GLOBAL APPEND PROPERTY HANDEYE_TSAN_TESTS ${name})
+  endif()
 endfunction()
 
 foreach(part calib gocator abb daemon sim)
   add_subdirectory(${part})
 endforeach()
+# The TSan stage builds only what it runs: a ThreadSanitizer build of everything would double its time.
+get_property(tsan_tests GLOBAL PROPERTY HANDEYE_TSAN_TESTS)
+add_custom_target(handeye_tsan_tests DEPENDS ${tsan_tests})
 # Google Benchmark is optional: without it the benchmarks are skipped with a message, not an error.
 if(HANDEYE_BUILD_BENCHMARKS)
   find_package(benchmark QUIET)

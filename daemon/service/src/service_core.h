@@ -42,6 +42,10 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   boost::asio::awaitable<void> wait_connecting_devices(bool sensor, bool robot);
   // Refuses a run (run_failed) when the state dir cannot be written; `what` names the request.
   void require_writable_state(const std::string& what) const;
+  // robot.stop, and the first step of a stop request: cancels a run (calibration or verify) and
+  // marks a manual move as stopped, both for `reason`, and sends STOP whatever is moving
+  // (stop_motion.cpp). The result says what was stopped and whether STOP reached the controller.
+  boost::asio::awaitable<nlohmann::json> stop_motion(std::string reason);
 
   boost::asio::io_context& io;
   Config config;
@@ -53,6 +57,8 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   systemd::Notifier notifier;
   devices::DeviceOwner devices;
   std::shared_ptr<CalibrationRun> run;
+  // Why the manual move in flight was stopped (robot.stop, SIGTERM); reset when a move starts.
+  std::optional<std::string> manual_move_stopped_by;
   bool stopping = false;
   bool stopped = false;
   bool shut = false;
