@@ -3,10 +3,11 @@
 #   io       JSON files, the configuration, dataset and result JSON, atomic writes, logging
 #   rpc      JSON-RPC 2.0: parsing, dispatch, the Unix socket server and client
 #   devices  the sensor and robot adapters over the drivers, and the one owner of both
+#   check    the commissioning checks of the sensor and the robot
 #   run      a calibration or verify run, the pose plan, the run store
 #   service  handeyed's wiring: the control API, systemd, reload and stop
 # then the two binaries: handeyed (the service) and handeye (the client and offline tools).
-foreach(layer io rpc devices run service)
+foreach(layer io rpc devices check run service)
   add_subdirectory(${layer})
 endforeach()
 
@@ -16,8 +17,9 @@ add_executable(handeye
   cli/profile_command.cpp
   cli/robot_command.cpp
   cli/sim_command.cpp
-  cli/solve_command.cpp)
-target_link_libraries(handeye PRIVATE handeye::io handeye::rpc handeye::gocator handeye::abb handeye::sim_cell
+  cli/solve_command.cpp
+  cli/check_command.cpp)
+target_link_libraries(handeye PRIVATE handeye::io handeye::rpc handeye::check handeye::run handeye::gocator handeye::abb handeye::sim_cell
                                       CLI11::CLI11)
 handeye_warnings(handeye)
 

@@ -47,6 +47,8 @@ void add_profile_command(CLI::App& root, Runner& selected);
 void add_robot_command(CLI::App& root, Runner& selected);
 void add_daemon_commands(CLI::App& root, Runner& selected);  // status, calibrate, cancel, ...
 void add_sim_command(CLI::App& root, Runner& selected);
+// `sensor check` and `robot check`; after add_robot_command (it adds to `robot`).
+void add_check_commands(CLI::App& root, Runner& selected);
 
 // Parses the command line (usage errors: exit 2), calls after_parse (logging set-up), then runs
 // the chosen subcommand; an exception it lets through is a failure (exit 1) with its message.

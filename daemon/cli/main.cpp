@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   handeye::cli::add_solve_command(app, selected);
   handeye::cli::add_profile_command(app, selected);
   handeye::cli::add_robot_command(app, selected);
+  handeye::cli::add_check_commands(app, selected);
   handeye::cli::add_daemon_commands(app, selected);
   handeye::cli::add_sim_command(app, selected);
 

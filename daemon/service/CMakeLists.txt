@@ -2,8 +2,9 @@
 add_library(handeye_service STATIC
   src/service.cpp
   src/control_api.cpp
+  src/check_api.cpp
   src/systemd_notify.cpp)
 target_include_directories(handeye_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_service PUBLIC handeye::run handeye::rpc PRIVATE PkgConfig::SYSTEMD)
+target_link_libraries(handeye_service PUBLIC handeye::run handeye::check handeye::rpc PRIVATE PkgConfig::SYSTEMD)
 handeye_warnings(handeye_service)
 add_library(handeye::service ALIAS handeye_service)

@@ -9,3 +9,5 @@ handeye_add_test(daemon_rpc_server_test SOURCES rpc_server_test.cpp LIBS handeye
 handeye_add_test(daemon_service_run_test SOURCES service_run_test.cpp LIBS handeye::service handeye::sim_cell)
 handeye_add_test(daemon_handeyed_systemd_test SOURCES handeyed_systemd_test.cpp LIBS handeye::service)
 add_dependencies(daemon_handeyed_systemd_test handeyed)
+handeye_add_test(daemon_commissioning_check_test SOURCES commissioning_check_test.cpp
+                 LIBS handeye::check handeye::run handeye::sim_cell)

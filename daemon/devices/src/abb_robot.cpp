@@ -16,7 +16,7 @@ namespace {
 class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobot> {
  public:
   AbbRobot(boost::asio::any_io_executor executor, const RobotConfig& config)
-      : executor_(executor), client_(executor, options(config)) {}
+      : executor_(executor), client_(executor, abb_client_options(config)) {}
   ~AbbRobot() override { client_.close(); }
 
   void start() override {
@@ -97,19 +97,6 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
   void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
 
  private:
-  static abb::ClientOptions options(const RobotConfig& c) {
-    abb::ClientOptions o;
-    o.host = c.host;
-    o.port = c.port;
-    o.connect_timeout = std::chrono::milliseconds(c.request_timeout_ms);
-    o.request_timeout = std::chrono::milliseconds(c.request_timeout_ms);
-    o.ping_interval = std::chrono::milliseconds(c.ping_interval_ms);
-    o.reconnect = backoff_policy(c.reconnect);
-    o.limits.workspace.min_mm = c.workspace.min;
-    o.limits.workspace.max_mm = c.workspace.max;
-    o.limits.max_speed_mm_s = c.max_speed_mm_s;
-    return o;
-  }
 
   void remember(const abb::FlangePose& p) {
     pose_ = p;
@@ -156,6 +143,20 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
 };
 
 }  // namespace
+
+abb::ClientOptions abb_client_options(const RobotConfig& c) {
+  abb::ClientOptions o;
+  o.host = c.host;
+  o.port = c.port;
+  o.connect_timeout = std::chrono::milliseconds(c.request_timeout_ms);
+  o.request_timeout = std::chrono::milliseconds(c.request_timeout_ms);
+  o.ping_interval = std::chrono::milliseconds(c.ping_interval_ms);
+  o.reconnect = backoff_policy(c.reconnect);
+  o.limits.workspace.min_mm = c.workspace.min;
+  o.limits.workspace.max_mm = c.workspace.max;
+  o.limits.max_speed_mm_s = c.max_speed_mm_s;
+  return o;
+}
 
 std::shared_ptr<Robot> make_abb_robot(boost::asio::any_io_executor executor, const RobotConfig& config) {
   return std::make_shared<AbbRobot>(std::move(executor), config);

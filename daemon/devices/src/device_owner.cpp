@@ -15,6 +15,7 @@ const char* to_string(Use use) {
     case Use::verify_run: return "verify run";
     case Use::manual_move: return "manual move";
     case Use::capture: return "capture";
+    case Use::commissioning_check: return "commissioning check";
   }
   return "use";
 }

@@ -16,7 +16,7 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
   GocatorSensor(boost::asio::any_io_executor executor, const SensorConfig& config)
       : trigger_(config.trigger == "software" ? gocator::TriggerMode::software : gocator::TriggerMode::free),
         idle_stop_(config.idle_stop_ms),
-        client_(executor, client_config(config)),
+        client_(executor, gocator_client_config(config)),
         idle_timer_(executor) {}
   ~GocatorSensor() override { client_.close(); }
 
@@ -117,21 +117,6 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
   void on_state_change(StateCallback callback) override { callback_ = std::move(callback); }
 
  private:
-  static gocator::ClientConfig client_config(const SensorConfig& c) {
-    gocator::ClientConfig g;
-    g.host = c.host;
-    g.control_port = c.control_port;
-    g.data_port = c.data_port;
-    g.health_port = c.health_port;
-    g.connect_timeout = std::chrono::milliseconds(c.command_timeout_ms);
-    g.command_timeout = std::chrono::milliseconds(c.command_timeout_ms);
-    g.keepalive_interval = std::chrono::milliseconds(c.keepalive_interval_ms);
-    g.reconnect = backoff_policy(c.reconnect);
-    g.queue_capacity = 0;  // the daemon captures (capture()); a queue nobody drains would only grow drops
-    g.login_user = c.login_user == "admin" ? 1 : c.login_user == "technician" ? 2 : 0;
-    g.login_password = c.login_password;
-    return g;
-  }
   // Stops acquisition once no capture has started for idle_stop_ (a run's captures come every
   // few seconds, so it stops after the run). Holds the sensor weakly while it waits.
   void arm_idle_stop() {
@@ -174,6 +159,22 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
 };
 
 }  // namespace
+
+gocator::ClientConfig gocator_client_config(const SensorConfig& c) {
+  gocator::ClientConfig g;
+  g.host = c.host;
+  g.control_port = c.control_port;
+  g.data_port = c.data_port;
+  g.health_port = c.health_port;
+  g.connect_timeout = std::chrono::milliseconds(c.command_timeout_ms);
+  g.command_timeout = std::chrono::milliseconds(c.command_timeout_ms);
+  g.keepalive_interval = std::chrono::milliseconds(c.keepalive_interval_ms);
+  g.reconnect = backoff_policy(c.reconnect);
+  g.queue_capacity = 0;  // the daemon captures (capture()); a queue nobody drains would only grow drops
+  g.login_user = c.login_user == "admin" ? 1 : c.login_user == "technician" ? 2 : 0;
+  g.login_password = c.login_password;
+  return g;
+}
 
 std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config) {
   return std::make_shared<GocatorSensor>(std::move(executor), config);

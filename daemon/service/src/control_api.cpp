@@ -1,4 +1,5 @@
 #include "control_api.h"
+#include "check_api.h"
 
 #include "handeye/abb/types.h"
 #include "handeye/calib/abb_pose.h"
@@ -347,6 +348,14 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
   d.add("sensor.capture", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);
     co_return co_await sensor_capture(*s, p);
+  });
+  d.add("sensor.check", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return co_await sensor_check(*s, p);
+  });
+  d.add("robot.check", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
+    auto s = core_of(weak);
+    co_return co_await robot_check(*s, p, c);
   });
   d.add("robot.pose", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
     auto s = core_of(weak);

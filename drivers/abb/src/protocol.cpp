@@ -122,7 +122,7 @@ void LineFramer::feed(std::string_view bytes, std::vector<Line>& out) {
       continue;
     }
     // 79 characters of text; a CR may follow them just before the LF.
-    if (partial_.size() >= kMaxText && !(partial_.size() == kMaxText && c == '\r')) {
+    if (partial_.size() >= max_text_ && !(partial_.size() == max_text_ && c == '\r')) {
       Line line;
       line.too_long = true;
       out.push_back(std::move(line));

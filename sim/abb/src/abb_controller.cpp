@@ -197,11 +197,12 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   // The module's silence clock: restarted by every complete line, not by bytes.
   static asio::awaitable<void> heartbeat(std::shared_ptr<Impl> self, std::uint64_t sess) {
     for (;;) {
-      self->heartbeat_timer.expires_at(self->last_line + self->options.heartbeat_timeout);
+      const auto from = self->faults.no_heartbeat ? Clock::now() : self->last_line;
+      self->heartbeat_timer.expires_at(from + self->options.heartbeat_timeout);
       boost::system::error_code ec;
       co_await self->heartbeat_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
       if (sess != self->session) co_return;
-      if (Clock::now() >= self->last_line + self->options.heartbeat_timeout) {
+      if (Clock::now() >= self->last_line + self->options.heartbeat_timeout && !self->faults.no_heartbeat) {
         self->end_session(sess, "heartbeat timeout");
         co_return;
       }
@@ -210,7 +211,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
 
   static asio::awaitable<void> serve(std::shared_ptr<Impl> self, std::uint64_t sess,
                                      std::shared_ptr<tcp::socket> sock) {
-    proto::LineFramer framer;
+    proto::LineFramer framer(self->faults.long_lines_accepted ? proto::kMaxLineBytes : proto::kMaxLineBytes - 1);
     std::array<char, 256> buffer;
     std::vector<proto::LineFramer::Line> lines;
     for (;;) {
@@ -306,7 +307,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       if (args.size() != 1) return bad("HELLO takes a version");
       const auto version = proto::parse_id(args[0]);
       if (!version) return bad("bad number 1");
-      if (*version != proto::kVersion) return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
+      if (*version != proto::kVersion || faults.other_version) return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
       hello_done = true;
       return send(sess, proto::hello_reply(id, options.limits.max_speed_mm_s, options.orientation_speed_deg_s,
                                            std::chrono::duration<double>(options.move_slack).count(),
@@ -320,7 +321,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       return send(sess, proto::joints_reply(id, joints.value_or(abb::JointAngles{})));
     }
     if (cmd == "STOP") {
-      if (is_moving) {
+      if (is_moving && !faults.stop_ignored) {
         send(sess, proto::error_reply(move_request_id, ErrorCode::motion, "stopped"));
         halt("STOP");
       }

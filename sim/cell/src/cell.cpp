@@ -50,6 +50,7 @@ SimulatedCell::SimulatedCell(boost::asio::any_io_executor executor, CellOptions 
   robot.port = options.robot_port;
   robot.start_pose = to_flange(options.scene.robot.home);
   robot.time_scale = options.speedup;
+  robot.heartbeat_timeout = options.robot_heartbeat;
   robot.repeatability_mm = options.scene.robot.repeatability_mm;
   robot.repeatability_deg = options.scene.robot.repeatability_deg;
   robot.seed = seeds[1];

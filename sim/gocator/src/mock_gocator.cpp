@@ -93,6 +93,10 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     return sends_gocator_data() && job.scan_mode == static_cast<int>(go::ScanMode::profile) && !job.profile_outputs.empty();
   }
   bool software_triggered() const { return job.trigger_source == static_cast<int>(go::TriggerSource::software); }
+  // Frames per second while time-triggered: the job's rate, or less when the exposure caps it.
+  double stream_rate() const {
+    return faults.max_frame_rate_hz > 0 ? std::min(config.rate_hz, faults.max_frame_rate_hz) : config.rate_hz;
+  }
   bool time_triggered() const { return job.trigger_source == static_cast<int>(go::TriggerSource::time); }
 
   void open(tcp::acceptor& acceptor, std::uint16_t port) {
@@ -384,7 +388,7 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
           return reply(ok);
         case go::CommandId::get_time_stamp: {
           Bytes payload(8);
-          const auto t = go::us_to_stamp_ticks(now_us());  // the unit of the stamps
+          const auto t = faults.time_stamp_in_us ? now_us() : go::us_to_stamp_ticks(now_us());  // the stamps' unit
           for (int i = 0; i < 8; ++i) payload[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(t >> (8 * i));
           return reply(ok, payload);
         }
@@ -585,9 +589,9 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
           for (int i = 0; i < 64 && self->clients_can_take_more(); ++i) self->broadcast_frame();
         } else {
           const double elapsed = std::chrono::duration<double>(Clock::now() - self->run_started).count();
-          const auto due = static_cast<std::uint64_t>(elapsed * self->config.rate_hz) + 1;
+          const auto due = static_cast<std::uint64_t>(elapsed * self->stream_rate()) + 1;
           // At most a second's worth at once: a stalled loop does not burst forever.
-          std::uint64_t budget = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(self->config.rate_hz));
+          std::uint64_t budget = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(self->stream_rate()));
           while (self->frames_in_run < due && budget-- > 0) {
             ++self->frames_in_run;
             self->broadcast_frame();
@@ -595,9 +599,9 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         }
       }
       auto next = Clock::now() + std::chrono::milliseconds(1);
-      if (self->running && self->time_triggered() && self->config.rate_hz > 0) {
+      if (self->running && self->time_triggered() && self->stream_rate() > 0) {
         const auto at = self->run_started + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                                                static_cast<double>(self->frames_in_run) / self->config.rate_hz));
+                                                static_cast<double>(self->frames_in_run) / self->stream_rate()));
         next = std::max(Clock::now(), std::min(at, Clock::now() + std::chrono::milliseconds(50)));
       } else if (!self->running || !self->time_triggered()) {
         next = Clock::now() + std::chrono::milliseconds(50);

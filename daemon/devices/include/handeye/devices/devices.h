@@ -5,7 +5,9 @@
 // (make_gocator_sensor, make_abb_robot); tests may substitute their own. Devices are held by
 // shared_ptr (device_owner.h): an operation in flight keeps the device it uses alive.
 
+#include "handeye/abb/client.h"
 #include "handeye/abb/types.h"
+#include "handeye/gocator/client.h"
 #include "handeye/io/config.h"
 #include "handeye/gocator/profile.h"
 
@@ -67,6 +69,11 @@ class Robot {
   virtual boost::asio::awaitable<void> stop() = 0;
   virtual void on_state_change(StateCallback callback) = 0;
 };
+
+// The driver settings of the configured devices (the adapters use them; so do the commissioning
+// checks, which talk to the devices with their own client).
+gocator::ClientConfig gocator_client_config(const SensorConfig& config);
+abb::ClientOptions abb_client_options(const RobotConfig& config);
 
 std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config);
 std::shared_ptr<Robot> make_abb_robot(boost::asio::any_io_executor executor, const RobotConfig& config);

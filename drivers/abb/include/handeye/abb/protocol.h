@@ -32,11 +32,16 @@ class LineFramer {
     bool bad_bytes = false;  // a control byte or a byte >= 0x80 inside the line
   };
 
+  LineFramer() = default;
+  // A framer with another limit: only the mock uses it, to model an older module (80 characters).
+  explicit LineFramer(std::size_t max_text) : max_text_(max_text) {}
+
   void feed(std::string_view bytes, std::vector<Line>& out);
   std::size_t buffered() const { return partial_.size(); }
   void reset();
 
  private:
+  std::size_t max_text_ = kMaxLineBytes - 1;
   std::string partial_;
   bool discarding_ = false;
   bool bad_bytes_ = false;

@@ -64,6 +64,12 @@ struct MockAbbFaults {
   // A collision stop halfway through every move: the robot stops, the MOVE gets the module's
   // "ERR 6 motion error: collision stop", the session goes on.
   bool motion_error_mid_move = false;
+  // Modules that are not this release's HandEyeServer.mod, as found on a controller that still runs
+  // an older or edited copy (what the commissioning check must catch):
+  bool other_version = false;      // HELLO answers ERR 7 (a module of another protocol version)
+  bool stop_ignored = false;       // STOP answers OK and the move goes on (a DoStop without StopMove)
+  bool no_heartbeat = false;       // a silent client is kept (HEARTBEAT check removed)
+  bool long_lines_accepted = false;  // 80 characters before the LF are read as a line (the old limit)
 };
 
 class MockAbbController {

@@ -9,6 +9,7 @@
 
 #include <boost/asio/any_io_executor.hpp>
 
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -24,6 +25,8 @@ struct CellOptions {
   // of the real 3190 / 3194 / 3196.
   std::uint16_t sensor_port_base = 0;
   double speedup = 1.0;  // robot moves take distance / speed / speedup
+  // The module's HEARTBEAT (wall time, like the module's); tests shorten it.
+  std::chrono::milliseconds robot_heartbeat{5000};
 };
 
 class SimulatedCell {

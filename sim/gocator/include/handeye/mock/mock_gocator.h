@@ -94,6 +94,12 @@ struct MockGocatorFaults {
   bool hold_data = false;          // frames are rendered and stamped but held back until cleared
                                    // (a backlog in the network: they arrive late, all at once)
   std::map<std::uint16_t, std::int32_t> refuse;  // command id -> status to answer with
+  // The exposure is longer than the job's frame period: the sensor runs at most this fast, below
+  // the job's frame rate (0: no cap).
+  double max_frame_rate_hz = 0.0;
+  // Get Timestamp answers in microseconds while the stamps count in 1.024 us ticks: the sensor's
+  // clock and its stamps disagree (a firmware that mixes the units).
+  bool time_stamp_in_us = false;
 };
 
 class MockGocator {
