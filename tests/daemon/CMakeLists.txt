@@ -11,3 +11,6 @@ handeye_add_test(daemon_handeyed_systemd_test SOURCES handeyed_systemd_test.cpp 
 add_dependencies(daemon_handeyed_systemd_test handeyed)
 handeye_add_test(daemon_commissioning_check_test SOURCES commissioning_check_test.cpp
                  LIBS handeye::check handeye::run handeye::sim_cell)
+handeye_add_test(daemon_check_cli_test SOURCES check_cli_test.cpp LIBS handeye::sim_cell nlohmann_json::nlohmann_json)
+target_compile_definitions(daemon_check_cli_test PRIVATE HANDEYE_CLI="$<TARGET_FILE:handeye>")
+add_dependencies(daemon_check_cli_test handeye)

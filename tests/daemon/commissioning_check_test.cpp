@@ -157,6 +157,7 @@ TEST_F(SensorCheck, NamesDroppedFrames) {
   sensor = std::make_unique<mock::MockGocator>(io.get_executor(), c, scene);
   self = sensor.get();
   expect_fails_at(run(*sensor), "drops", "3 frame(s) missing");
+  sensor.reset();  // before the counters its scene refers to
 }
 
 TEST_F(SensorCheck, NamesAClockThatDisagreesWithTheStamps) {

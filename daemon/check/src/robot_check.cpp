@@ -397,7 +397,7 @@ asio::awaitable<bool> step_stop(Context& c, abb::Client& robot, const abb::Flang
 }
 
 // Both raw-session steps on one connection: the over-long line, then silence during a slow move.
-asio::awaitable<void> step_raw(Context& c, const abb::FlangePose& start, const abb::FlangePose& target) {
+asio::awaitable<void> step_raw(Context& c, const abb::FlangePose& target) {
   const auto& o = c.options.client;
   RawSession raw(c.executor);
   try {
@@ -471,7 +471,7 @@ asio::awaitable<void> step_raw(Context& c, const abb::FlangePose& start, const a
       }
     }
   } catch (const TimeoutError&) {
-  } catch (const std::exception& e) {
+  } catch (const std::exception&) {
     hung_up_after = Clock::now() - silent_from;  // reset by the robot: a hang-up too
   }
   raw.close();  // ends the session either way: the module stops a robot whose client is gone
@@ -486,7 +486,6 @@ asio::awaitable<void> step_raw(Context& c, const abb::FlangePose& start, const a
   }
   c.report.pass(kHeartbeat, fmt::format("silent during a {:.1f} mm/s move: the module hung up after {:.2f} s", slow,
                                         std::chrono::duration<double>(*hung_up_after).count()));
-  (void)start;
 }
 
 // After the heartbeat step: the robot must be standing short of the target; then back to start.
@@ -561,7 +560,7 @@ asio::awaitable<void> run_steps(Context& c) {
     skip_all(c.report, std::vector<const char*>{kLongLine, kHeartbeat}, "not run: STOP did not work");
     co_return;
   }
-  auto raw = step_raw(c, *start, *target);
+  auto raw = step_raw(c, *target);
   co_await std::move(raw);
   auto after = after_heartbeat(c, *start, *target);
   co_await std::move(after);
