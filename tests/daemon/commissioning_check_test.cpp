@@ -38,7 +38,9 @@ void expect_fails_at(const CheckReport& r, const std::string& name, const std::s
   ASSERT_NE(line, nullptr) << dump(r);
   EXPECT_EQ(line->verdict, Verdict::fail) << dump(r);
   EXPECT_FALSE(line->change.empty()) << dump(r);
-  if (!found_part.empty()) EXPECT_NE(line->found.find(found_part), std::string::npos) << dump(r);
+  if (!found_part.empty()) {
+    EXPECT_NE(line->found.find(found_part), std::string::npos) << dump(r);
+  }
   EXPECT_FALSE(r.passed());
 }
 
@@ -104,6 +106,7 @@ TEST_F(SensorCheck, NamesAnotherProtocolVersion) {
 TEST_F(SensorCheck, NamesAnotherModel) {
   mock::MockGocatorConfig c;
   c.part_number = "312330B-3R-R-01-T";
+  c.model_number = "2330";
   make(c);
   expect_fails_at(run(*sensor), "model", "2330");
 }
@@ -175,7 +178,7 @@ class RobotCheck : public ::testing::Test {
   void make(mock::MockAbbOptions o = {}) {
     o.reply_lag_max = o.reply_lag_max == 100ms ? 5ms : o.reply_lag_max;
     o.settle_time = 5ms;
-    o.heartbeat_timeout = 300ms;
+    if (o.heartbeat_timeout == 5000ms) o.heartbeat_timeout = 300ms;
     o.start_pose = handeye::abb::FlangePose{{400.0, 0.0, 400.0}, {0.0, 0.0, 1.0, 0.0}};
     robot = std::make_unique<mock::MockAbbController>(io.get_executor(), std::move(o));
   }
@@ -245,6 +248,7 @@ TEST_F(RobotCheck, NamesAModuleOfAnotherVersion) {
 TEST_F(RobotCheck, NamesSlowReplies) {
   mock::MockAbbOptions o;
   o.reply_lag_max = 600ms;
+  o.heartbeat_timeout = 4000ms;  // the check's pings come further apart than 0.3 s here
   o.seed = 3;
   make(o);
   auto opts = options(robot->port(), false);

@@ -342,13 +342,29 @@ asio::awaitable<bool> step_short_move(Context& c, abb::Client& robot, const abb:
 
 asio::awaitable<bool> step_stop(Context& c, abb::Client& robot, const abb::FlangePose& start,
                                 const abb::FlangePose& target) {
-  const double speed = c.options.move_speed_mm_s;
+  // Half the speed of the short move: time enough to see the robot under way and stop it.
+  const double speed = c.options.move_speed_mm_s / 2.0;
   const auto planned = std::chrono::duration<double>(c.options.move_distance_mm / speed);
   auto state = std::make_shared<PendingMove>(c.executor);
   asio::co_spawn(c.executor, run_move(state, robot, target, speed), log_escaped_exception("the check's move"));
-  // A quarter of the way: well inside the move, whatever the reply lag.
-  auto quarter = pause(c.executor, std::chrono::duration_cast<Clock::duration>(planned / 4));
-  co_await std::move(quarter);
+  // STOP once the robot is under way (a tenth of the distance), read from POSE, which the module
+  // answers during a motion; the MOVE itself goes out only after TARGET's reply.
+  bool under_way = false;
+  try {
+    while (!state->finished && !under_way) {
+      auto read_pose = robot.pose();
+      const auto now = co_await std::move(read_pose);
+      under_way = abb::distance_mm(now, start) > 0.1 * c.options.move_distance_mm;
+    }
+  } catch (const std::exception& e) {
+    c.report.fail(kStop, std::string("POSE failed during the move: ") + e.what(), "see the FlexPendant's event log");
+    co_return false;
+  }
+  if (!under_way) {
+    c.report.fail(kStop, "the move ended before the check saw the robot under way",
+                  "lower --move-speed or raise --move-mm so that the move lasts long enough to be stopped");
+    co_return false;
+  }
   std::string stop_error;
   try {
     auto stop = robot.stop();

@@ -328,8 +328,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     info.part_number = config.part_number;
     info.firmware = config.firmware;
     info.state = running ? 1 : 0;
-    info.model_number = "2340";
-    info.display_name = "Gocator 2340";
+    info.model_number = config.model_number;
+    info.display_name = "Gocator " + config.model_number;
     return info;
   }
 

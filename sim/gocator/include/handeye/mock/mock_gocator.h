@@ -57,6 +57,7 @@ struct MockGocatorConfig {
   gocator::ProtocolVersion protocol{101, 11};
   std::uint32_t serial_number = 40123;
   std::string part_number = "312340B-3R-R-01-T";
+  std::string model_number = "2340";  // System Info V2's model number (display name "Gocator <it>")
   std::array<std::uint8_t, 4> firmware{6, 1, 0, 30};
   std::uint16_t stamp_size = 64;  // firmware 6.x: 56 bytes + the PTP time (0: PTP off)
   std::uint16_t profile_attr_size = 48;
