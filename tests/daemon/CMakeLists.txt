@@ -14,3 +14,4 @@ handeye_add_test(daemon_commissioning_check_test SOURCES commissioning_check_tes
 handeye_add_test(daemon_check_cli_test SOURCES check_cli_test.cpp LIBS handeye::sim_cell nlohmann_json::nlohmann_json)
 target_compile_definitions(daemon_check_cli_test PRIVATE HANDEYE_CLI="$<TARGET_FILE:handeye>")
 add_dependencies(daemon_check_cli_test handeye)
+handeye_add_test(daemon_check_rpc_test SOURCES check_rpc_test.cpp LIBS handeye::service handeye::sim_cell)
