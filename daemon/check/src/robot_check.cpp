@@ -10,7 +10,6 @@
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/redirect_error.hpp>
-#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/asio/write.hpp>
 
@@ -168,12 +167,6 @@ asio::awaitable<void> run_move(std::shared_ptr<PendingMove> state, abb::Client& 
   }
   state->finished = true;
   state->done.notify_all();
-}
-
-asio::awaitable<void> pause(asio::any_io_executor ex, Clock::duration d) {
-  asio::steady_timer timer(ex, d);
-  boost::system::error_code ec;
-  co_await timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
 }
 
 std::string error_message(const std::exception_ptr& e) {
