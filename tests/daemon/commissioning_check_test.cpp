@@ -247,12 +247,12 @@ TEST_F(RobotCheck, NamesAModuleOfAnotherVersion) {
 
 TEST_F(RobotCheck, NamesSlowReplies) {
   mock::MockAbbOptions o;
-  o.reply_lag_max = 600ms;
-  o.heartbeat_timeout = 4000ms;  // the check's pings come further apart than 0.3 s here
+  o.reply_lag_max = 120ms;
   o.seed = 3;
   make(o);
   auto opts = options(robot->port(), false);
-  opts.pings = 8;
+  opts.pings = 4;
+  opts.max_ping = 20ms;  // below what this mock's lag gives (the seed fixes the draws)
   expect_fails_at(run(opts), "ping latency");
 }
 
