@@ -580,9 +580,18 @@ asio::awaitable<void> run_steps(Context& c) {
 asio::awaitable<CheckReport> check_robot(asio::any_io_executor executor, RobotCheckOptions options) {
   CheckReport report;
   report.device = "robot " + where_of(options.client);
+  // The check's own client keeps the session alive with PINGs well inside the heartbeat it assumes.
+  options.client.ping_interval =
+      std::min(options.client.ping_interval, std::chrono::duration_cast<std::chrono::milliseconds>(options.heartbeat / 3));
   Context c{executor, options, report};
-  auto steps = run_steps(c);
-  co_await std::move(steps);
+  try {
+    auto steps = run_steps(c);
+    co_await std::move(steps);
+  } catch (const std::exception& e) {
+    // A step that lost the connection midway: the report says so rather than ending without one.
+    report.fail("session", e.what(), "the connection to the module failed during the check: see the lines above "
+                                     "and the FlexPendant's event log");
+  }
   co_return report;
 }
 
