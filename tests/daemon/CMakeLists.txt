@@ -15,3 +15,9 @@ handeye_add_test(daemon_run_record_test SOURCES run_record_test.cpp LIBS handeye
 handeye_add_test(daemon_rpc_server_limits_test SOURCES rpc_server_limits_test.cpp LIBS handeye::rpc)
 handeye_add_test(daemon_service_stop_test SOURCES service_stop_test.cpp LIBS handeye::service handeye::sim_cell)
 add_dependencies(daemon_service_stop_test handeyed)
+handeye_add_test(daemon_commissioning_check_test SOURCES commissioning_check_test.cpp
+                 LIBS handeye::check handeye::run handeye::sim_cell)
+handeye_add_test(daemon_check_cli_test SOURCES check_cli_test.cpp LIBS handeye::sim_cell nlohmann_json::nlohmann_json)
+target_compile_definitions(daemon_check_cli_test PRIVATE HANDEYE_CLI="$<TARGET_FILE:handeye>")
+add_dependencies(daemon_check_cli_test handeye)
+handeye_add_test(daemon_check_rpc_test SOURCES check_rpc_test.cpp LIBS handeye::service handeye::sim_cell)

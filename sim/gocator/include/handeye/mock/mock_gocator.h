@@ -57,6 +57,7 @@ struct MockGocatorConfig {
   gocator::ProtocolVersion protocol{101, 11};
   std::uint32_t serial_number = 40123;
   std::string part_number = "312340B-3R-R-01-T";
+  std::string model_number = "2340";  // System Info V2's model number (display name "Gocator <it>")
   std::array<std::uint8_t, 4> firmware{6, 1, 0, 30};
   std::uint16_t stamp_size = 64;  // firmware 6.x: 56 bytes + the PTP time (0: PTP off)
   std::uint16_t profile_attr_size = 48;
@@ -94,6 +95,12 @@ struct MockGocatorFaults {
   bool hold_data = false;          // frames are rendered and stamped but held back until cleared
                                    // (a backlog in the network: they arrive late, all at once)
   std::map<std::uint16_t, std::int32_t> refuse;  // command id -> status to answer with
+  // The exposure is longer than the job's frame period: the sensor runs at most this fast, below
+  // the job's frame rate (0: no cap).
+  double max_frame_rate_hz = 0.0;
+  // Get Timestamp answers in microseconds while the stamps count in 1.024 us ticks: the sensor's
+  // clock and its stamps disagree (a firmware that mixes the units).
+  bool time_stamp_in_us = false;
 };
 
 class MockGocator {
