@@ -7,6 +7,7 @@ add_library(handeye_calib STATIC
   src/uncertainty.cpp
   src/centres_solver.cpp
   src/bundle_solver.cpp
+  src/jackknife.cpp
   src/observability.cpp
   src/calibration.cpp
   src/verify.cpp)

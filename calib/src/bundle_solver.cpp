@@ -119,6 +119,68 @@ std::vector<double> range_weights(const BundlePose& pose, const Eigen::Isometry3
   return w;
 }
 
+
+Eigen::Matrix<double, 6, 1> inverse_prior(const RobotRepeatability& robot) {
+  const double rot_sigma = std::max(robot.rotation_deg * std::numbers::pi / 180.0, 1e-9);
+  const double pos_sigma = std::max(robot.position_mm, 1e-9);
+  Eigen::Matrix<double, 6, 1> inv;
+  inv << 1 / rot_sigma, 1 / rot_sigma, 1 / rot_sigma, 1 / pos_sigma, 1 / pos_sigma, 1 / pos_sigma;
+  return inv;
+}
+
+constexpr int kMaxNoiseRounds = 8;
+constexpr double kNoiseTolerance = 0.05;  // relative change of the estimate that ends the rounds
+constexpr double kMinRedundancy = 1.0;    // fewer checked priors than this: no estimate
+
+struct PriorRedundancy {
+  double position = 0.0;
+  double rotation = 0.0;
+};
+
+// Redundancy of the correction priors, sum over priors of 1 - Cov(k, k) / sigma_k^2 (how much of
+// each prior the data check), from the posterior covariance of each pose's correction. The
+// corrections are eliminated per pose (Schur complement on the 9-10 shared parameters), so this
+// costs O(poses). The quaternion's columns are taken to its 3-dimensional tangent; the shared
+// parameters' parametrisation does not change the corrections' marginal covariance.
+PriorRedundancy prior_redundancy(const std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>>& factors,
+                                 const std::vector<int>& sizes, const Eigen::Matrix<double, 6, 1>& inv_prior,
+                                 bool fit_radius, const double* q) {
+  PriorRedundancy out;
+  if (factors.empty() || sizes.size() != 5) return out;
+  const int g = fit_radius ? 10 : 9;
+  // Quaternion [w x y z] tangent as Ceres' QuaternionManifold has it (delta * q).
+  Eigen::Matrix<double, 4, 3> plus;
+  plus << -q[1], -q[2], -q[3], q[0], q[3], -q[2], -q[3], q[0], q[1], q[2], -q[1], q[0];
+  const Eigen::Matrix<double, 6, 1> prior_info = inv_prior.cwiseProduct(inv_prior);
+  Eigen::MatrixXd s_gg = Eigen::MatrixXd::Zero(g, g);
+  std::vector<Eigen::Matrix<double, 6, 6>> h_inv(factors.size());
+  std::vector<Eigen::MatrixXd> h_cg(factors.size());
+  for (std::size_t i = 0; i < factors.size(); ++i) {
+    const Eigen::MatrixXd& r = factors[i].first;  // columns: q(4) t(3) c(3) radius(1) correction(6)
+    Eigen::MatrixXd a(r.rows(), g + 6);
+    a.leftCols(3) = r.leftCols(4) * plus;
+    a.middleCols(3, 6) = r.middleCols(4, 6);
+    if (fit_radius) a.col(9) = r.col(10);
+    a.rightCols(6) = r.rightCols(6);
+    const Eigen::MatrixXd h = a.transpose() * a;
+    Eigen::Matrix<double, 6, 6> h_cc = h.bottomRightCorner(6, 6);
+    h_cc.diagonal() += prior_info;
+    h_inv[i] = h_cc.inverse();
+    h_cg[i] = h.bottomLeftCorner(6, g);
+    s_gg += h.topLeftCorner(g, g) - h_cg[i].transpose() * h_inv[i] * h_cg[i];
+  }
+  const Eigen::MatrixXd s_inv = s_gg.completeOrthogonalDecomposition().pseudoInverse();
+  for (std::size_t i = 0; i < factors.size(); ++i) {
+    const Eigen::MatrixXd k = h_inv[i] * h_cg[i];
+    const Eigen::Matrix<double, 6, 6> cov = h_inv[i] + k * s_inv * k.transpose();
+    for (int j = 0; j < 6; ++j) {
+      const double r = std::clamp(1.0 - cov(j, j) * prior_info(j), 0.0, 1.0);
+      (j < 3 ? out.rotation : out.position) += r;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 BundleResult solve_bundle(const BundleProblem& problem) {
@@ -131,10 +193,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     return out;
   }
   const bool with_correction = problem.robot.position_mm > 0.0 || problem.robot.rotation_deg > 0.0;
-  Eigen::Matrix<double, 6, 1> inv_prior;
-  const double rot_sigma = std::max(problem.robot.rotation_deg * std::numbers::pi / 180.0, 1e-9);
-  const double pos_sigma = std::max(problem.robot.position_mm, 1e-9);
-  inv_prior << 1 / rot_sigma, 1 / rot_sigma, 1 / rot_sigma, 1 / pos_sigma, 1 / pos_sigma, 1 / pos_sigma;
+  Eigen::Matrix<double, 6, 1> inv_prior = inverse_prior(problem.robot);
 
   State s;
   const Eigen::Quaterniond q0(problem.initial_hand_eye.rotation());
@@ -174,7 +233,11 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   double sigma = std::max(median(per_pose_sigma), 1e-4);
 
   ceres::Solver::Summary summary;
-  auto solve = [&](double noise_sigma, bool covariance_wanted) -> bool {
+  // Each pose's Jacobian at the solution, reduced to its QR factor: the covariance problem and
+  // the redundancy of the priors both need only J^T J.
+  std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>> factors;
+  std::vector<int> factor_sizes;
+  auto solve = [&](double noise_sigma) {
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::TAKE_OWNERSHIP;
     po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
@@ -213,12 +276,18 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     const double m = static_cast<double>(point_count) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
     const double p = 9.0 + (problem.fit_radius ? 1.0 : 0.0) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
     out.variance_factor = m > p ? 2.0 * summary.final_cost / (m - p) : std::numeric_limits<double>::infinity();
-    if (!covariance_wanted) return true;
+    factors.clear();
+    for (const auto& [cost, blocks] : pose_costs) factors.emplace_back(jacobian_factor(*cost, blocks), blocks);
+    if (!pose_costs.empty()) factor_sizes = pose_costs.front().first->parameter_block_sizes();
+  };
 
+  auto covariance = [&]() -> bool {
+    ceres::Problem::Options po;
+    po.manifold_ownership = ceres::TAKE_OWNERSHIP;
+    po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem reduced(po);
-    for (const auto& [cost, blocks] : pose_costs) {
-      reduced.AddResidualBlock(new FixedJacobianCost(jacobian_factor(*cost, blocks), cost->parameter_block_sizes()), nullptr,
-                               blocks);
+    for (const auto& [factor, blocks] : factors) {
+      reduced.AddResidualBlock(new FixedJacobianCost(factor, factor_sizes), nullptr, blocks);
       if (with_correction) reduced.AddResidualBlock(new PosePrior(inv_prior), nullptr, blocks.back());
     }
     reduced.SetManifold(s.q, new ceres::QuaternionManifold);
@@ -248,26 +317,68 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     return true;
   };
 
+  auto range_sigma_at_solution = [&] {
+    std::vector<double> all;
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto r = weighted_residuals(hand_eye_of(s), Eigen::Vector3d(s.c), s.radius[0], i);
+      all.insert(all.end(), r.begin(), r.end());
+    }
+    return std::max(mad_sigma(all), 1e-4);
+  };
+
   // First pass with the seed's noise estimate; the noise re-estimated at the solution decides
   // the weight of the points against the robot priors, so a second pass uses it if it differs.
-  bool covariance_ok = solve(sigma, problem.compute_covariance);
+  solve(sigma);
   out.initial_cost = summary.initial_cost;
   int iterations = static_cast<int>(summary.iterations.size());
-  std::vector<double> all;
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto r = weighted_residuals(hand_eye_of(s), Eigen::Vector3d(s.c), s.radius[0], i);
-    all.insert(all.end(), r.begin(), r.end());
-  }
-  const double final_sigma = std::max(mad_sigma(all), 1e-4);
+  const double final_sigma = range_sigma_at_solution();
   if (std::abs(final_sigma / sigma - 1.0) > 0.1) {
     sigma = final_sigma;
-    covariance_ok = solve(sigma, problem.compute_covariance);
+    solve(sigma);
     iterations += static_cast<int>(summary.iterations.size());
   }
+
+  // Variance components of the robot priors: each round re-weights the priors by the noise the
+  // corrections show and solves again (from the current solution), until the estimate settles.
+  RobotNoiseEstimate& noise = out.robot_noise;
+  noise.stated = problem.robot;
+  noise.used = problem.robot;
+  if (with_correction && problem.estimate_robot_noise) {
+    noise.ran = true;
+    for (int round = 0; round < kMaxNoiseRounds; ++round) {
+      const PriorRedundancy red = prior_redundancy(factors, factor_sizes, inv_prior, problem.fit_radius, s.q);
+      double pos_sq = 0.0, rot_sq = 0.0;
+      for (const auto& corr : s.corrections) {
+        rot_sq += corr.head<3>().squaredNorm();
+        pos_sq += corr.tail<3>().squaredNorm();
+      }
+      noise.iterations = round + 1;
+      noise.position_redundancy = red.position;
+      noise.rotation_redundancy = red.rotation;
+      RobotRepeatability next = noise.used;
+      if (problem.robot.position_mm > 0.0 && red.position >= kMinRedundancy) {
+        noise.estimated.position_mm = std::sqrt(pos_sq / red.position);
+        next.position_mm = std::max(noise.estimated.position_mm, problem.robot.position_mm);
+      }
+      if (problem.robot.rotation_deg > 0.0 && red.rotation >= kMinRedundancy) {
+        noise.estimated.rotation_deg = std::sqrt(rot_sq / red.rotation) * 180.0 / std::numbers::pi;
+        next.rotation_deg = std::max(noise.estimated.rotation_deg, problem.robot.rotation_deg);
+      }
+      const bool settled = std::abs(next.position_mm / noise.used.position_mm - 1.0) < kNoiseTolerance &&
+                           std::abs(next.rotation_deg / std::max(noise.used.rotation_deg, 1e-12) - 1.0) < kNoiseTolerance;
+      if (settled) break;
+      noise.used = next;
+      inv_prior = inverse_prior(noise.used);
+      solve(sigma);
+      iterations += static_cast<int>(summary.iterations.size());
+      sigma = range_sigma_at_solution();
+    }
+  }
+  const bool covariance_ok = problem.compute_covariance && covariance();
   out.converged = summary.termination_type == ceres::CONVERGENCE;
   out.final_cost = summary.final_cost;
   out.iterations = iterations;
-  if (problem.compute_covariance && !covariance_ok) out.uncertainty.valid = false;
+  if (!covariance_ok) out.uncertainty.valid = false;
   out.range_noise_mm = sigma;
   out.hand_eye = hand_eye_of(s);
   out.sphere_centre_base = Eigen::Vector3d(s.c);

@@ -32,6 +32,8 @@ double median(std::vector<double> v) {
   return *mid;
 }
 
+double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
+
 struct PoseInput {
   std::optional<PoseFit> fit;                // fit_pose of the profiles (stored or new)
   std::vector<Eigen::Vector2d> arc_points;   // the arc's inliers
@@ -156,6 +158,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
 
   if (options.method == Method::centres) {
     take_solution(centres, result);
+    result.robot_noise.stated = result.robot_noise.used = options.robot;
+    if (options.jackknife) result.jackknife = jackknife_centres(centres_problem, centres);
     result.radius_fitted = options.fit_radius && centres.sphere_radius_std_mm > 0.0;
   } else {
     if (bundle_index.size() < options.min_poses) {
@@ -172,6 +176,10 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     bp.initial_sphere_centre = centres.sphere_centre_base;
     for (auto i : bundle_index) bp.poses.push_back(BundlePose{dataset.poses[i].flange, inputs[i].arc_points});
     const BundleResult bundle = solve_bundle(bp);
+    if (bundle.ok && options.jackknife) {
+      if (bp.poses.size() <= options.jackknife_max_poses) result.jackknife = jackknife_bundle(bp, bundle);
+      else result.jackknife.skipped = "more than " + std::to_string(options.jackknife_max_poses) + " poses";
+    }
     if (!bundle.ok) {
       result.status = CalibrationStatus::failed;
       result.reason = bundle.reason;
@@ -181,21 +189,14 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     take_solution(bundle, result);
     result.range_noise_mm = bundle.range_noise_mm;
     result.radius_fitted = options.fit_radius;
-    const double rot_sigma = options.robot.rotation_deg * std::numbers::pi / 180.0;
-    double sum = 0.0;
-    int count = 0;
-    for (const auto& corr : bundle.pose_corrections) {
-      for (int k = 0; k < 3; ++k) {
-        if (rot_sigma > 0) sum += std::pow(corr(k) / rot_sigma, 2), ++count;
-        if (options.robot.position_mm > 0) sum += std::pow(corr(k + 3) / options.robot.position_mm, 2), ++count;
-      }
-    }
-    if (count > 0 && std::sqrt(sum / count) > 2.0) {
-      result.warnings.push_back("the estimated flange pose errors are " + fixed_text(std::sqrt(sum / count), 1) +
-                                " x the stated robot repeatability: the robot, or the sphere, moved more than stated");
-    }
+    result.robot_noise = bundle.robot_noise;
+    if (const auto sentence = robot_noise_sentence(bundle.robot_noise)) result.warnings.push_back(*sentence);
   }
   if (!result.uncertainty.valid) result.warnings.push_back("the covariance could not be computed: no 1-sigma");
+  result.claimed = claim_of(result.uncertainty, result.jackknife, options.disagreement_ratio);
+  if (const auto sentence = disagreement_sentence(result.uncertainty, result.jackknife, result.claimed)) {
+    result.warnings.push_back(*sentence);
+  }
 
   // Diagnostics at the solution, the same for both methods.
   const Eigen::Isometry3d x = result.hand_eye;
@@ -307,7 +308,9 @@ PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput
                              const CalibrationOptions& options) {
   PlausibilityProblem p;
   p.hand_eye = r.hand_eye;
-  p.robot = options.robot;
+  // The pose noise the run showed, up to the limit of what is still a robot.
+  p.robot.position_mm = std::min(r.robot_noise.used.position_mm, std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
+  p.robot.rotation_deg = std::min(r.robot_noise.used.rotation_deg, std::max(options.robot_noise_limit.rotation_deg, options.robot.rotation_deg));
   p.ratio_limit = options.plausibility_ratio;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     const auto& report = r.poses[i];
@@ -504,8 +507,6 @@ std::vector<MistakeHypothesis> diagnose(const Dataset& dataset, const std::vecto
   return out;
 }
 
-double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
-
 double norm_of(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
 // What to change in the pose set, in words, when X is not determined well enough.
@@ -552,9 +553,9 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
            CalibrationResult& r) {
   auto& verdict = r.verdict;
   verdict.tolerance = options.tolerance;
-  verdict.position_std_mm = max_of(r.uncertainty.position_std_mm);
-  verdict.rotation_std_deg = max_of(r.uncertainty.rotation_std_deg);
-  verdict.within = r.uncertainty.valid && verdict.position_std_mm <= verdict.tolerance.position_mm &&
+  verdict.position_std_mm = max_of(r.claimed.position_std_mm);
+  verdict.rotation_std_deg = max_of(r.claimed.rotation_std_deg);
+  verdict.within = r.claimed.valid && verdict.position_std_mm <= verdict.tolerance.position_mm &&
                    verdict.rotation_std_deg <= verdict.tolerance.rotation_deg;
   r.plausibility = check_plausibility(evidence(dataset, inputs, r, options));
   if (!r.plausibility.plausible) {
@@ -574,14 +575,14 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
 
   // Sign ambiguity: a close assignment (refined cost within the noise) with another X.
   const auto& cands = r.sign_search.candidates;
-  if (cands.size() >= 2 && r.uncertainty.valid) {
+  if (cands.size() >= 2 && r.claimed.valid) {
     std::size_t used = 0;
     for (const auto& p : r.poses) used += p.centre_used ? 1 : 0;
     const double dof = std::max(3.0 * static_cast<double>(used) - 9.0, 1.0);
     const double sigma2 = std::max(std::pow(r.plausibility.centre_sigma_mm, 2), cands[0].cost_mm2 / dof);
     const double close = options.ambiguity_sigmas * options.ambiguity_sigmas * sigma2;
-    const double pos_sigma = norm_of(r.uncertainty.position_std_mm);
-    const double rot_sigma = norm_of(r.uncertainty.rotation_std_deg);
+    const double pos_sigma = norm_of(r.claimed.position_std_mm);
+    const double rot_sigma = norm_of(r.claimed.rotation_std_deg);
     for (std::size_t k = 1; k < cands.size(); ++k) {
       if (cands[k].cost_mm2 - cands[0].cost_mm2 >= close) break;
       const double dt = (cands[k].hand_eye.translation() - cands[0].hand_eye.translation()).norm();
@@ -604,8 +605,8 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
   if (v.within) return;
   v.remedy = remedy(dataset, inputs, r, v.orientation_span_deg);
   if (r.observability.level == ObservabilityLevel::good) r.observability.level = ObservabilityLevel::weak;
-  const std::string what = r.uncertainty.valid
-                               ? "the predicted 1-sigma of X (" + fixed_text(v.position_std_mm) + " mm, " +
+  const std::string what = r.claimed.valid
+                               ? "the claimed 1-sigma of X (" + fixed_text(v.position_std_mm) + " mm, " +
                                      fixed_text(v.rotation_std_deg) + " deg, largest per axis) exceeds the tolerance (" +
                                      fixed_text(v.tolerance.position_mm) + " mm, " + fixed_text(v.tolerance.rotation_deg) + " deg)"
                                : "the 1-sigma of X could not be computed";

@@ -64,6 +64,11 @@ VerifyResult verify(const VerifyProblem& problem) {
   out.hand_eye = solved.hand_eye;
   out.sphere_centre_base = solved.sphere_centre_base;
   out.uncertainty = solved.uncertainty;
+  out.robot_noise = solved.robot_noise;
+  if (problem.jackknife) out.jackknife = jackknife_bundle(bp, solved);
+  out.claimed = claim_of(out.uncertainty, out.jackknife);
+  if (const auto sentence = robot_noise_sentence(out.robot_noise)) out.warnings.push_back(*sentence);
+  if (const auto sentence = disagreement_sentence(out.uncertainty, out.jackknife, out.claimed)) out.warnings.push_back(*sentence);
   out.drift_translation_mm = solved.hand_eye.translation() - problem.hand_eye.translation();
   out.drift_rotation_deg = Eigen::AngleAxisd(problem.hand_eye.rotation().transpose() * solved.hand_eye.rotation()).angle() *
                            180.0 / std::numbers::pi;
@@ -72,7 +77,10 @@ VerifyResult verify(const VerifyProblem& problem) {
   // The gate, on the re-solved model.
   PlausibilityProblem pp;
   pp.hand_eye = solved.hand_eye;
-  pp.robot = problem.robot;
+  pp.robot.position_mm = std::min(solved.robot_noise.used.position_mm,
+                                  std::max(problem.robot_noise_limit.position_mm, problem.robot.position_mm));
+  pp.robot.rotation_deg = std::min(solved.robot_noise.used.rotation_deg,
+                                   std::max(problem.robot_noise_limit.rotation_deg, problem.robot.rotation_deg));
   pp.ratio_limit = problem.plausibility_ratio;
   for (std::size_t k = 0; k < in_bundle.size(); ++k) {
     const std::size_t i = in_bundle[k];
@@ -96,7 +104,7 @@ VerifyResult verify(const VerifyProblem& problem) {
     out.warnings.push_back("the sphere centre moved by " + fixed_text(out.sphere_shift_mm) +
                            " mm since the calibration (X is judged with the sphere re-solved)");
   }
-  const auto& u = out.uncertainty;
+  const auto& u = out.claimed;
   const double pos_std = std::max({u.position_std_mm[0], u.position_std_mm[1], u.position_std_mm[2]});
   const double rot_std = std::max({u.rotation_std_deg[0], u.rotation_std_deg[1], u.rotation_std_deg[2]});
   const std::string drift = "X drifted " + fixed_text(out.drift_translation_mm.norm()) + " mm, " +
@@ -105,7 +113,7 @@ VerifyResult verify(const VerifyProblem& problem) {
   if (!u.valid || pos_std > tol.position_mm || rot_std > tol.rotation_deg) {
     out.status = VerifyStatus::inconclusive;
     out.reason = drift + ", but the new poses determine X only to " + fixed_text(pos_std) + " mm, " + fixed_text(rot_std) +
-                 " deg (1-sigma, largest per axis): verify with more or better spread poses";
+                 " deg (claimed 1-sigma, largest per axis): verify with more or better spread poses";
     return out;
   }
   if (out.drift_translation_mm.norm() > tol.position_mm || out.drift_rotation_deg > tol.rotation_deg) {

@@ -8,6 +8,7 @@
 #include "handeye/calib/calibration.h"
 #include "handeye/io/dataset_json.h"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -31,12 +32,19 @@ struct SolveArgs {
 
 std::string f(double v, int precision = 3) { return fmt::format("{:.{}f}", v, precision); }
 
+std::string triple(const std::array<double, 3>& v, int precision) {
+  return "[" + f(v[0], precision) + ", " + f(v[1], precision) + ", " + f(v[2], precision) + "]";
+}
+
+std::string robot_text(const calib::RobotRepeatability& r) { return f(r.position_mm, 4) + " mm, " + f(r.rotation_deg, 4) + " deg"; }
+
 
 std::string summary(const calib::CalibrationResult& r, const std::string& file, double ratio_limit) {
   std::ostringstream s;
   const auto t = calib::abb_position(r.hand_eye);
   const auto q = calib::abb_quaternion(r.hand_eye);
-  const auto& u = r.uncertainty;
+  const auto& u = r.claimed;
+  const auto& cov = r.uncertainty;
   std::size_t used = 0;
   for (const auto& p : r.poses) used += (p.in_bundle || p.centre_used) ? 1 : 0;
   s << "handeye solve " << file << "  (method " << calib::to_string(r.method) << ", " << used << "/" << r.poses.size()
@@ -47,9 +55,21 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
   if (u.valid) {
     s << "  rotation 1-sigma deg (flange x y z) [" << f(u.rotation_std_deg[0], 4) << ", " << f(u.rotation_std_deg[1], 4) << ", "
       << f(u.rotation_std_deg[2], 4) << "]";
-    if (!u.max_correlation_between.empty()) s << "  max correlation " << f(u.max_correlation, 2) << " (" << u.max_correlation_between << ")";
+    if (!cov.max_correlation_between.empty()) s << "  max correlation " << f(cov.max_correlation, 2) << " (" << cov.max_correlation_between << ")";
     s << "\n";
   }
+  s << "  1-sigma claimed per axis: the larger of covariance " << (cov.valid ? triple(cov.position_std_mm, 4) + " mm " + triple(cov.rotation_std_deg, 4) + " deg" : "(none)")
+    << " and jackknife ";
+  if (r.jackknife.valid) {
+    s << triple(r.jackknife.position_std_mm, 4) << " mm " << triple(r.jackknife.rotation_std_deg, 4) << " deg (" << r.jackknife.solves
+      << " leave-one-out solves)\n";
+  } else {
+    s << "(none" << (r.jackknife.skipped.empty() ? "" : ": " + r.jackknife.skipped) << ")\n";
+  }
+  const auto& n = r.robot_noise;
+  s << "  robot pose noise: stated " << robot_text(n.stated);
+  if (n.ran) s << ", estimated from the run " << robot_text(n.estimated) << ", used " << robot_text(n.used);
+  s << "\n";
   s << "  sphere centre base mm [" << f(r.sphere_centre_base.x()) << ", " << f(r.sphere_centre_base.y()) << ", "
     << f(r.sphere_centre_base.z()) << "]  radius " << f(r.sphere_radius_mm, 4) << " mm"
     << (r.radius_fitted ? " (fitted +- " + f(r.sphere_radius_std_mm, 4) + ")" : " (given)") << "\n";
@@ -58,7 +78,7 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
   s << "  observability: condition number " << f(r.observability.condition_number, 1) << " ("
     << calib::to_string(r.observability.level) << "); weakest: " << r.observability.weakest_direction << "\n";
   const auto& v = r.verdict;
-  s << "  1-sigma of X (largest per axis) " << f(v.position_std_mm) << " mm, " << f(v.rotation_std_deg) << " deg against the tolerance "
+  s << "  claimed 1-sigma of X (largest per axis) " << f(v.position_std_mm) << " mm, " << f(v.rotation_std_deg) << " deg against the tolerance "
     << f(v.tolerance.position_mm) << " mm, " << f(v.tolerance.rotation_deg) << " deg: " << (v.within ? "within" : "BEYOND")
     << (v.remedy.empty() ? "" : " (" + v.remedy + ")") << "\n";
   const auto& g = r.plausibility;

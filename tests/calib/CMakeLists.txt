@@ -13,6 +13,7 @@ handeye_add_test(calib_observability_test SOURCES observability_test.cpp LIBS ha
 handeye_add_test(calib_calibration_test SOURCES calibration_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_trust_test SOURCES trust_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_verify_test SOURCES verify_test.cpp LIBS handeye_calib_synthetic)
+handeye_add_test(calib_robot_noise_test SOURCES robot_noise_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp LIBS handeye_calib_synthetic handeye::io)
 
 # Writes a synthetic dataset as JSON: config/examples/small-dataset.json is made with

@@ -143,4 +143,26 @@ Capture capture(const Scene& scene, const std::vector<Eigen::Isometry3d>& sensor
   return out;
 }
 
+
+JointOffsetError random_joint_offset(double size_deg, std::uint32_t seed) {
+  std::mt19937 rng(seed * 7919u + 1u);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  JointOffsetError e;
+  e.axis = Eigen::Vector3d(gauss(rng), gauss(rng), 0.2 * gauss(rng)).normalized();
+  e.tilt_direction = Eigen::Vector3d(gauss(rng), gauss(rng), 0.0).normalized();
+  e.gain_deg = size_deg * gauss(rng);
+  return e;
+}
+
+void apply_joint_offset(Capture& capture, const JointOffsetError& error) {
+  for (std::size_t i = 0; i < capture.dataset.poses.size(); ++i) {
+    const Eigen::Isometry3d& truth = capture.true_flanges[i];
+    const double angle = error.gain_deg * kRadPerDeg * 4.0 * truth.rotation().col(2).dot(error.tilt_direction);
+    Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();
+    offset.linear() = Eigen::AngleAxisd(angle, error.axis).toRotationMatrix();
+    offset.translation() = error.shoulder - offset.linear() * error.shoulder;
+    capture.dataset.poses[i].flange = offset * truth;  // what the controller reports
+  }
+}
+
 }  // namespace handeye::calib::synthetic

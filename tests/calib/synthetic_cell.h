@@ -53,6 +53,24 @@ struct Capture {
   std::vector<Eigen::Vector3d> true_centres_sensor;  // p_i with its true sign
 };
 
+// Pose errors with structure: a joint offset upstream of the wrist makes the reported pose off by
+// a rotation about a base axis through the shoulder, by an angle that grows with the tool's tilt
+// (gain_deg per unit of the tilt vector's component along tilt_direction, x4 so that the
+// planned tilts of 15-30 deg give angles of about +-gain). The same function of the pose for
+// every pose, not white noise.
+struct JointOffsetError {
+  Eigen::Vector3d shoulder{0.0, 0.0, 290.0};
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitY();
+  Eigen::Vector3d tilt_direction = Eigen::Vector3d::UnitX();
+  double gain_deg = 0.02;
+};
+
+// One drawn at random: axis mostly horizontal, tilt direction horizontal, gain ~ N(0, size_deg).
+JointOffsetError random_joint_offset(double size_deg, std::uint32_t seed);
+
+// Replaces the reported flange poses of a capture by the true ones seen through the error.
+void apply_joint_offset(Capture& capture, const JointOffsetError& error);
+
 // X of a sensor hanging 352 mm in front of the flange, looking back along flange z, slightly off.
 Eigen::Isometry3d default_hand_eye();
 

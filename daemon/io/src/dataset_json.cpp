@@ -213,6 +213,42 @@ json plausibility_json(const calib::PlausibilityCheck& p) {
               {"centre_ratio", number_or_null(p.centre_ratio)}};
 }
 
+json robot_sigma_json(const calib::RobotRepeatability& r) {
+  return json{{"position_mm", r.position_mm}, {"rotation_deg", r.rotation_deg}};
+}
+
+json robot_noise_json(const calib::RobotNoiseEstimate& n) {
+  json j{{"stated", robot_sigma_json(n.stated)}, {"used", robot_sigma_json(n.used)}, {"estimated_from_run", n.ran}};
+  if (n.ran) {
+    j["estimated"] = robot_sigma_json(n.estimated);
+    j["rounds"] = n.iterations;
+    j["redundancy"] = {{"position", n.position_redundancy}, {"rotation", n.rotation_redundancy}};
+  }
+  return j;
+}
+
+json jackknife_json(const calib::JackknifeResult& k) {
+  if (!k.valid) return json{{"position_std_mm", nullptr}, {"rotation_std_deg", nullptr}, {"skipped", k.skipped}};
+  return json{{"position_std_mm", k.position_std_mm},
+              {"rotation_std_deg", k.rotation_std_deg},
+              {"solves", k.solves},
+              {"failed", k.failed}};
+}
+
+// The claimed 1-sigma under the names readers have always taken as the 1-sigma of X; the
+// covariance's and the jackknife's beside it.
+json uncertainty_json(const calib::HandEyeUncertainty& u, const calib::JackknifeResult& k, const calib::ClaimedUncertainty& c) {
+  return json{{"position_std_mm", c.valid ? json(c.position_std_mm) : json(nullptr)},
+              {"rotation_std_deg", c.valid ? json(c.rotation_std_deg) : json(nullptr)},
+              {"claim", "per axis the larger of the covariance's and the jackknife's 1-sigma"},
+              {"covariance",
+               {{"position_std_mm", u.valid ? json(u.position_std_mm) : json(nullptr)},
+                {"rotation_std_deg", u.valid ? json(u.rotation_std_deg) : json(nullptr)}}},
+              {"jackknife", jackknife_json(k)},
+              {"jackknife_larger", c.jackknife_larger},
+              {"rotation_axes", "about flange x, y, z (X <- exp(w) X)"}};
+}
+
 json tolerance_json(const calib::ToleranceVerdict& v) {
   json j{{"position_mm", v.tolerance.position_mm},
          {"rotation_deg", v.tolerance.rotation_deg},
@@ -289,8 +325,8 @@ json verify_result_to_json(const calib::VerifyResult& r) {
     j["sphere_centre_shift_mm"] = r.sphere_shift_mm;
     j["new_hand_eye"] = {{"position_mm", calib::abb_position(r.hand_eye)},
                          {"quaternion", calib::abb_quaternion(r.hand_eye)}};
-    j["new_uncertainty"] = {{"position_std_mm", r.uncertainty.position_std_mm},
-                            {"rotation_std_deg", r.uncertainty.rotation_std_deg}};
+    j["new_uncertainty"] = uncertainty_json(r.uncertainty, r.jackknife, r.claimed);
+    j["robot_noise"] = robot_noise_json(r.robot_noise);
   } else {
     j["hand_eye_drift"] = nullptr;
   }
@@ -319,16 +355,13 @@ json result_to_json(const calib::CalibrationResult& r) {
     signs.push_back(p.y_sign);
   }
   const auto& u = r.uncertainty;
-  json uncertainty{{"position_std_mm", u.valid ? json(u.position_std_mm) : json(nullptr)},
-                   {"rotation_std_deg", u.valid ? json(u.rotation_std_deg) : json(nullptr)},
-                   {"rotation_axes", "about flange x, y, z (X <- exp(w) X)"},
-                   {"max_correlation", u.valid ? json(u.max_correlation) : json(nullptr)},
-                   {"max_correlation_between", u.max_correlation_between},
-                   {"sphere_center_std_mm",
-                    json::array({std::sqrt(std::max(r.sphere_centre_covariance(0, 0), 0.0)),
-                                 std::sqrt(std::max(r.sphere_centre_covariance(1, 1), 0.0)),
-                                 std::sqrt(std::max(r.sphere_centre_covariance(2, 2), 0.0))})},
-                   {"robot_sigma", {{"position_mm", r.robot.position_mm}, {"rotation_deg", r.robot.rotation_deg}}}};
+  json uncertainty = uncertainty_json(u, r.jackknife, r.claimed);
+  uncertainty["max_correlation"] = u.valid ? json(u.max_correlation) : json(nullptr);
+  uncertainty["max_correlation_between"] = u.max_correlation_between;
+  uncertainty["sphere_center_std_mm"] = json::array({std::sqrt(std::max(r.sphere_centre_covariance(0, 0), 0.0)),
+                                                     std::sqrt(std::max(r.sphere_centre_covariance(1, 1), 0.0)),
+                                                     std::sqrt(std::max(r.sphere_centre_covariance(2, 2), 0.0))});
+  uncertainty["robot_sigma"] = robot_sigma_json(r.robot);  // stated; robot_noise has the one used
   if (r.radius_fitted) uncertainty["sphere_radius_std_mm"] = r.sphere_radius_std_mm;
   const auto& s = r.sign_search;
   return json{
@@ -356,6 +389,7 @@ json result_to_json(const calib::CalibrationResult& r) {
       {"plausibility", plausibility_json(r.plausibility)},
       {"tolerance", tolerance_json(r.verdict)},
       {"range_noise_mm", r.range_noise_mm},
+      {"robot_noise", robot_noise_json(r.robot_noise)},
       {"variance_factor", number_or_null(r.variance_factor)},
       {"converged", r.converged},
       {"warnings", r.warnings},

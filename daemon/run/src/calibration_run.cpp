@@ -343,6 +343,7 @@ asio::awaitable<void> CalibrationRun::solve() {
                                    {"quaternion", r["hand_eye"]["quaternion"]}}},
                      {"method", r.value("method", cal.method)}};
   if (r.contains("uncertainty")) record_.summary["uncertainty"] = r["uncertainty"];
+  if (r.contains("robot_noise")) record_.summary["robot_noise"] = r["robot_noise"];
   if (r.contains("center_consistency")) record_.summary["center_consistency_rms_mm"] = r["center_consistency"].value("rms_mm", 0.0);
   if (r.contains("residuals")) record_.summary["residual_rms_mm"] = r["residuals"].value("rms_mm", 0.0);
   if (r.contains("warnings")) {
@@ -380,6 +381,7 @@ asio::awaitable<void> CalibrationRun::verify() {
   if (verdict->resolved) {
     record_.summary["drift_mm"] = verdict->drift_translation_mm.norm();
     record_.summary["drift_deg"] = verdict->drift_rotation_deg;
+    record_.summary["new_uncertainty"] = result["new_uncertainty"];
   }
   if (!verdict->passed()) {
     log("warning", std::string("verify ") + calib::to_string(verdict->status) + ": " + verdict->reason);

@@ -3,6 +3,9 @@
 //   (a) range noise 0.02 mm only: RMS error of both methods against the Cramer-Rao bound;
 //   (b) plus robot repeatability 0.01 mm / 0.005 deg per axis: RMS error against the claimed
 //       1-sigma (the solver is told the robot's repeatability).
+//   (d) a robot noisier than stated (2x, 5x, 10x the 0.01 mm / 0.005 deg it is told, white) and
+//       pose errors with structure (a joint offset, drawn per trial): the pose noise estimated
+//       from the run and the jackknife against the real error.
 //   (c) few or narrow poses (5 poses; orientations within a few degrees) over seeds: how often the
 //       solve is accepted, refused, and whether an accepted X ever has a wrong sign or an error
 //       beyond 3x its claimed 1-sigma.
@@ -26,7 +29,7 @@ using namespace handeye::calib;
 constexpr double kDeg = 180.0 / std::numbers::pi;
 
 struct Tally {
-  double t_sq = 0, r_sq = 0, claimed_t_sq = 0, claimed_r_sq = 0;
+  double t_sq = 0, r_sq = 0, claimed_t_sq = 0, claimed_r_sq = 0, cov_t_sq = 0, cov_r_sq = 0;
   int n = 0, failed = 0;
   double seconds = 0;
   void add(const CalibrationResult& r, const synthetic::Capture& cap) {
@@ -37,10 +40,13 @@ struct Tally {
     t_sq += (r.hand_eye.translation() - cap.hand_eye.translation()).squaredNorm();
     const double a = Eigen::AngleAxisd(cap.hand_eye.rotation().transpose() * r.hand_eye.rotation()).angle() * kDeg;
     r_sq += a * a;
-    const auto& u = r.uncertainty;
+    const auto& u = r.claimed;
+    const auto& cov = r.uncertainty;
     for (int k = 0; k < 3; ++k) {
       claimed_t_sq += u.position_std_mm[k] * u.position_std_mm[k];
       claimed_r_sq += u.rotation_std_deg[k] * u.rotation_std_deg[k];
+      cov_t_sq += cov.position_std_mm[k] * cov.position_std_mm[k];
+      cov_r_sq += cov.rotation_std_deg[k] * cov.rotation_std_deg[k];
     }
     ++n;
   }
@@ -48,6 +54,8 @@ struct Tally {
   double rms_r() const { return std::sqrt(r_sq / n); }
   double sigma_t() const { return std::sqrt(claimed_t_sq / n); }
   double sigma_r() const { return std::sqrt(claimed_r_sq / n); }
+  double cov_t() const { return std::sqrt(cov_t_sq / n); }
+  double cov_r() const { return std::sqrt(cov_r_sq / n); }
 };
 
 // Cramer-Rao bound for (rotation of X, t_X, c) with the radius known, from range (z) noise on
@@ -86,8 +94,10 @@ std::pair<double, double> cramer_rao(const synthetic::Scene& scene, const std::v
 }
 
 void print(const char* label, const Tally& t) {
-  std::printf("  %-34s RMS error %.4f mm %.5f deg | claimed 1-sigma %.4f mm %.5f deg | ratio %.2f %.2f | %.1f ms/solve%s\n",
+  std::printf("  %-34s RMS error %.4f mm %.5f deg | claimed 1-sigma %.4f mm %.5f deg | ratio %.2f %.2f | covariance "
+              "alone %.4f mm %.5f deg, ratio %.2f %.2f | %.1f ms/solve%s\n",
               label, t.rms_t(), t.rms_r(), t.sigma_t(), t.sigma_r(), t.rms_t() / t.sigma_t(), t.rms_r() / t.sigma_r(),
+              t.cov_t(), t.cov_r(), t.rms_t() / t.cov_t(), t.rms_r() / t.cov_r(),
               1000.0 * t.seconds / std::max(t.n + t.failed, 1),
               t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
 }
@@ -114,16 +124,21 @@ int main(int argc, char** argv) {
     Method method;
     RobotRepeatability told;
   };
-  const auto run_case = [&](const char* title, synthetic::RobotNoise robot, const std::vector<Variant>& variants) {
+  const auto run_case = [&](const char* title, synthetic::RobotNoise robot, const std::vector<Variant>& variants,
+                            double joint_offset_deg = 0.0) {
     std::printf("%s (%d trials, 15 poses, R 12.7 mm, 400 samples/profile, range noise 0.02 mm, robot %.3f mm %.4f deg)\n",
                 title, trials, robot.position_mm, robot.rotation_deg);
     std::vector<Tally> tallies(variants.size());
     for (int t = 0; t < trials; ++t) {
-      const auto cap = synthetic::capture(scene, sensors, x, robot, 1, 1000u + static_cast<std::uint32_t>(t));
+      auto cap = synthetic::capture(scene, sensors, x, robot, 1, 1000u + static_cast<std::uint32_t>(t));
+      if (joint_offset_deg > 0.0) {
+        synthetic::apply_joint_offset(cap, synthetic::random_joint_offset(joint_offset_deg, 1000u + static_cast<std::uint32_t>(t)));
+      }
       for (std::size_t v = 0; v < variants.size(); ++v) {
         CalibrationOptions options;
         options.method = variants[v].method;
         options.robot = variants[v].told;
+        options.accept_beyond_tolerance = true;  // the honesty of the claim is the question here
         const auto start = std::chrono::steady_clock::now();
         const auto r = calibrate(cap.dataset, options);
         tallies[v].seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -146,6 +161,18 @@ int main(int argc, char** argv) {
            {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
             {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}},
             {"bundle, told robot sigma 0", Method::bundle, {0.0, 0.0}}});
+
+  for (double factor : {2.0, 5.0, 10.0}) {
+    const std::string title = "(d) robot " + std::to_string(static_cast<int>(factor)) + "x noisier than stated";
+    run_case(title.c_str(), {0.01 * factor, 0.005 * factor},
+             {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
+              {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}});
+  }
+  std::printf("joint-offset error, gain drawn per trial ~ N(0, 0.02 deg), plus:\n");
+  run_case("(d) structured robot error", {0.01, 0.005},
+           {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
+            {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}},
+           0.02);
 
   struct Set {
     const char* label;

@@ -2,7 +2,10 @@
 // Full-point bundle adjustment: one Ceres problem over every inlier profile point of every pose,
 //   r_ij = || B_i' X q_ij - c || - R,   q_ij = (x, 0, z) in the sensor frame,
 // with B_i' = (exp(w_i) R_i, t_i + tau_i) the true flange pose: (w_i, tau_i) per pose, tied to 0
-// by priors of the robot's repeatability so that the claimed 1-sigma includes it. Needs no sign.
+// by priors of the robot's pose noise so that the claimed 1-sigma includes it. Needs no sign.
+// The pose noise is estimated from the run (variance-component estimation): the stated
+// repeatability is only its floor, because poses spread over the workspace carry the robot's
+// pose accuracy (kinematic errors, joint offsets, elasticity), not its repeatability.
 #include "handeye/calib/uncertainty.h"
 
 #include <Eigen/Geometry>
@@ -21,12 +24,26 @@ struct BundleProblem {
   std::vector<BundlePose> poses;
   double sphere_radius_mm = 12.7;
   bool fit_radius = false;
-  RobotRepeatability robot;  // zero: poses taken as exact
+  RobotRepeatability robot;  // stated; zero: poses taken as exact (a zero component is not estimated)
+  bool estimate_robot_noise = true;  // false: the priors use `robot` as given
   Eigen::Isometry3d initial_hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d initial_sphere_centre = Eigen::Vector3d::Zero();
   double huber_sigmas = 3.0;   // robust loss threshold in units of the range noise
   bool compute_covariance = true;
   int max_iterations = 50;
+};
+
+// The robot's effective pose noise (isotropic: one sigma for the three position axes, one for
+// the three rotation axes), estimated as sum(correction^2) / redundancy of the priors, iterated
+// until the corrections are consistent with the prior they are given.
+struct RobotNoiseEstimate {
+  RobotRepeatability stated;
+  RobotRepeatability estimated;  // from the corrections alone (may be below the floor)
+  RobotRepeatability used;       // max(estimated, stated) per component: the priors and the covariance use it
+  bool ran = false;              // false: not estimated (asked not to, or the poses taken as exact)
+  int iterations = 0;
+  double position_redundancy = 0.0;  // of the position priors (how many of them the data check)
+  double rotation_redundancy = 0.0;
 };
 
 struct BundleResult {
@@ -43,6 +60,7 @@ struct BundleResult {
   // Estimated error of each reported pose: rotation vector (rad, base frame), translation (mm).
   std::vector<Eigen::Matrix<double, 6, 1>> pose_corrections;
   double range_noise_mm = 0.0;   // estimated 1-sigma along the range axis
+  RobotNoiseEstimate robot_noise;
   double variance_factor = 0.0;  // of the whitened residuals; about 1 when the noise model fits
   HandEyeUncertainty uncertainty;
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();

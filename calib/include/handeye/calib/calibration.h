@@ -7,6 +7,7 @@
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/calib/centres_solver.h"
 #include "handeye/calib/dataset.h"
+#include "handeye/calib/jackknife.h"
 #include "handeye/calib/observability.h"
 #include "handeye/calib/plausibility.h"
 #include "handeye/calib/sphere_arc.h"
@@ -24,7 +25,13 @@ struct CalibrationOptions {
   Method method = Method::bundle;
   bool fit_radius = false;
   bool drop_outliers = false;
-  RobotRepeatability robot;
+  RobotRepeatability robot;             // stated repeatability: the floor of the estimated pose noise
+  // The largest estimated robot pose noise the plausibility gate takes as noise; beyond it the
+  // gate predicts with this (pose errors of a mm are a wrong convention, not a robot).
+  RobotRepeatability robot_noise_limit{0.3, 0.1};
+  bool jackknife = true;                // leave-one-pose-out spread of X, next to the covariance
+  std::size_t jackknife_max_poses = 60; // above this many poses it is skipped (cost: one solve per pose)
+  double disagreement_ratio = 2.0;      // jackknife / covariance 1-sigma above this is said in words
   ArcFitOptions arc;
   double standoff_mm = 300.0;           // scales rotation columns of the observability Jacobian
   double weak_condition = 80.0;         // condition number above which a warning is given
@@ -52,7 +59,7 @@ struct MistakeHypothesis {
   bool explains = false;     // passes the gate, and at least 3x better than the data as given
 };
 
-// Is the predicted 1-sigma of X within the tolerance, and if not what to change in the poses.
+// Is the claimed 1-sigma of X (the larger of covariance and jackknife per axis) within the tolerance, and if not what to change in the poses.
 struct ToleranceVerdict {
   Tolerance tolerance;
   double position_std_mm = 0.0;    // largest per axis
@@ -90,7 +97,9 @@ struct CalibrationResult {
   double centre_max_mm = 0.0;
   double residual_rms_mm = 0.0;
   double residual_max_mm = 0.0;
-  HandEyeUncertainty uncertainty;
+  HandEyeUncertainty uncertainty;  // the covariance's (with the estimated robot noise)
+  JackknifeResult jackknife;
+  ClaimedUncertainty claimed;      // what the verdict, the tolerance and the ambiguity check use
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
   ObservabilityResult observability;
   SignSearchResult sign_search;
@@ -99,7 +108,8 @@ struct CalibrationResult {
   double range_noise_mm = 0.0;    // bundle's estimate
   double variance_factor = 0.0;
   bool converged = false;
-  RobotRepeatability robot;
+  RobotRepeatability robot;        // stated
+  RobotNoiseEstimate robot_noise;  // stated, estimated and used (bundle); the stated only (centres)
   PlausibilityCheck plausibility;
   std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
   ToleranceVerdict verdict;

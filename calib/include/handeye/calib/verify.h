@@ -5,6 +5,7 @@
 // the drift of X and the shift of the sphere centre, judged against a tolerance.
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/calib/dataset.h"
+#include "handeye/calib/jackknife.h"
 #include "handeye/calib/plausibility.h"
 #include "handeye/calib/uncertainty.h"
 
@@ -21,7 +22,9 @@ struct VerifyProblem {
   Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero(); // from the same calibration
   double sphere_radius_mm = 12.7;
   std::vector<DatasetPose> poses;  // the new poses; a recorded fit (fit_pose) is reused
-  RobotRepeatability robot;
+  RobotRepeatability robot;        // stated: the floor of the pose noise estimated from the new poses
+  RobotRepeatability robot_noise_limit{0.3, 0.1};  // as CalibrationOptions::robot_noise_limit
+  bool jackknife = true;           // the claim is the larger of covariance and jackknife per axis
   Tolerance tolerance;             // on the drift of X (|dt| and the rotation angle)
   double plausibility_ratio = 5.0;
   ArcFitOptions arc;
@@ -49,7 +52,10 @@ struct VerifyResult {
   bool resolved = false;
   Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
-  HandEyeUncertainty uncertainty;
+  HandEyeUncertainty uncertainty;  // the covariance's
+  JackknifeResult jackknife;
+  ClaimedUncertainty claimed;      // what `inconclusive` is judged on
+  RobotNoiseEstimate robot_noise;
   Eigen::Vector3d drift_translation_mm = Eigen::Vector3d::Zero();  // new - stored, flange frame
   double drift_rotation_deg = 0.0;
   double sphere_shift_mm = 0.0;  // |new c - stored c|

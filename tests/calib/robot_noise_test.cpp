@@ -1,0 +1,234 @@
+// The robot's effective pose noise estimated from the run, the leave-one-pose-out jackknife, and
+// the claim (per axis the larger of the two 1-sigmas) against the real error over seeds: a robot
+// noisier than stated (2x, 5x, 10x, white) and pose errors with structure (a joint offset whose
+// effect depends on the pose), and the well-specified case.
+#include "handeye/calib/calibration.h"
+#include "handeye/calib/jackknife.h"
+#include "handeye/calib/verify.h"
+#include "synthetic_cell.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+#include <numbers>
+#include <random>
+
+namespace handeye::calib {
+namespace {
+
+using synthetic::Capture;
+using testing::rotation_error_deg;
+using testing::translation_error_mm;
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+constexpr RobotRepeatability kStated{0.01, 0.005};
+constexpr int kSeeds = 16;
+
+Capture capture_for(std::uint32_t seed, synthetic::RobotNoise robot) {
+  synthetic::Scene scene;
+  synthetic::PosePlan plan;
+  plan.count = 15;
+  plan.seed = seed;
+  return synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), robot, 2,
+                            seed + 500);
+}
+
+double norm3(const std::array<double, 3>& v) { return std::hypot(v[0], v[1], v[2]); }
+
+struct Honesty {
+  double error_t_sq = 0, error_r_sq = 0, claim_t_sq = 0, claim_r_sq = 0, cov_t_sq = 0, cov_r_sq = 0;
+  double used_pos = 0, used_rot = 0;
+  int n = 0;
+  void add(const CalibrationResult& r, const Capture& cap) {
+    error_t_sq += std::pow(translation_error_mm(r.hand_eye, cap.hand_eye), 2);
+    error_r_sq += std::pow(rotation_error_deg(r.hand_eye, cap.hand_eye), 2);
+    claim_t_sq += std::pow(norm3(r.claimed.position_std_mm), 2);
+    claim_r_sq += std::pow(norm3(r.claimed.rotation_std_deg), 2);
+    cov_t_sq += std::pow(norm3(r.uncertainty.position_std_mm), 2);
+    cov_r_sq += std::pow(norm3(r.uncertainty.rotation_std_deg), 2);
+    used_pos += r.robot_noise.used.position_mm;
+    used_rot += r.robot_noise.used.rotation_deg;
+    ++n;
+  }
+  double ratio_t() const { return std::sqrt(error_t_sq / claim_t_sq); }  // real error / claimed
+  double ratio_r() const { return std::sqrt(error_r_sq / claim_r_sq); }
+  double covariance_ratio_t() const { return std::sqrt(error_t_sq / cov_t_sq); }
+  double covariance_ratio_r() const { return std::sqrt(error_r_sq / cov_r_sq); }
+  void print(const char* label) const {
+    std::cout << label << ": RMS error " << std::sqrt(error_t_sq / n) << " mm " << std::sqrt(error_r_sq / n)
+              << " deg; claimed " << std::sqrt(claim_t_sq / n) << " mm " << std::sqrt(claim_r_sq / n)
+              << " deg; error/claimed " << ratio_t() << " " << ratio_r() << "; error/covariance " << covariance_ratio_t()
+              << " " << covariance_ratio_r() << "; mean robot sigma used " << used_pos / n << " mm " << used_rot / n
+              << " deg\n";
+  }
+};
+
+Honesty over_seeds(double noise_factor, double joint_offset_deg) {
+  Honesty h;
+  for (int k = 0; k < kSeeds; ++k) {
+    const auto seed = static_cast<std::uint32_t>(31 + k);
+    const synthetic::RobotNoise robot{noise_factor * kStated.position_mm, noise_factor * kStated.rotation_deg};
+    Capture cap = capture_for(seed, robot);
+    if (joint_offset_deg > 0.0) synthetic::apply_joint_offset(cap, synthetic::random_joint_offset(joint_offset_deg, seed));
+    CalibrationOptions options;
+    options.robot = kStated;
+    options.accept_beyond_tolerance = true;  // judged here on honesty, not on the tolerance
+    const CalibrationResult r = calibrate(cap.dataset, options);
+    EXPECT_TRUE(r.ok()) << "seed " << seed << ": " << r.reason;
+    if (r.ok()) h.add(r, cap);
+  }
+  return h;
+}
+
+void expect_honest(const Honesty& h) {
+  ASSERT_GE(h.n, kSeeds - 1);
+  EXPECT_GT(h.ratio_t(), 1.0 / 1.5);
+  EXPECT_LT(h.ratio_t(), 1.5);
+  EXPECT_GT(h.ratio_r(), 1.0 / 1.5);
+  EXPECT_LT(h.ratio_r(), 1.5);
+}
+
+class NoisierRobot : public ::testing::TestWithParam<double> {};
+
+TEST_P(NoisierRobot, ClaimedOneSigmaMatchesTheRealError) {
+  const double factor = GetParam();
+  const Honesty h = over_seeds(factor, 0.0);
+  h.print(("white robot noise " + std::to_string(factor) + "x the stated").c_str());
+  expect_honest(h);
+  // The estimate finds the noise (isotropic, per group) to within a third.
+  EXPECT_NEAR(h.used_pos / h.n, factor * kStated.position_mm, factor * kStated.position_mm / 3.0);
+  EXPECT_NEAR(h.used_rot / h.n, factor * kStated.rotation_deg, factor * kStated.rotation_deg / 3.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Factors, NoisierRobot, ::testing::Values(2.0, 5.0, 10.0));
+
+TEST(RobotNoise, StructuredJointOffsetErrorIsClaimedHonestly) {
+  const Honesty h = over_seeds(1.0, 0.02);
+  h.print("joint-offset error 0.02 deg gain + stated white noise");
+  expect_honest(h);
+}
+
+TEST(RobotNoise, WellSpecifiedRobotStaysHonestAndAtTheFloor) {
+  const Honesty h = over_seeds(1.0, 0.0);
+  h.print("robot as stated");
+  expect_honest(h);
+  // The stated repeatability is the floor, and the run does not find much more.
+  EXPECT_GE(h.used_pos / h.n, kStated.position_mm);
+  EXPECT_LT(h.used_pos / h.n, 1.3 * kStated.position_mm);
+  EXPECT_LT(h.used_rot / h.n, 1.3 * kStated.rotation_deg);
+}
+
+TEST(RobotNoise, EstimateAndSentenceAreReported) {
+  const Capture cap = capture_for(41, {0.05, 0.025});
+  CalibrationOptions options;
+  options.robot = kStated;
+  options.accept_beyond_tolerance = true;
+  const CalibrationResult r = calibrate(cap.dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_TRUE(r.robot_noise.ran);
+  EXPECT_EQ(r.robot_noise.stated.position_mm, kStated.position_mm);
+  EXPECT_GT(r.robot_noise.estimated.position_mm, 2.0 * kStated.position_mm);
+  EXPECT_GT(r.robot_noise.estimated.rotation_deg, 2.0 * kStated.rotation_deg);
+  EXPECT_EQ(r.robot_noise.used.position_mm, r.robot_noise.estimated.position_mm);
+  EXPECT_GT(r.robot_noise.position_redundancy, 1.0);
+  EXPECT_GT(r.robot_noise.rotation_redundancy, 1.0);
+  bool said = false;
+  for (const auto& w : r.warnings) said = said || w.find("the robot's pose errors are larger than its repeatability") == 0;
+  EXPECT_TRUE(said);
+  EXPECT_TRUE(r.jackknife.valid);
+  EXPECT_EQ(r.jackknife.solves, 15u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GE(r.claimed.position_std_mm[k], r.uncertainty.position_std_mm[k]);
+    EXPECT_GE(r.claimed.position_std_mm[k], r.jackknife.position_std_mm[k]);
+    EXPECT_GE(r.claimed.rotation_std_deg[k], r.uncertainty.rotation_std_deg[k]);
+    EXPECT_GE(r.claimed.rotation_std_deg[k], r.jackknife.rotation_std_deg[k]);
+  }
+  // The verdict judges the claim.
+  EXPECT_EQ(r.verdict.position_std_mm, std::max({r.claimed.position_std_mm[0], r.claimed.position_std_mm[1], r.claimed.position_std_mm[2]}));
+}
+
+TEST(RobotNoise, PosesTakenAsExactWhenTheRobotIsStatedZero) {
+  const Capture cap = capture_for(43, {});
+  CalibrationOptions options;
+  options.robot = {0.0, 0.0};
+  const CalibrationResult r = calibrate(cap.dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_FALSE(r.robot_noise.ran);
+  EXPECT_EQ(r.robot_noise.used.position_mm, 0.0);
+}
+
+TEST(RobotNoise, JackknifeCanBeTurnedOff) {
+  const Capture cap = capture_for(43, {0.01, 0.005});
+  CalibrationOptions options;
+  options.jackknife = false;
+  const CalibrationResult r = calibrate(cap.dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_FALSE(r.jackknife.valid);
+  EXPECT_EQ(r.claimed.position_std_mm, r.uncertainty.position_std_mm);
+}
+
+TEST(Jackknife, SpreadIsTheJackknifeStandardDeviation) {
+  // Leave-one-out solutions 0, +a, -a along flange x (translation) and about flange z (rotation):
+  // var = (n-1)/n * sum (v - mean)^2 = 2/3 * 2 a^2.
+  const Eigen::Isometry3d full = synthetic::default_hand_eye();
+  std::vector<Eigen::Isometry3d> loo(3, full);
+  const double a = 0.1, angle = 0.2 * kRadPerDeg;
+  loo[1].translation().x() += a;
+  loo[2].translation().x() -= a;
+  loo[1].linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix() * full.rotation();
+  loo[2].linear() = Eigen::AngleAxisd(-angle, Eigen::Vector3d::UnitZ()).toRotationMatrix() * full.rotation();
+  const JackknifeResult j = jackknife_spread(full, loo, 0);
+  ASSERT_TRUE(j.valid);
+  EXPECT_NEAR(j.position_std_mm[0], std::sqrt(4.0 / 3.0) * a, 1e-12);
+  EXPECT_NEAR(j.position_std_mm[1], 0.0, 1e-12);
+  EXPECT_NEAR(j.rotation_std_deg[2], std::sqrt(4.0 / 3.0) * 0.2, 1e-9);
+  EXPECT_NEAR(j.rotation_std_deg[0], 0.0, 1e-9);
+  EXPECT_FALSE(jackknife_spread(full, {full, full}, 0).valid);
+}
+
+TEST(Jackknife, ClaimIsTheLargerPerAxisAndDisagreementIsSaid) {
+  HandEyeUncertainty cov;
+  cov.valid = true;
+  cov.position_std_mm = {0.01, 0.02, 0.03};
+  cov.rotation_std_deg = {0.01, 0.01, 0.01};
+  JackknifeResult jack;
+  jack.valid = true;
+  jack.position_std_mm = {0.05, 0.01, 0.03};
+  jack.rotation_std_deg = {0.005, 0.005, 0.005};
+  const ClaimedUncertainty c = claim_of(cov, jack, 2.0);
+  EXPECT_EQ(c.position_std_mm, (std::array<double, 3>{0.05, 0.02, 0.03}));
+  EXPECT_EQ(c.rotation_std_deg, (std::array<double, 3>{0.01, 0.01, 0.01}));
+  EXPECT_TRUE(c.jackknife_larger);
+  EXPECT_DOUBLE_EQ(c.position_ratio, 5.0);
+  const auto sentence = disagreement_sentence(cov, jack, c);
+  ASSERT_TRUE(sentence);
+  EXPECT_NE(sentence->find("leaving one pose out moves X by up to 0.050 mm"), std::string::npos) << *sentence;
+  jack.position_std_mm = {0.015, 0.01, 0.03};
+  EXPECT_FALSE(claim_of(cov, jack, 2.0).jackknife_larger);
+  EXPECT_FALSE(disagreement_sentence(cov, jack, claim_of(cov, jack, 2.0)));
+}
+
+TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
+  const Capture cap = capture_for(47, {0.05, 0.025});
+  VerifyProblem p;
+  p.hand_eye = cap.hand_eye;
+  p.sphere_centre_base = cap.sphere_centre_base;
+  p.sphere_radius_mm = 12.7;
+  p.poses = cap.dataset.poses;
+  p.robot = kStated;
+  p.tolerance = {1.0, 1.0};
+  const VerifyResult r = verify(p);
+  ASSERT_TRUE(r.resolved) << r.reason;
+  EXPECT_EQ(r.status, VerifyStatus::pass) << r.reason;
+  EXPECT_TRUE(r.robot_noise.ran);
+  EXPECT_GT(r.robot_noise.used.position_mm, 2.0 * kStated.position_mm);
+  EXPECT_TRUE(r.jackknife.valid);
+  for (int k = 0; k < 3; ++k) EXPECT_GE(r.claimed.position_std_mm[k], r.uncertainty.position_std_mm[k]);
+  // The drift of the true X is within 3x the claim.
+  EXPECT_LT(r.drift_translation_mm.norm(), 3.0 * norm3(r.claimed.position_std_mm));
+}
+
+}  // namespace
+}  // namespace handeye::calib
