@@ -38,10 +38,10 @@ std::optional<std::string> disagreement_sentence(const HandEyeUncertainty& cov, 
   if (!claim.jackknife_larger) return std::nullopt;
   return "leaving one pose out moves X by up to " + fixed_text(max_of(jack.position_std_mm)) + " mm, " +
          fixed_text(max_of(jack.rotation_std_deg)) + " deg (jackknife 1-sigma, largest per axis), " +
-         fixed_text(std::max(claim.position_ratio, claim.rotation_ratio), 1) + "x the covariance's " +
+         fixed_text(std::max(claim.position_ratio, claim.rotation_ratio), 1) + "x what the covariance predicts (" +
          fixed_text(max_of(cov.position_std_mm)) + " mm, " + fixed_text(max_of(cov.rotation_std_deg)) +
-         " deg: the poses disagree more than the noise model says (robot errors that depend on the pose, "
-         "or a sphere that moved); the claimed 1-sigma is the jackknife's";
+         " deg): the poses disagree more than the noise model says (robot errors that depend on the pose, "
+         "or a sphere that moved); the claimed 1-sigma is scaled up to the jackknife's";
 }
 
 
@@ -138,18 +138,36 @@ ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const Jackknif
                             double disagreement_ratio) {
   ClaimedUncertainty c;
   c.valid = covariance.valid || jackknife.valid;
-  for (int k = 0; k < 3; ++k) {
-    const double cov_t = covariance.valid ? covariance.position_std_mm[k] : 0.0;
-    const double cov_r = covariance.valid ? covariance.rotation_std_deg[k] : 0.0;
-    const double jack_t = jackknife.valid ? jackknife.position_std_mm[k] : 0.0;
-    const double jack_r = jackknife.valid ? jackknife.rotation_std_deg[k] : 0.0;
-    c.position_std_mm[k] = std::max(cov_t, jack_t);
-    c.rotation_std_deg[k] = std::max(cov_r, jack_r);
-    if (cov_t > 0.0) c.position_ratio = std::max(c.position_ratio, jack_t / cov_t);
-    if (cov_r > 0.0) c.rotation_ratio = std::max(c.rotation_ratio, jack_r / cov_r);
+  if (!covariance.valid || !jackknife.valid) {
+    c.position_std_mm = covariance.valid ? covariance.position_std_mm : jackknife.position_std_mm;
+    c.rotation_std_deg = covariance.valid ? covariance.rotation_std_deg : jackknife.rotation_std_deg;
+    return c;
   }
-  c.jackknife_larger = covariance.valid && jackknife.valid &&
-                       (c.position_ratio > disagreement_ratio || c.rotation_ratio > disagreement_ratio);
+  // The jackknife's variance over the covariance's, pooled over the three axes of a group: a
+  // per-axis jackknife of 15 poses is uncertain by about 40 %, and the larger of two noisy
+  // figures axis by axis claims too much when the noise model is right.
+  const auto pooled_ratio = [](const std::array<double, 3>& cov, const std::array<double, 3>& jack) {
+    double sum = 0.0;
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (cov[k] <= 0.0) continue;
+      sum += (jack[k] * jack[k]) / (cov[k] * cov[k]);
+      ++count;
+    }
+    return count > 0 ? std::sqrt(sum / count) : 0.0;
+  };
+  c.position_ratio = pooled_ratio(covariance.position_std_mm, jackknife.position_std_mm);
+  c.rotation_ratio = pooled_ratio(covariance.rotation_std_deg, jackknife.rotation_std_deg);
+  // The jackknife is larger when its pooled ratio exceeds the disagreement ratio: below it, the
+  // two agree within the jackknife's own noise and its upward bias (Efron-Stein: a
+  // leave-one-out variance overestimates, by about 15-25 % in rotation on 15 poses).
+  const double pos_scale = c.position_ratio > disagreement_ratio ? c.position_ratio : 1.0;
+  const double rot_scale = c.rotation_ratio > disagreement_ratio ? c.rotation_ratio : 1.0;
+  for (int k = 0; k < 3; ++k) {
+    c.position_std_mm[k] = covariance.position_std_mm[k] * pos_scale;
+    c.rotation_std_deg[k] = covariance.rotation_std_deg[k] * rot_scale;
+  }
+  c.jackknife_larger = pos_scale > 1.0 || rot_scale > 1.0;
   return c;
 }
 

@@ -1,5 +1,6 @@
 #include "synthetic_cell.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -144,24 +145,54 @@ Capture capture(const Scene& scene, const std::vector<Eigen::Isometry3d>& sensor
 }
 
 
-JointOffsetError random_joint_offset(double size_deg, std::uint32_t seed) {
+StructuredRobotError random_joint_offsets(double size_deg, std::uint32_t seed) {
   std::mt19937 rng(seed * 7919u + 1u);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  JointOffsetError e;
-  e.axis = Eigen::Vector3d(gauss(rng), gauss(rng), 0.2 * gauss(rng)).normalized();
-  e.tilt_direction = Eigen::Vector3d(gauss(rng), gauss(rng), 0.0).normalized();
-  e.gain_deg = size_deg * gauss(rng);
+  std::normal_distribution<double> gauss(0.0, size_deg);
+  StructuredRobotError e;
+  e.joint2_offset_deg = gauss(rng);
+  e.joint3_offset_deg = gauss(rng);
   return e;
 }
 
-void apply_joint_offset(Capture& capture, const JointOffsetError& error) {
+StructuredRobotError random_sag(double size_deg, std::uint32_t seed) {
+  std::mt19937 rng(seed * 7919u + 2u);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  StructuredRobotError e;
+  e.sag_axis = Eigen::Vector3d(gauss(rng), gauss(rng), 0.2 * gauss(rng)).normalized();
+  e.sag_tilt_direction = Eigen::Vector3d(gauss(rng), gauss(rng), 0.0).normalized();
+  e.sag_gain_deg = size_deg * gauss(rng);
+  return e;
+}
+
+namespace {
+
+Eigen::Isometry3d rotation_about(const Eigen::Vector3d& axis, const Eigen::Vector3d& point, double angle_rad) {
+  Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
+  r.linear() = Eigen::AngleAxisd(angle_rad, axis.normalized()).toRotationMatrix();
+  r.translation() = point - r.linear() * point;
+  return r;
+}
+
+}  // namespace
+
+void apply_structured_error(Capture& capture, const StructuredRobotError& error) {
+  constexpr double kShoulderHeight = 290.0, kUpperArm = 270.0, kForearm = 310.0, kWristToFlange = 72.0;
   for (std::size_t i = 0; i < capture.dataset.poses.size(); ++i) {
     const Eigen::Isometry3d& truth = capture.true_flanges[i];
-    const double angle = error.gain_deg * kRadPerDeg * 4.0 * truth.rotation().col(2).dot(error.tilt_direction);
-    Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();
-    offset.linear() = Eigen::AngleAxisd(angle, error.axis).toRotationMatrix();
-    offset.translation() = error.shoulder - offset.linear() * error.shoulder;
-    capture.dataset.poses[i].flange = offset * truth;  // what the controller reports
+    const Eigen::Vector3d wrist = truth.translation() - kWristToFlange * truth.rotation().col(2);
+    const double azimuth = std::atan2(wrist.y(), wrist.x());
+    const Eigen::Vector3d radial(std::cos(azimuth), std::sin(azimuth), 0.0);
+    const Eigen::Vector3d axis(-std::sin(azimuth), std::cos(azimuth), 0.0);  // joints 2 and 3
+    const Eigen::Vector3d shoulder(0.0, 0.0, kShoulderHeight);
+    const double r = wrist.head<2>().norm(), h = wrist.z() - kShoulderHeight, d = std::hypot(r, h);
+    const double c = std::clamp((kUpperArm * kUpperArm + d * d - kForearm * kForearm) / (2.0 * kUpperArm * d), -1.0, 1.0);
+    const double upper = std::atan2(h, r) + std::acos(c);  // elbow up
+    const Eigen::Vector3d elbow = shoulder + kUpperArm * (std::cos(upper) * radial + std::sin(upper) * Eigen::Vector3d::UnitZ());
+    const Eigen::Isometry3d joints = rotation_about(axis, shoulder, error.joint2_offset_deg * kRadPerDeg) *
+                                     rotation_about(axis, elbow, error.joint3_offset_deg * kRadPerDeg);
+    const double sag = error.sag_gain_deg * kRadPerDeg * 4.0 * truth.rotation().col(2).dot(error.sag_tilt_direction);
+    const Eigen::Isometry3d offset = joints * rotation_about(error.sag_axis, shoulder, sag);
+    capture.dataset.poses[i].flange = offset.inverse() * truth;  // what the controller reports
   }
 }
 

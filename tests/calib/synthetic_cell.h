@@ -53,23 +53,30 @@ struct Capture {
   std::vector<Eigen::Vector3d> true_centres_sensor;  // p_i with its true sign
 };
 
-// Pose errors with structure: a joint offset upstream of the wrist makes the reported pose off by
-// a rotation about a base axis through the shoulder, by an angle that grows with the tool's tilt
-// (gain_deg per unit of the tilt vector's component along tilt_direction, x4 so that the
-// planned tilts of 15-30 deg give angles of about +-gain). The same function of the pose for
-// every pose, not white noise.
-struct JointOffsetError {
-  Eigen::Vector3d shoulder{0.0, 0.0, 290.0};
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitY();
-  Eigen::Vector3d tilt_direction = Eigen::Vector3d::UnitX();
-  double gain_deg = 0.02;
+// Pose errors with structure, the same function of the pose for every pose (not white):
+// - joint offsets: the zero of joints 2 and 3 of an IRB 120-like arm (shoulder 290 mm up, upper
+//   arm 270 mm, forearm 310 mm to the wrist centre, wrist centre 72 mm behind the flange) off by
+//   a few hundredths of a degree; the pose the controller reports is the one it computes from the
+//   wrong zero, so the error is a rotation about each joint's axis through the joint, both
+//   placed from the true pose (elbow up);
+// - sag: a rotation about a horizontal axis through the shoulder by an angle that grows with the
+//   tool's tilt (x4, so that planned tilts of 15-30 deg give about +-gain), like elasticity under
+//   the sensor's load.
+struct StructuredRobotError {
+  double joint2_offset_deg = 0.0;
+  double joint3_offset_deg = 0.0;
+  double sag_gain_deg = 0.0;
+  Eigen::Vector3d sag_axis = Eigen::Vector3d::UnitY();
+  Eigen::Vector3d sag_tilt_direction = Eigen::Vector3d::UnitX();
 };
 
-// One drawn at random: axis mostly horizontal, tilt direction horizontal, gain ~ N(0, size_deg).
-JointOffsetError random_joint_offset(double size_deg, std::uint32_t seed);
+// Joint offsets ~ N(0, size_deg) each.
+StructuredRobotError random_joint_offsets(double size_deg, std::uint32_t seed);
+// A sag with its gain ~ N(0, size_deg) and its axis and direction drawn.
+StructuredRobotError random_sag(double size_deg, std::uint32_t seed);
 
 // Replaces the reported flange poses of a capture by the true ones seen through the error.
-void apply_joint_offset(Capture& capture, const JointOffsetError& error);
+void apply_structured_error(Capture& capture, const StructuredRobotError& error);
 
 // X of a sensor hanging 352 mm in front of the flange, looking back along flange z, slightly off.
 Eigen::Isometry3d default_hand_eye();

@@ -125,14 +125,17 @@ int main(int argc, char** argv) {
     RobotRepeatability told;
   };
   const auto run_case = [&](const char* title, synthetic::RobotNoise robot, const std::vector<Variant>& variants,
-                            double joint_offset_deg = 0.0) {
+                            const synthetic::StructuredRobotError* structured = nullptr) {
     std::printf("%s (%d trials, 15 poses, R 12.7 mm, 400 samples/profile, range noise 0.02 mm, robot %.3f mm %.4f deg)\n",
                 title, trials, robot.position_mm, robot.rotation_deg);
     std::vector<Tally> tallies(variants.size());
     for (int t = 0; t < trials; ++t) {
       auto cap = synthetic::capture(scene, sensors, x, robot, 1, 1000u + static_cast<std::uint32_t>(t));
-      if (joint_offset_deg > 0.0) {
-        synthetic::apply_joint_offset(cap, synthetic::random_joint_offset(joint_offset_deg, 1000u + static_cast<std::uint32_t>(t)));
+      if (structured != nullptr) {
+        // Drawn per trial: the size in the struct, the values from the trial's seed.
+        const auto seed = 1000u + static_cast<std::uint32_t>(t);
+        synthetic::apply_structured_error(cap, structured->sag_gain_deg > 0 ? synthetic::random_sag(structured->sag_gain_deg, seed)
+                                                   : synthetic::random_joint_offsets(structured->joint2_offset_deg, seed));
       }
       for (std::size_t v = 0; v < variants.size(); ++v) {
         CalibrationOptions options;
@@ -168,11 +171,17 @@ int main(int argc, char** argv) {
              {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
               {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}});
   }
-  std::printf("joint-offset error, gain drawn per trial ~ N(0, 0.02 deg), plus:\n");
-  run_case("(d) structured robot error", {0.01, 0.005},
+  synthetic::StructuredRobotError joints, sag;
+  joints.joint2_offset_deg = 0.05;
+  sag.sag_gain_deg = 0.02;
+  run_case("(d) joint 2, 3 offsets ~ N(0, 0.05 deg) per trial, plus", {0.01, 0.005},
            {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
             {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}},
-           0.02);
+           &joints);
+  run_case("(d) tilt-dependent sag, gain ~ N(0, 0.02 deg) per trial, plus", {0.01, 0.005},
+           {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
+            {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}},
+           &sag);
 
   struct Set {
     const char* label;

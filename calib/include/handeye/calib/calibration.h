@@ -31,7 +31,7 @@ struct CalibrationOptions {
   RobotRepeatability robot_noise_limit{0.3, 0.1};
   bool jackknife = true;                // leave-one-pose-out spread of X, next to the covariance
   std::size_t jackknife_max_poses = 60; // above this many poses it is skipped (cost: one solve per pose)
-  double disagreement_ratio = 2.0;      // jackknife / covariance 1-sigma above this is said in words
+  double disagreement_ratio = 1.5;      // pooled jackknife / covariance 1-sigma above this: the claim, said in words
   ArcFitOptions arc;
   double standoff_mm = 300.0;           // scales rotation columns of the observability Jacobian
   double weak_condition = 80.0;         // condition number above which a warning is given

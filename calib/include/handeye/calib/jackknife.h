@@ -25,14 +25,17 @@ struct JackknifeResult {
   std::string skipped;  // why not computed, when not
 };
 
-// The 1-sigma of X that verdicts and tolerances use: per axis the larger of the covariance's and
-// the jackknife's (the covariance alone when there is no jackknife).
+// The 1-sigma of X that verdicts and tolerances use: per group (position, rotation) the larger
+// of the covariance's and the jackknife's, the jackknife's taken as the covariance's scaled by
+// their ratio pooled over the group's three axes (rms of jackknife / covariance), and larger only
+// beyond the disagreement ratio; the covariance alone when there is no jackknife, the jackknife
+// alone when there is no covariance.
 struct ClaimedUncertainty {
   bool valid = false;
   std::array<double, 3> position_std_mm{0, 0, 0};
   std::array<double, 3> rotation_std_deg{0, 0, 0};
-  bool jackknife_larger = false;  // on some axis by more than ClaimOptions::disagreement_ratio
-  double position_ratio = 0.0;    // largest jackknife / covariance over the position axes
+  bool jackknife_larger = false;  // a pooled ratio above the disagreement ratio: that group scaled to it
+  double position_ratio = 0.0;    // jackknife / covariance, pooled over the position axes
   double rotation_ratio = 0.0;
 };
 
@@ -48,7 +51,7 @@ JackknifeResult jackknife_spread(const Eigen::Isometry3d& full, const std::vecto
                                  std::size_t failed);
 
 ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const JackknifeResult& jackknife,
-                            double disagreement_ratio = 2.0);
+                            double disagreement_ratio = 1.5);
 
 // Sentences for the warnings: the pose noise the run shows when clearly (1.5x) above the stated
 // repeatability, and the jackknife when it is larger than the covariance's 1-sigma.
