@@ -169,6 +169,17 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
   EXPECT_EQ(j["y_signs"].size(), 8u);
   EXPECT_EQ(j["center_consistency"]["per_pose_mm"].size(), 8u);
   EXPECT_EQ(j["uncertainty"]["position_std_mm"].size(), 3u);
+  // The claim under the old names, the covariance's and the jackknife's beside it.
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_DOUBLE_EQ(j["uncertainty"]["position_std_mm"][k].get<double>(), r.claimed.position_std_mm[k]);
+    EXPECT_DOUBLE_EQ(j["uncertainty"]["covariance"]["rotation_std_deg"][k].get<double>(), r.uncertainty.rotation_std_deg[k]);
+    EXPECT_DOUBLE_EQ(j["uncertainty"]["jackknife"]["position_std_mm"][k].get<double>(), r.jackknife.position_std_mm[k]);
+  }
+  EXPECT_EQ(j["uncertainty"]["jackknife"]["solves"].get<std::size_t>(), 8u);
+  EXPECT_TRUE(j["robot_noise"]["estimated_from_run"].get<bool>());
+  EXPECT_DOUBLE_EQ(j["robot_noise"]["stated"]["position_mm"].get<double>(), 0.01);
+  EXPECT_DOUBLE_EQ(j["robot_noise"]["used"]["rotation_deg"].get<double>(), r.robot_noise.used.rotation_deg);
+  EXPECT_TRUE(j["robot_noise"].contains("estimated"));
   EXPECT_NE(j["frame_note"].get<std::string>().find("opposite y"), std::string::npos);
   EXPECT_EQ(j["rapid_tooldata"].get<std::string>().rfind("PERS tooldata tGocator := [TRUE,[[", 0), 0u);
 }
