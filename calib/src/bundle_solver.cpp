@@ -204,6 +204,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   }
   s.radius[0] = problem.sphere_radius_mm;
   s.corrections.assign(n, Eigen::Matrix<double, 6, 1>::Zero());
+  if (problem.initial_corrections.size() == n) s.corrections = problem.initial_corrections;
 
   std::vector<std::vector<double>> weights(n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -231,6 +232,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     if (r.size() >= 5) per_pose_sigma.push_back(mad_sigma(r));
   }
   double sigma = std::max(median(per_pose_sigma), 1e-4);
+  const bool sigma_given = problem.given_range_noise_mm > 0.0;
+  if (sigma_given) sigma = problem.given_range_noise_mm;
 
   ceres::Solver::Summary summary;
   // Each pose's Jacobian at the solution, reduced to its QR factor: the covariance problem and
@@ -277,6 +280,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     const double p = 9.0 + (problem.fit_radius ? 1.0 : 0.0) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
     out.variance_factor = m > p ? 2.0 * summary.final_cost / (m - p) : std::numeric_limits<double>::infinity();
     factors.clear();
+    if (!problem.compute_covariance && !(with_correction && problem.estimate_robot_noise)) return;
     for (const auto& [cost, blocks] : pose_costs) factors.emplace_back(jacobian_factor(*cost, blocks), blocks);
     if (!pose_costs.empty()) factor_sizes = pose_costs.front().first->parameter_block_sizes();
   };
@@ -331,7 +335,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   solve(sigma);
   out.initial_cost = summary.initial_cost;
   int iterations = static_cast<int>(summary.iterations.size());
-  const double final_sigma = range_sigma_at_solution();
+  const double final_sigma = sigma_given ? sigma : range_sigma_at_solution();
   if (std::abs(final_sigma / sigma - 1.0) > 0.1) {
     sigma = final_sigma;
     solve(sigma);

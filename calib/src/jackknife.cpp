@@ -87,6 +87,7 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
   loo.initial_sphere_centre = full.sphere_centre_base;
   loo.huber_sigmas = problem.huber_sigmas;
   loo.compute_covariance = false;
+  loo.given_range_noise_mm = full.range_noise_mm;
   loo.max_iterations = problem.max_iterations;
   std::size_t with_points = 0;
   for (const auto& p : problem.poses) with_points += p.points_mm.empty() ? 0 : 1;
@@ -100,8 +101,11 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
   for (std::size_t left = 0; left < problem.poses.size(); ++left) {
     if (problem.poses[left].points_mm.empty()) continue;
     loo.poses.clear();
+    loo.initial_corrections.clear();
     for (std::size_t i = 0; i < problem.poses.size(); ++i) {
-      if (i != left) loo.poses.push_back(problem.poses[i]);
+      if (i == left) continue;
+      loo.poses.push_back(problem.poses[i]);
+      if (full.pose_corrections.size() == problem.poses.size()) loo.initial_corrections.push_back(full.pose_corrections[i]);
     }
     const BundleResult r = solve_bundle(loo);
     if (r.ok) solutions.push_back(r.hand_eye);

@@ -26,6 +26,10 @@ struct BundleProblem {
   bool fit_radius = false;
   RobotRepeatability robot;  // stated; zero: poses taken as exact (a zero component is not estimated)
   bool estimate_robot_noise = true;  // false: the priors use `robot` as given
+  // Warm start (the jackknife's leave-one-out solves): the range noise taken as given instead of
+  // estimated, and the pose corrections started here (one per pose) instead of at 0.
+  double given_range_noise_mm = 0.0;  // 0: estimated
+  std::vector<Eigen::Matrix<double, 6, 1>> initial_corrections;
   Eigen::Isometry3d initial_hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d initial_sphere_centre = Eigen::Vector3d::Zero();
   double huber_sigmas = 3.0;   // robust loss threshold in units of the range noise
