@@ -1,6 +1,6 @@
 #include "handeye/calib/calibration.h"
 
-#include "number_text.h"
+#include "handeye/calib/number_text.h"
 
 #include <algorithm>
 #include <array>

@@ -1,6 +1,6 @@
 #include "handeye/calib/jackknife.h"
 
-#include "number_text.h"
+#include "handeye/calib/number_text.h"
 #include "so3.h"
 
 #include <algorithm>

@@ -1,5 +1,6 @@
 #include "handeye/calib/observability.h"
 
+#include "handeye/calib/number_text.h"
 #include "so3.h"
 
 #include <Eigen/SVD>
@@ -17,14 +18,12 @@ std::string axis_words(const Eigen::Vector3d& v, const char* frame) {
   static const char* const kAxes[3] = {"x", "y", "z"};
   Eigen::Index k = 0;
   v.cwiseAbs().maxCoeff(&k);
-  std::ostringstream s;
-  s.precision(2);
-  s << frame << " " << kAxes[k];
+  std::string s = std::string(frame) + " " + kAxes[k];
   if (std::abs(v(k)) < 0.9 * v.norm()) {
-    s << " (direction " << std::fixed << v.x() / v.norm() << ", " << v.y() / v.norm() << ", " << v.z() / v.norm()
-      << ")";
+    s += " (direction " + fixed_text(v.x() / v.norm(), 2) + ", " + fixed_text(v.y() / v.norm(), 2) + ", " +
+         fixed_text(v.z() / v.norm(), 2) + ")";
   }
-  return s.str();
+  return s;
 }
 
 std::string describe(const Eigen::Matrix<double, 9, 1>& v) {
@@ -118,21 +117,15 @@ std::optional<std::string> check_rotation_diversity(const std::vector<Eigen::Iso
                                                     double min_angle_deg) {
   const RotationSpread spread = rotation_spread(flanges);
   if (spread.max_angle_deg < min_angle_deg) {
-    std::ostringstream s;
-    s.precision(3);
-    s << "the poses do not rotate (largest relative rotation " << spread.max_angle_deg
-      << " deg): pure translations fix the rotation of X but not its translation; add tilts about two axes";
-    return s.str();
+    return "the poses do not rotate (largest relative rotation " + fixed_text(spread.max_angle_deg, 2) +
+           " deg): pure translations fix the rotation of X but not its translation; add tilts about two axes";
   }
   if (spread.second_axis_ratio < 0.035 || spread.second_axis_spread_deg < 0.5 * min_angle_deg) {
     const Eigen::Vector3d axis = spread.main_axis;
     const Eigen::Vector3d axis_flange = flanges.front().rotation().transpose() * axis;
-    std::ostringstream s;
-    s.precision(2);
-    s << std::fixed << "all rotations share one axis (base direction " << axis.x() << ", " << axis.y() << ", "
-      << axis.z() << "; " << axis_words(axis_flange, "flange") << "): the translation of X along that axis is "
-      << "confounded with the sphere centre; add tilts about a second axis";
-    return s.str();
+    return "all rotations share one axis (base direction " + fixed_text(axis.x(), 2) + ", " + fixed_text(axis.y(), 2) +
+           ", " + fixed_text(axis.z(), 2) + "; " + axis_words(axis_flange, "flange") +
+           "): the translation of X along that axis is confounded with the sphere centre; add tilts about a second axis";
   }
   return std::nullopt;
 }

@@ -1,6 +1,6 @@
 #include "handeye/calib/plausibility.h"
 
-#include "number_text.h"
+#include "handeye/calib/number_text.h"
 
 #include <algorithm>
 #include <cmath>

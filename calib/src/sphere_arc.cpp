@@ -1,6 +1,6 @@
 #include "handeye/calib/sphere_arc.h"
 
-#include "number_text.h"
+#include "handeye/calib/number_text.h"
 
 #include <algorithm>
 #include <cmath>

@@ -3,9 +3,9 @@
 // (implausible, ambiguous signs, beyond the tolerance: no tooldata), 2 bad input.
 #include "command.h"
 
-#include <fmt/format.h>
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
+#include "handeye/calib/number_text.h"
 #include "handeye/io/dataset_json.h"
 
 #include <array>
@@ -30,7 +30,7 @@ struct SolveArgs {
   bool accept_tolerance = false;
 };
 
-std::string f(double v, int precision = 3) { return fmt::format("{:.{}f}", v, precision); }
+std::string f(double v, int precision = 3) { return calib::fixed_text(v, precision); }  // short: the summary is dense
 
 std::string triple(const std::array<double, 3>& v, int precision) {
   return "[" + f(v[0], precision) + ", " + f(v[1], precision) + ", " + f(v[2], precision) + "]";
