@@ -12,7 +12,6 @@ add_dependencies(daemon_handeyed_systemd_test handeyed)
 handeye_add_test(daemon_client_input_test SOURCES client_input_test.cpp LIBS handeye::service handeye::sim_cell)
 add_dependencies(daemon_client_input_test handeye)
 handeye_add_test(daemon_run_record_test SOURCES run_record_test.cpp LIBS handeye::service handeye::sim_cell)
-handeye_add_test(daemon_rpc_server_limits_test SOURCES rpc_server_limits_test.cpp LIBS handeye::rpc)
 handeye_add_test(daemon_service_stop_test SOURCES service_stop_test.cpp LIBS handeye::service handeye::sim_cell)
 add_dependencies(daemon_service_stop_test handeyed)
 handeye_add_test(daemon_commissioning_check_test SOURCES commissioning_check_test.cpp

@@ -4,16 +4,11 @@
 // back, a stop (SIGTERM's path) mid-run, 64 clients while a run goes, the JSON-RPC errors of the
 // methods.
 
-#include "handeye/io/dataset_json.h"
-#include "handeye/rpc/client.h"
-#include "handeye/service/service.h"
-#include "handeye/sim/cell.h"
+#include "sim_service_fixture.h"
 
-#include <boost/asio/executor_work_guard.hpp>
-#include <boost/asio/post.hpp>
+#include "handeye/io/dataset_json.h"
+
 #include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <filesystem>
@@ -33,123 +28,7 @@ json read_json(const fs::path& file) {
   return json::parse(in);
 }
 
-// Waits (bounded) until `done(status)` holds; the daemon's status is the event source here.
-bool wait_status(rpc::Client& c, const std::function<bool(const json&)>& done, std::chrono::seconds limit = 30s) {
-  const auto until = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < until) {
-    if (done(c.call("status"))) return true;
-    std::this_thread::sleep_for(10ms);
-  }
-  return false;
-}
-
-bool both_ready(const json& status) { return status["sensor"]["state"] == "ready" && status["robot"]["state"] == "ready"; }
-
-std::string held_by(const json& status) {
-  const auto& h = status["daemon"]["devices_held_by"];
-  return h.is_string() ? h.get<std::string>() : std::string();
-}
-
-// The reply to a request sent with send_line: notifications that arrive first are skipped.
-json next_reply(rpc::Client& c, std::chrono::seconds limit = 60s) {
-  const auto until = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < until) {
-    auto m = c.next_message(1s);
-    if (m && m->contains("id")) return *m;
-  }
-  ADD_FAILURE() << "no reply within " << limit.count() << " s";
-  return {};
-}
-
-class ServiceRun : public ::testing::Test {
- protected:
-  // Runs f on the loop thread (devices, cell and service live there) and returns its value.
-  template <class F>
-  auto on_loop(F f) {
-    std::promise<decltype(f())> p;
-    boost::asio::post(io, [&] {
-      try {
-        p.set_value(f());
-      } catch (...) {
-        p.set_exception(std::current_exception());
-      }
-    });
-    return p.get_future().get();
-  }
-  void SetUp() override {
-    spdlog::set_level(spdlog::level::warn);
-    dir = fs::temp_directory_path() / ("handeye_service_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    config = load_config_file(fs::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
-    config.daemon.socket_path = (dir / "h.sock").string();
-    config.daemon.state_dir = (dir / "state").string();
-    config.calibration.settle_ms = 20;
-    config.calibration.pose_count = 10;
-    config.calibration.coarse_pose_count = 6;
-    config.calibration.min_good_poses = 6;
-    config.sensor.reconnect = {100, 500};
-    config.robot.reconnect = {100, 500};
-  }
-  void start(double speedup = 25.0) {
-    on_loop([&] {
-      sim::CellOptions options;
-      options.speedup = speedup;
-      options.seed = 7;
-#if defined(__SANITIZE_ADDRESS__)
-      // Rendering runs on the loop and is ~50x slower under ASan: at 200 Hz it starves the robot's
-      // replies and the control socket. 25 Hz still gives each pose its profiles in a fraction of a second.
-      options.scene.profile_rate_hz = 25.0;
-#endif
-      cell = std::make_unique<sim::SimulatedCell>(io.get_executor(), options);
-      config.robot.port = cell->robot_port();
-      config.sensor.control_port = cell->sensor_control_port();
-      config.sensor.data_port = cell->sensor_data_port();
-      config.sensor.health_port = cell->sensor_health_port();
-      ServiceOptions so;
-      so.use_activated_socket = false;
-      so.reconnect_wait = 10s;
-      service = std::make_unique<Service>(io, config, so);
-      service->start();
-      return 0;
-    });
-    rpc::Client c(config.daemon.socket_path);
-    ASSERT_TRUE(wait_status(c, both_ready)) << "devices did not become ready";
-  }
-  void TearDown() override {
-    on_loop([&] {
-      service.reset();
-      cell.reset();
-      return 0;
-    });
-    work.reset();
-    io.stop();
-    thread.join();
-    fs::remove_all(dir);
-  }
-  // Notifications until run.finished; calls `each` on every run.progress.
-  json wait_finished(rpc::Client& c, const std::function<void(const json&)>& each = {}, std::chrono::seconds limit = 120s) {
-    const auto until = std::chrono::steady_clock::now() + limit;
-    while (std::chrono::steady_clock::now() < until) {
-      auto m = c.next_message(1s);
-      if (!m || !m->contains("method")) continue;
-      if ((*m)["method"] == "run.finished") return (*m)["params"];
-      if ((*m)["method"] == "run.progress" && each) each((*m)["params"]);
-    }
-    ADD_FAILURE() << "no run.finished";
-    return {};
-  }
-  fs::path run_dir(const std::string& id) const { return fs::path(config.daemon.state_dir) / "runs" / id; }
-
-  boost::asio::io_context io;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work{io.get_executor()};
-  std::thread thread{[this] { io.run(); }};
-  fs::path dir;
-  Config config;
-  std::unique_ptr<sim::SimulatedCell> cell;
-  std::unique_ptr<Service> service;
-};
+class ServiceRun : public testing::SimServiceTest {};
 
 TEST_F(ServiceRun, StatusShowsBothDevices) {
   start();
@@ -481,7 +360,7 @@ TEST_F(ServiceRun, AReloadDuringACaptureKeepsTheSensorTheCaptureUses) {
   std::ofstream(cfg) << to_json(changed, true).dump();
   EXPECT_FALSE(on_loop([&] { return service->reload(); }).has_value());
   // The capture ends on the sensor it started with, with every profile it asked for.
-  const json reply = next_reply(capturing);
+  const json reply = reply_of(capturing);
   ASSERT_TRUE(reply.contains("result")) << reply.dump();
   EXPECT_EQ(reply["result"]["profiles"].size(), 200u);
   // Then the new settings apply and the new sensor comes up.
@@ -501,7 +380,7 @@ TEST_F(ServiceRun, ACalibrationStartDuringAManualMoveIsRefusedNamingTheMove) {
     ADD_FAILURE() << "a run was started during a manual move";
   } catch (const rpc::CallError& e) {
     EXPECT_EQ(e.code(), -32000);
-    EXPECT_THAT(e.what(), testing::HasSubstr("calibration.start refused: a manual move by"));
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("calibration.start refused: a manual move by"));
   }
   try {
     c.call("sensor.capture", {{"count", 1}});
@@ -510,7 +389,7 @@ TEST_F(ServiceRun, ACalibrationStartDuringAManualMoveIsRefusedNamingTheMove) {
     EXPECT_EQ(e.code(), -32000);
   }
   EXPECT_TRUE(c.call("runs.list")["runs"].empty());  // nothing was started, nothing half-recorded
-  const json reply = next_reply(mover);
+  const json reply = reply_of(mover);
   EXPECT_TRUE(reply.contains("result")) << reply.dump();
   EXPECT_TRUE(wait_status(c, [](const json& s) { return held_by(s).empty(); }));
 }

@@ -3,15 +3,9 @@
 // a manual move; non-physical speeds are refused before anything is sent; a robot link lost mid-run
 // fails the run unless calibration.resume_after_robot_reconnect lets it go on.
 
-#include "handeye/rpc/client.h"
-#include "handeye/service/service.h"
-#include "handeye/sim/cell.h"
+#include "sim_service_fixture.h"
 
-#include <boost/asio/executor_work_guard.hpp>
-#include <boost/asio/post.hpp>
 #include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <spdlog/spdlog.h>
 
 #include <signal.h>
 #include <sys/wait.h>
@@ -28,84 +22,29 @@ namespace {
 using nlohmann::json;
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
-using testing::HasSubstr;
+using ::testing::HasSubstr;
 
 // A move far enough to last seconds on a cell at speedup 2.
 const char* kSlowMove =
     R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,150,430],"quaternion":[0,0,1,0],"speed_mm_s":20}})";
 
-class ServiceStop : public ::testing::Test {
+class ServiceStop : public testing::SimServiceTest {
  protected:
-  template <class F>
-  auto on_loop(F f) {
-    std::promise<decltype(f())> p;
-    boost::asio::post(io, [&] {
-      try {
-        p.set_value(f());
-      } catch (...) {
-        p.set_exception(std::current_exception());
-      }
-    });
-    return p.get_future().get();
-  }
   void SetUp() override {
-    spdlog::set_level(spdlog::level::warn);
-    // Short: a Unix socket path has at most 107 bytes.
-    dir = fs::temp_directory_path() / ("handeye_stop_" + std::to_string(::getpid()) + "_" +
-                                       std::to_string(::testing::UnitTest::GetInstance()->current_test_info()->line()));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    config = load_config_file(fs::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
-    config.daemon.socket_path = (dir / "h.sock").string();
-    config.daemon.state_dir = (dir / "state").string();
-    config.calibration.settle_ms = 20;
-    config.calibration.pose_count = 10;
-    config.calibration.coarse_pose_count = 6;
-    config.calibration.min_good_poses = 6;
-    config.sensor.reconnect = {100, 500};
-    config.robot.reconnect = {100, 500};
+    SimServiceTest::SetUp();
     config.robot.allow_manual_motion = true;
   }
-  void start_cell(double speedup) {
-    on_loop([&] {
-      sim::CellOptions options;
-      options.speedup = speedup;
-      options.seed = 7;
-#if defined(__SANITIZE_ADDRESS__)
-      options.scene.profile_rate_hz = 25.0;  // rendering is ~50x slower under ASan
-#endif
-      cell = std::make_unique<sim::SimulatedCell>(io.get_executor(), options);
-      config.robot.port = cell->robot_port();
-      config.sensor.control_port = cell->sensor_control_port();
-      config.sensor.data_port = cell->sensor_data_port();
-      config.sensor.health_port = cell->sensor_health_port();
-      return 0;
-    });
-  }
-  void start(double speedup = 25.0) {
-    start_cell(speedup);
-    on_loop([&] {
-      ServiceOptions so;
-      so.use_activated_socket = false;
-      so.reconnect_wait = 10s;
-      service = std::make_unique<Service>(io, config, so);
-      service->start();
-      return 0;
-    });
-    wait_ready();
-  }
-  void wait_ready() {
+  // A handeyed process: its socket appears once it has started, then its devices come up.
+  void wait_process_ready() {
     for (int i = 0; i < 200; ++i) {
       try {
-        rpc::Client c(config.daemon.socket_path);
-        const auto s = c.call("status");
-        if (s["sensor"]["state"] == "ready" && s["robot"]["state"] == "ready") return;
+        rpc::Client probe(config.daemon.socket_path);
+        break;
       } catch (const rpc::NoDaemonError&) {
-        // the daemon process is still starting
+        std::this_thread::sleep_for(50ms);  // the process is still starting: nothing to wait on yet
       }
-      std::this_thread::sleep_for(50ms);
     }
-    FAIL() << "devices did not become ready";
+    wait_devices_ready();
   }
   // Waits (bounded) until the mock robot is in the middle of a move.
   bool wait_moving() {
@@ -115,43 +54,6 @@ class ServiceStop : public ::testing::Test {
     }
     return false;
   }
-  void TearDown() override {
-    on_loop([&] {
-      service.reset();
-      cell.reset();
-      return 0;
-    });
-    work.reset();
-    io.stop();
-    thread.join();
-    fs::remove_all(dir);
-  }
-  json wait_finished(rpc::Client& c, const std::function<void(const json&)>& each = {}) {
-    const auto until = std::chrono::steady_clock::now() + 120s;
-    while (std::chrono::steady_clock::now() < until) {
-      auto m = c.next_message(1s);
-      if (!m || !m->contains("method")) continue;
-      if ((*m)["method"] == "run.finished") return (*m)["params"];
-      if ((*m)["method"] == "run.progress" && each) each((*m)["params"]);
-    }
-    ADD_FAILURE() << "no run.finished";
-    return {};
-  }
-  static json reply_of(rpc::Client& c) {
-    for (;;) {
-      auto m = c.next_message(60s);
-      if (!m) return {};
-      if (m->contains("id")) return *m;
-    }
-  }
-
-  boost::asio::io_context io;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work{io.get_executor()};
-  std::thread thread{[this] { io.run(); }};
-  fs::path dir;
-  Config config;
-  std::unique_ptr<sim::SimulatedCell> cell;
-  std::unique_ptr<Service> service;
 };
 
 TEST_F(ServiceStop, RobotStopEndsAManualMoveWhichFailsSayingWhoStoppedIt) {
@@ -297,7 +199,7 @@ TEST_F(ServiceStop, SigtermToHandeyedDuringAManualMoveSendsStop) {
     ::_exit(127);
   }
   ASSERT_GT(pid, 0);
-  wait_ready();
+  wait_process_ready();
   rpc::Client mover(config.daemon.socket_path, 60s);
   mover.send_line(kSlowMove);
   const bool moving = wait_moving();
