@@ -7,10 +7,8 @@
 #include "handeye/common/errors.h"
 #include "handeye/io/atomic_file.h"
 #include "handeye/io/logging.h"
-#include "handeye/rpc/client.h"
 #include "handeye/run/run_store.h"
-#include "handeye/service/service.h"
-#include "handeye/sim/cell.h"
+#include "sim_service_fixture.h"
 
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/executor_work_guard.hpp>
@@ -42,7 +40,7 @@ namespace asio = boost::asio;
 using asio::ip::tcp;
 using nlohmann::json;
 using namespace std::chrono_literals;
-using testing::HasSubstr;
+using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 
 std::string read_text(const fs::path& file) {
@@ -112,36 +110,12 @@ class HeldLink : public std::enable_shared_from_this<HeldLink> {
   tcp::acceptor acceptor_;
 };
 
-class RunRecordTest : public ::testing::Test {
+class RunRecordTest : public testing::SimServiceTest {
  protected:
-  template <class F>
-  auto on_loop(F f) {
-    std::promise<decltype(f())> p;
-    asio::post(io, [&] {
-      try {
-        p.set_value(f());
-      } catch (...) {
-        p.set_exception(std::current_exception());
-      }
-    });
-    return p.get_future().get();
-  }
   void SetUp() override {
+    SimServiceTest::SetUp();
     spdlog::set_level(spdlog::level::off);
-    dir = fs::temp_directory_path() / ("handeye_run_record_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir / "state");
-    state = dir / "state";
-    config = load_config_file(fs::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
-    config.daemon.socket_path = (dir / "h.sock").string();
-    config.daemon.state_dir = state.string();
-    config.calibration.settle_ms = 20;
-    config.calibration.pose_count = 10;
-    config.calibration.coarse_pose_count = 6;
-    config.calibration.min_good_poses = 6;
-    config.sensor.reconnect = {100, 500};
-    config.robot.reconnect = {100, 500};
+    state = config.daemon.state_dir;
   }
   void TearDown() override {
     on_loop([&] {
@@ -149,11 +123,8 @@ class RunRecordTest : public ::testing::Test {
       cell.reset();
       return 0;
     });
-    work.reset();
-    io.stop();
-    thread.join();
     if (mounted) ::umount2(state.c_str(), MNT_DETACH);
-    fs::remove_all(dir);
+    SimServiceTest::TearDown();
   }
   // A small tmpfs as the state dir; false (the test skips) where mounting is not allowed.
   bool mount_state_tmpfs(const std::string& options) {
@@ -161,77 +132,38 @@ class RunRecordTest : public ::testing::Test {
     mounted = true;
     return true;
   }
-  void make_cell(std::uint16_t robot_port = 0) {
-    on_loop([&] {
-      sim::CellOptions options;
-      options.speedup = 25.0;
-      options.seed = 7;
-      options.robot_port = robot_port;
-#if defined(__SANITIZE_ADDRESS__)
-      options.scene.profile_rate_hz = 25.0;
-#endif
-      cell = std::make_unique<sim::SimulatedCell>(io.get_executor(), options);
-      config.robot.port = cell->robot_port();
-      config.sensor.control_port = cell->sensor_control_port();
-      config.sensor.data_port = cell->sensor_data_port();
-      config.sensor.health_port = cell->sensor_health_port();
-      return 0;
-    });
-  }
-  ServiceOptions options() const {
-    ServiceOptions so;
-    so.use_activated_socket = false;
-    so.reconnect_wait = 10s;
-    return so;
-  }
-  void start_service(const ServiceOptions& so) {
-    on_loop([&] {
-      service = std::make_unique<Service>(io, config, so);
-      service->start();
-      return 0;
-    });
-  }
-  void wait_devices_ready() {
-    rpc::Client c(config.daemon.socket_path);
-    c.call("subscribe", {{"topics", {"device.state"}}});
-    const auto until = std::chrono::steady_clock::now() + 20s;
-    while (std::chrono::steady_clock::now() < until) {
-      const auto s = c.call("status");
-      if (s["sensor"]["state"] == "ready" && s["robot"]["state"] == "ready") return;
-      c.next_message(500ms);  // woken by the next device.state
-    }
-    FAIL() << "devices did not become ready";
-  }
-  // Notifications until run.finished; `each` sees every run.progress.
-  json wait_finished(rpc::Client& c, const std::function<void(const json&)>& each = {}) {
-    const auto until = std::chrono::steady_clock::now() + 120s;
-    while (std::chrono::steady_clock::now() < until) {
-      auto m = c.next_message(1s);
-      if (!m || !m->contains("method")) continue;
-      if ((*m)["method"] == "run.finished") return (*m)["params"];
-      if ((*m)["method"] == "run.progress" && each) each((*m)["params"]);
-    }
-    ADD_FAILURE() << "no run.finished";
-    return {};
-  }
-  fs::path run_json(const std::string& id) const { return state / "runs" / id / "run.json"; }
+  fs::path run_json(const std::string& id) const { return run_dir(id) / "run.json"; }
 
-  asio::io_context io;
-  asio::executor_work_guard<asio::io_context::executor_type> work{io.get_executor()};
-  std::thread thread{[this] { io.run(); }};
-  fs::path dir;
   fs::path state;
   bool mounted = false;
-  Config config;
-  std::unique_ptr<sim::SimulatedCell> cell;
-  std::unique_ptr<Service> service;
 };
+
+// No room for a new run's record: the start is refused naming why, and nothing is left behind.
+TEST_F(RunRecordTest, AStartWithNoRoomForTheRunsRecordIsRefusedAndLeavesNothing) {
+  if (!mount_state_tmpfs("size=1m")) GTEST_SKIP() << "mounting a tmpfs needs CAP_SYS_ADMIN: " << std::strerror(errno);
+  start_cell();
+  start_service();
+  wait_devices_ready();
+  fill_disk(state);
+  rpc::Client c(config.daemon.socket_path);
+  try {
+    c.call("calibration.start");
+    ADD_FAILURE() << "a run started on a full state dir";
+  } catch (const rpc::CallError& e) {
+    EXPECT_EQ(e.code(), -32007) << e.what();
+    EXPECT_THAT(e.what(), HasSubstr("calibration.start refused"));
+    EXPECT_THAT(e.what(), HasSubstr("no room for a run"));
+  }
+  std::size_t run_dirs = 0;
+  for (const auto& entry : fs::directory_iterator(state / "runs")) run_dirs += entry.is_directory() ? 1 : 0;
+  EXPECT_EQ(run_dirs, 0u);
+}
 
 // The state dir fills up mid-run: the run fails in the API, and run.json says so too.
 TEST_F(RunRecordTest, FullDiskRunEndsOnDiskInTheStateTheApiReported) {
   if (!mount_state_tmpfs("size=2m")) GTEST_SKIP() << "mounting a tmpfs needs CAP_SYS_ADMIN: " << std::strerror(errno);
-  make_cell();
-  start_service(options());
+  start_cell();
+  start_service();
   wait_devices_ready();
   rpc::Client c(config.daemon.socket_path, 30s);
   c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
@@ -256,12 +188,12 @@ TEST_F(RunRecordTest, FullDiskRunEndsOnDiskInTheStateTheApiReported) {
 // and the next start relabels the run without inventing a cause.
 TEST_F(RunRecordTest, UnwritableEndIsReportedAndNotBlamedOnACrashAtTheNextStart) {
   auto failing = std::make_shared<std::atomic<bool>>(false);
-  auto so = options();
+  auto so = service_options();
   so.state_writer = [failing](const fs::path& file, std::string_view content) {
     if (*failing) throw std::system_error(EIO, std::generic_category(), file.string() + ": write");
     write_file_atomically(file, content);
   };
-  make_cell();
+  start_cell();
   start_service(so);
   wait_devices_ready();
   std::string id;
@@ -282,7 +214,7 @@ TEST_F(RunRecordTest, UnwritableEndIsReportedAndNotBlamedOnACrashAtTheNextStart)
     service.reset();
     return 0;
   });
-  start_service(options());
+  start_service();
   const auto relabelled = read_json(run_json(id));
   EXPECT_EQ(relabelled["state"], "interrupted");
   EXPECT_EQ(relabelled["reason"], kUnrecordedEndReason);
@@ -294,11 +226,11 @@ TEST_F(RunRecordTest, UnwritableEndIsReportedAndNotBlamedOnACrashAtTheNextStart)
 TEST_F(RunRecordTest, ReadOnlyStateDirStartsReadOnlyAndRefusesRuns) {
   write_running_run(state, "20261212T135216Z");
   const std::string before = read_text(run_json("20261212T135216Z"));
-  auto so = options();
+  auto so = service_options();
   so.state_writer = [](const fs::path& file, std::string_view) {
     throw std::system_error(EROFS, std::generic_category(), file.string() + ": cannot create a temporary file");
   };
-  make_cell();
+  start_cell();
   start_service(so);
   rpc::Client c(config.daemon.socket_path);
   const auto status = c.call("status");
@@ -322,8 +254,8 @@ TEST_F(RunRecordTest, ReadOnlyMountStartsReadOnly) {
   write_running_run(state, "20261212T135216Z");
   const std::string before = read_text(run_json("20261212T135216Z"));
   ASSERT_EQ(::mount(nullptr, state.c_str(), nullptr, MS_REMOUNT | MS_RDONLY, nullptr), 0) << std::strerror(errno);
-  make_cell();
-  ASSERT_NO_THROW(start_service(options()));
+  start_cell();
+  ASSERT_NO_THROW(start_service());
   rpc::Client c(config.daemon.socket_path);
   EXPECT_EQ(c.call("status")["daemon"]["state_dir_writable"], false);
   EXPECT_THROW(c.call("calibration.start"), rpc::CallError);
@@ -333,8 +265,8 @@ TEST_F(RunRecordTest, ReadOnlyMountStartsReadOnly) {
 // A second daemon with the same configuration during a run: refused by the lock, the live run's
 // run.json untouched.
 TEST_F(RunRecordTest, SecondDaemonIsRefusedAndTouchesNothing) {
-  make_cell();
-  start_service(options());
+  start_cell();
+  start_service();
   wait_devices_ready();
   rpc::Client c(config.daemon.socket_path, 30s);
   c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
@@ -347,7 +279,7 @@ TEST_F(RunRecordTest, SecondDaemonIsRefusedAndTouchesNothing) {
     tried = true;
     on_loop([&] {
       try {
-        Service second(io, config, options());
+        Service second(io, config, service_options());
         second.start();
       } catch (const BusyError& e) {
         refusal = e.what();
@@ -375,8 +307,8 @@ TEST_F(RunRecordTest, TempFilesOfAKilledDaemonAreRemovedAtStart) {
   }
   std::ofstream(run / "notes.txt") << "kept";
   std::ofstream(run / ".hidden") << "kept";
-  make_cell();
-  start_service(options());
+  start_cell();
+  start_service();
   EXPECT_FALSE(fs::exists(run / ".run.json.Ab12Cd"));
   EXPECT_FALSE(fs::exists(run / ".dataset.json.zZ9yY8"));
   EXPECT_FALSE(fs::exists(state / "runs" / "..write-probe.q1w2e3"));
@@ -396,11 +328,11 @@ TEST(AtomicWriteTemps, NamesOfTheTemporaryFiles) {
 
 // The first calibration.start while the robot is still connecting waits for it, then starts.
 TEST_F(RunRecordTest, CalibrationStartWaitsForADeviceThatIsConnecting) {
-  make_cell();
+  start_cell();
   auto held = on_loop([&] { return std::make_shared<HeldLink>(io); });
   const auto cell_robot_port = config.robot.port;
   config.robot.port = held->port();
-  start_service(options());
+  start_service();
   rpc::Client watcher(config.daemon.socket_path);
   const auto requests_before = watcher.call("status")["daemon"]["requests"].get<int>();
   rpc::Client c(config.daemon.socket_path, 30s);
@@ -415,19 +347,18 @@ TEST_F(RunRecordTest, CalibrationStartWaitsForADeviceThatIsConnecting) {
     held->forward(cell_robot_port);
     return 0;
   });
-  std::optional<json> reply;
-  while (!reply || !reply->contains("id")) reply = c.next_message(20s);
-  ASSERT_TRUE(reply->contains("result")) << reply->dump();
-  EXPECT_TRUE((*reply)["result"].contains("run"));
+  const json reply = reply_of(c, 20s);
+  ASSERT_TRUE(reply.contains("result")) << reply.dump();
+  EXPECT_TRUE(reply["result"].contains("run"));
   c.call("calibration.cancel");
 }
 
 // A device that stays connecting: the wait is bounded, then the call is refused naming the state.
 TEST_F(RunRecordTest, TheWaitForAConnectingDeviceIsBounded) {
-  make_cell();
+  start_cell();
   auto held = on_loop([&] { return std::make_shared<HeldLink>(io); });
   config.robot.port = held->port();
-  auto so = options();
+  auto so = service_options();
   so.device_connect_wait = 300ms;
   start_service(so);
   rpc::Client c(config.daemon.socket_path);

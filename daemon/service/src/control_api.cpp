@@ -283,7 +283,7 @@ asio::awaitable<json> calibration_start(ServiceCore& core, const json& p, const 
   // The lease first: a start refused as busy leaves nothing behind in the run store.
   auto lease = s->acquire(devices::Use::calibration_run, "a calibration run is starting", "calibration.start");
   RunSetup setup;
-  setup.id = s->store.create_run();
+  setup.id = s->create_run("calibration.start");
   lease.set_holder("calibration run " + setup.id + " is going");
   setup.kind = RunKind::calibration;
   setup.config = std::move(config);
@@ -353,7 +353,7 @@ asio::awaitable<json> calibration_verify(ServiceCore& core, const json& p, const
   // The lease first: a verify refused as busy leaves nothing behind in the run store.
   auto lease = s.acquire(devices::Use::verify_run, "a verify run is starting", "calibration.verify");
   RunSetup setup;
-  setup.id = s.store.create_run();
+  setup.id = s.create_run("calibration.verify");
   lease.set_holder("verify run " + setup.id + " is going");
   setup.kind = RunKind::verify;
   setup.config = std::move(config);

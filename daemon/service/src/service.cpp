@@ -283,6 +283,16 @@ asio::awaitable<void> ServiceCore::wait_connecting_devices(bool need_sensor, boo
   co_await std::move(settled);
 }
 
+std::string ServiceCore::create_run(const std::string& what) {
+  try {
+    return store.create_run();
+  } catch (const std::runtime_error& e) {
+    // A full disk (no room for the run's end reserve) or a directory that cannot be made.
+    throw rpc::server_error(rpc::ServerError::run_failed, what + " refused: " + e.what(),
+                            {{"state_dir", config.daemon.state_dir}});
+  }
+}
+
 void ServiceCore::require_writable_state(const std::string& what) const {
   if (store.writable()) return;
   throw rpc::server_error(rpc::ServerError::run_failed,

@@ -42,6 +42,8 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   boost::asio::awaitable<void> wait_connecting_devices(bool sensor, bool robot);
   // Refuses a run (run_failed) when the state dir cannot be written; `what` names the request.
   void require_writable_state(const std::string& what) const;
+  // A new run directory from the store; a store that has no room for it refuses (run_failed).
+  std::string create_run(const std::string& what);
   // robot.stop, and the first step of a stop request: cancels a run (calibration or verify) and
   // marks a manual move as stopped, both for `reason`, and sends STOP whatever is moving
   // (stop_motion.cpp). The result says what was stopped and whether STOP reached the controller.
