@@ -210,15 +210,15 @@ TEST_F(ClientInput, StatusIsAnsweredWhileTheLargestCaptureIsDescribed) {
   start();
   rpc::Client c(config.daemon.socket_path);
   // Beyond the cap, refused naming the field and the cap.
-  const Refusal too_many = refusal_of(c, "sensor.capture", {{"count", 101}});
+  const Refusal too_many = refusal_of(c, "sensor.capture", {{"count", 26}});
   EXPECT_EQ(too_many.data["field"], "params.count");
-  EXPECT_THAT(too_many.message, HasSubstr("at most 100 profiles with points"));
+  EXPECT_THAT(too_many.message, HasSubstr("at most 25 profiles with points"));
 
   // The largest capture with points; another client asks for status all the while. Each status
   // reply is an event of its own: the replies must keep coming while the capture is described
   // and serialised (the old code fitted and built 1000 profiles on the loop: 2.7 s of silence).
   rpc::Client capturing(config.daemon.socket_path, 60s);
-  capturing.send_line(R"({"jsonrpc":"2.0","id":1,"method":"sensor.capture","params":{"count":100}})");
+  capturing.send_line(R"({"jsonrpc":"2.0","id":1,"method":"sensor.capture","params":{"count":25}})");
   ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("sensor.capture") != std::string::npos; }));
   std::optional<json> reply;
   int answered = 0;
@@ -231,12 +231,12 @@ TEST_F(ClientInput, StatusIsAnsweredWhileTheLargestCaptureIsDescribed) {
     if (auto m = capturing.next_message(0ms); m && m->contains("id")) reply = *m;
   }
   ASSERT_TRUE(reply->contains("result")) << reply->dump().substr(0, 300);
-  EXPECT_EQ((*reply)["result"]["profiles"].size(), 100u);
+  EXPECT_EQ((*reply)["result"]["profiles"].size(), 25u);
   EXPECT_FALSE((*reply)["result"]["profiles"][0]["points_mm"].empty());
   const auto slowest_ms = std::chrono::duration_cast<std::chrono::milliseconds>(slowest).count();
   RecordProperty("slowest_status_ms", static_cast<int>(slowest_ms));
   RecordProperty("status_replies", answered);
-  std::printf("status during a capture of 100 profiles with points: %d replies, slowest %lld ms\n", answered,
+  std::printf("status during a capture of 25 profiles with points: %d replies, slowest %lld ms\n", answered,
               static_cast<long long>(slowest_ms));
   EXPECT_GT(answered, 1);
   EXPECT_LT(slowest_ms, 1000) << "a status call waited behind the capture";

@@ -137,9 +137,10 @@ std::optional<std::string> read_run_id(JsonObjectReader& r) {
 }
 
 // The largest sensor.capture: a profile with its points is about 37 kB of reply, serialised on
-// the event loop, so with points a capture is capped where that takes a few ms; without points a
-// profile is a few hundred bytes.
-constexpr int kMaxCaptureWithPoints = 100;
+// the event loop (100 of them held status up 86 ms on the 2-core development machine), so with
+// points a capture is capped where that stays near 20 ms; without points a profile is a few
+// hundred bytes.
+constexpr int kMaxCaptureWithPoints = 25;
 constexpr int kMaxCapture = 1000;
 
 json capture_json(const std::vector<gocator::Profile>& got, double sphere_radius_mm, bool points) {
