@@ -52,6 +52,9 @@ class CheckCli : public ::testing::Test {
   void SetUp() override {
     handeye::sim::CellOptions options;
     options.robot_heartbeat = 300ms;
+#if defined(__SANITIZE_ADDRESS__)
+    options.scene.profile_rate_hz = 25.0;  // rendering is ~50x slower under ASan: 200 Hz cannot be kept
+#endif
     cell = std::make_unique<handeye::sim::SimulatedCell>(io.get_executor(), options);
     thread = std::thread([this] { io.run(); });
   }

@@ -70,7 +70,13 @@ class SensorCheck : public ::testing::Test {
 };
 
 TEST_F(SensorCheck, EveryLinePassesOnTheSimulatedCell) {
-  handeye::sim::SimulatedCell cell(io.get_executor(), {});
+  handeye::sim::CellOptions co;
+#if defined(__SANITIZE_ADDRESS__)
+  // Rendering is ~50x slower under ASan: at 200 Hz the simulated sensor really cannot keep its
+  // job's frame rate (the rate and clock checks say so); 25 Hz it keeps.
+  co.scene.profile_rate_hz = 25.0;
+#endif
+  handeye::sim::SimulatedCell cell(io.get_executor(), co);
   const auto r = run(cell.sensor());
   EXPECT_TRUE(r.passed()) << dump(r);
   for (const auto& line : r.lines) EXPECT_EQ(line.verdict, Verdict::pass) << dump(r);
