@@ -10,6 +10,7 @@ add_library(handeye_calib STATIC
   src/jackknife.cpp
   src/pose_structure.cpp
   src/observability.cpp
+  src/plan_information.cpp
   src/calibration.cpp
   src/verify.cpp)
 target_include_directories(handeye_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

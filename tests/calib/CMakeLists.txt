@@ -14,6 +14,7 @@ handeye_add_test(calib_calibration_test SOURCES calibration_test.cpp LIBS handey
 handeye_add_test(calib_trust_test SOURCES trust_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_verify_test SOURCES verify_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_robot_noise_test SOURCES robot_noise_test.cpp LIBS handeye_calib_synthetic)
+handeye_add_test(calib_plan_information_test SOURCES plan_information_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp transform_formats_test.cpp LIBS handeye_calib_synthetic handeye::io)
 
 # Writes a synthetic dataset as JSON: config/examples/small-dataset.json is made with
