@@ -27,7 +27,8 @@ add_executable(handeye
   cli/solve_command.cpp
   cli/result_format.cpp
   cli/check_command.cpp
-  cli/report_command.cpp)
+  cli/report_command.cpp
+  cli/plan_command.cpp)
 target_link_libraries(handeye PRIVATE handeye::io handeye::report handeye::rpc handeye::check handeye::run handeye::gocator handeye::abb handeye::sim_cell
                                       handeye::cli_suggest CLI11::CLI11)
 handeye_warnings(handeye)

@@ -51,6 +51,7 @@ void add_robot_command(CLI::App& root, Runner& selected);
 void add_daemon_commands(CLI::App& root, Runner& selected);  // status, calibrate, cancel, ...
 void add_sim_command(CLI::App& root, Runner& selected);
 void add_report_command(CLI::App& root, Runner& selected);
+void add_plan_command(CLI::App& root, Runner& selected);
 // `sensor check` and `robot check`; after add_robot_command (it adds to `robot`).
 void add_check_commands(CLI::App& root, Runner& selected);
 

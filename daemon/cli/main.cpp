@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   handeye::cli::add_daemon_commands(app, selected);
   handeye::cli::add_sim_command(app, selected);
   handeye::cli::add_report_command(app, selected);
+  handeye::cli::add_plan_command(app, selected);
 
   return handeye::cli::parse_and_run(app, selected, argc, argv,
                                      [&] { handeye::logging::setup(*handeye::logging::parse_level(log_level)); });

@@ -1,9 +1,10 @@
 # A calibration or verify run on the devices, the pose plan and the run store.
 add_library(handeye_run STATIC
   src/calibration_run.cpp
+  src/plan_prediction.cpp
   src/pose_plan.cpp
   src/run_store.cpp)
 target_include_directories(handeye_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_run PUBLIC handeye::devices handeye::calib PRIVATE handeye::report)
+target_link_libraries(handeye_run PUBLIC handeye::devices handeye::calib PRIVATE handeye::report handeye::sim_render)
 handeye_warnings(handeye_run)
 add_library(handeye::run ALIAS handeye_run)

@@ -76,4 +76,25 @@ echo '[1, 2]' >"$rdir/result.json"
 check 2 "handeye report of an array" "$handeye" report "$rdir" -o "$rdir/r.html" >/dev/null
 [[ -e $rdir/r.html ]] && { echo "FAIL: handeye report wrote a report of a bad input"; fail=1; }
 rm -rf "$rdir"
+# handeye plan: the prediction of the configured plan; a chosen plan written and read back; a
+# target it cannot reach is exit 1; options that need --choose, a bad target or file are exit 2.
+pdir=$(mktemp -d)
+out=$(check 0 "handeye plan" "$handeye" plan --config "$config")
+grep -q "predicted 1-sigma of X: position" <<<"$out" || { echo "FAIL: handeye plan printed no prediction: $out"; fail=1; }
+grep -q "15 of 15 poses will see a usable arc" <<<"$out" || { echo "FAIL: handeye plan: usable poses: $out"; fail=1; }
+grep -q "cell time:" <<<"$out" || { echo "FAIL: handeye plan printed no cell time: $out"; fail=1; }
+out=$(check 0 "handeye plan --choose --target" "$handeye" plan --config "$config" --choose --target 0.03,0.03 -o "$pdir/chosen.json")
+grep -q "reached with" <<<"$out" || { echo "FAIL: handeye plan --choose --target: $out"; fail=1; }
+out=$("$handeye" plan --config "$config" --plan "$pdir/chosen.json" --json 2>/dev/null)
+python3 -c 'import json,sys; d=json.load(sys.stdin); p=d["prediction"]; assert p["determined"] and max(p["position_std_mm"]) <= 0.03 and max(p["rotation_std_deg"]) <= 0.03, p' <<<"$out" 2>/dev/null \
+  || { echo "FAIL: the chosen plan read back does not predict its target"; fail=1; }
+out=$(check 1 "handeye plan, a target out of reach" "$handeye" plan --config "$config" --choose --target 0.0001,0.0001 --max-poses 8)
+grep -q "NOT reached with 8 poses" <<<"$out" || { echo "FAIL: handeye plan, unreachable target: $out"; fail=1; }
+check 2 "handeye plan --target without --choose" "$handeye" plan --target 0.1,0.1 >/dev/null
+out=$(check 2 "handeye plan --choose --target x" "$handeye" plan --choose --target 0.1)
+grep -q "MM,DEG" <<<"$out" || { echo "FAIL: handeye plan bad target: $out"; fail=1; }
+echo '{"poses": 3}' >"$pdir/bad.json"
+out=$(check 2 "handeye plan --plan bad" "$handeye" plan --plan "$pdir/bad.json")
+grep -q "poses" <<<"$out" || { echo "FAIL: handeye plan bad plan file: $out"; fail=1; }
+rm -rf "$pdir"
 exit $fail

@@ -69,6 +69,12 @@ TEST_F(ClientInput, APlanIsNamedOnlyInsidePlanDirAndEveryOtherNameGetsTheSameRef
   start();
   rpc::Client c(config.daemon.socket_path);
   const json generated = c.call("calibration.plan");
+  // The plan comes with its prediction: a 1-sigma per axis of X, the usable poses, the cell time.
+  ASSERT_TRUE(generated.contains("prediction")) << generated.dump();
+  EXPECT_TRUE(generated["prediction"]["determined"].get<bool>());
+  EXPECT_EQ(generated["prediction"]["position_std_mm"].size(), 3u);
+  EXPECT_EQ(generated["prediction"]["usable_poses"], generated["count"]);
+  EXPECT_GT(generated["prediction"]["cell_time_s"]["total"].get<double>(), 0.0);
   std::ofstream(plans / "good.json") << json{{"poses", generated["poses"]}}.dump(1);
   // Secret-looking files next to and inside plan_dir: none of their bytes may come back.
   std::ofstream(dir / "secret.json") << R"({"poses": [], "SECRET_KEY_NAME": 1})";

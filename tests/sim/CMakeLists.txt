@@ -2,6 +2,7 @@
 # loopback.
 handeye_add_test(sim_renderer_test SOURCES profile_renderer_test.cpp LIBS handeye::sim_render)
 handeye_add_test(sim_pose_plan_test SOURCES pose_plan_test.cpp LIBS handeye::run handeye::sim_render)
+handeye_add_test(sim_plan_prediction_test SOURCES plan_prediction_test.cpp LIBS handeye::run handeye::sim_render)
 handeye_add_test(sim_cell_test SOURCES cell_test.cpp LIBS handeye::sim_cell handeye::run handeye::abb handeye::gocator)
 
 if(HANDEYE_BUILD_BENCHMARKS AND benchmark_FOUND)

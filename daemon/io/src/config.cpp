@@ -90,6 +90,12 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("sphere_center_base_mm", c.sphere_center_base_mm);
   read_pose(r.object("nominal_hand_eye"), c.nominal_hand_eye);
   r.read("standoff_mm", c.standoff_mm, 10.0, 5000.0);
+  r.read("stem_radius_mm", c.stem_radius_mm, 0.0, 1000.0);
+  r.read("table_top_z_mm", c.table_top_z_mm, -10000.0, 10000.0);
+  if (c.table_top_z_mm >= c.sphere_center_base_mm[2] - c.sphere_radius_mm) {
+    throw JsonError(r.path_of("table_top_z_mm"), "must be below the sphere (sphere_center_base_mm z - sphere_radius_mm)");
+  }
+  r.read("range_noise_mm", c.range_noise_mm, 1e-4, 10.0);
   r.read("pose_count", c.pose_count, 4, 1000);
   r.read("max_tilt_deg", c.max_tilt_deg, 0.0, 60.0);
   r.read("yaw_span_deg", c.yaw_span_deg, 0.0, 360.0);
@@ -209,6 +215,9 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
          {{"position_mm", c.calibration.nominal_hand_eye.position_mm},
           {"quaternion", c.calibration.nominal_hand_eye.quaternion}}},
         {"standoff_mm", c.calibration.standoff_mm},
+        {"stem_radius_mm", c.calibration.stem_radius_mm},
+        {"table_top_z_mm", c.calibration.table_top_z_mm},
+        {"range_noise_mm", c.calibration.range_noise_mm},
         {"pose_count", c.calibration.pose_count},
         {"max_tilt_deg", c.calibration.max_tilt_deg},
         {"yaw_span_deg", c.calibration.yaw_span_deg},

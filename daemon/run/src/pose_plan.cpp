@@ -142,12 +142,34 @@ PosePlanRequest nominal_plan_request(const CalibrationConfig& calibration, const
   return r;
 }
 
-PosePlan plan_calibration_poses(const PosePlanRequest& request) {
-  validate(request);
-  const auto& c = request.calibration;
+PlannedPose place_pose(const PosePlanRequest& request, std::size_t index, const PoseDesign& d) {
+  const double zc = g2340::kStandoffCentreMm - request.calibration.standoff_mm;  // sphere centre's sensor z
+  const Eigen::Quaterniond q_x = to_eigen(request.hand_eye.quaternion).normalized();
+  const Eigen::Vector3d t_x(request.hand_eye.position_mm.data());
+  const Eigen::Vector3d centre(request.sphere_center_base_mm.data());
+  const Eigen::Matrix3d reference = reference_sensor_orientation(q_x);
+  const Eigen::Vector3d tilt_axis(std::cos(radians(d.tilt_azimuth_deg)), std::sin(radians(d.tilt_azimuth_deg)), 0.0);
+  const Eigen::Matrix3d r_sensor = Eigen::AngleAxisd(radians(d.yaw_deg), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                                   reference * Eigen::AngleAxisd(radians(d.tilt_deg), tilt_axis).toRotationMatrix();
+  const Eigen::Vector3d p_sensor(d.arc_x_mm, d.cut_offset_fraction * request.calibration.sphere_radius_mm, zc);
+  // sensor in base S = B X, so B = S X^-1.
+  const Eigen::Vector3d t_sensor = centre - r_sensor * p_sensor;
+  const Eigen::Matrix3d r_flange = r_sensor * q_x.toRotationMatrix().transpose();
+  const Eigen::Vector3d t_flange = t_sensor - r_flange * t_x;
+
+  PlannedPose pose;
+  pose.index = index;
+  pose.label = label_of(index, d);
+  pose.flange.position_mm = {t_flange.x(), t_flange.y(), t_flange.z()};
+  pose.flange.quaternion = to_abb(Eigen::Quaterniond(r_flange));
+  pose.design = d;
+  pose.sphere_center_sensor_mm = std::array<double, 3>{p_sensor.x(), p_sensor.y(), p_sensor.z()};
+  return pose;
+}
+
+double arc_x_limit_mm(const CalibrationConfig& c) {
   const double radius = c.sphere_radius_mm;
   const double zc = g2340::kStandoffCentreMm - c.standoff_mm;  // sphere centre's sensor z
-
   // Every design must keep the arc inside the measurement area: the top of the largest circle
   // (r -> R at small d) below the near end, the centre level above the far end, and the circle
   // inside the fan at the height of its top, where the fan is narrowest.
@@ -163,31 +185,18 @@ PosePlan plan_calibration_poses(const PosePlanRequest& request) {
                     fmt::format("{:.1f} mm", c.standoff_mm));
   }
 
-  const Eigen::Quaterniond q_x = to_eigen(request.hand_eye.quaternion).normalized();
-  const Eigen::Vector3d t_x(request.hand_eye.position_mm.data());
-  const Eigen::Vector3d centre(request.sphere_center_base_mm.data());
-  const Eigen::Matrix3d reference = reference_sensor_orientation(q_x);
+  return arc_x_limit;
+}
+
+PosePlan plan_calibration_poses(const PosePlanRequest& request) {
+  validate(request);
+  const auto& c = request.calibration;
+  const double arc_x_limit = arc_x_limit_mm(c);
 
   PosePlan plan;
   plan.source = request.source;
   for (std::size_t k = request.first_pose; k < static_cast<std::size_t>(c.pose_count); ++k) {
-    const PoseDesign d = design_of(k, c, 0.8 * arc_x_limit);
-    const Eigen::Vector3d tilt_axis(std::cos(radians(d.tilt_azimuth_deg)), std::sin(radians(d.tilt_azimuth_deg)), 0.0);
-    const Eigen::Matrix3d r_sensor = Eigen::AngleAxisd(radians(d.yaw_deg), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                                     reference * Eigen::AngleAxisd(radians(d.tilt_deg), tilt_axis).toRotationMatrix();
-    const Eigen::Vector3d p_sensor(d.arc_x_mm, d.cut_offset_fraction * radius, zc);
-    // sensor in base S = B X, so B = S X^-1.
-    const Eigen::Vector3d t_sensor = centre - r_sensor * p_sensor;
-    const Eigen::Matrix3d r_flange = r_sensor * q_x.toRotationMatrix().transpose();
-    const Eigen::Vector3d t_flange = t_sensor - r_flange * t_x;
-
-    PlannedPose pose;
-    pose.index = k;
-    pose.label = label_of(k, d);
-    pose.flange.position_mm = {t_flange.x(), t_flange.y(), t_flange.z()};
-    pose.flange.quaternion = to_abb(Eigen::Quaterniond(r_flange));
-    pose.design = d;
-    pose.sphere_center_sensor_mm = std::array<double, 3>{p_sensor.x(), p_sensor.y(), p_sensor.z()};
+    PlannedPose pose = place_pose(request, k, design_of(k, c, 0.8 * arc_x_limit));
     plan.poses.push_back(std::move(pose));
   }
   check_plan_in_workspace(plan, request.workspace);

@@ -8,6 +8,7 @@
 #include "handeye/io/bounded_file.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/io/transform_formats.h"
+#include "handeye/run/plan_prediction.h"
 #include "handeye/run/pose_plan.h"
 #include "service_core.h"
 
@@ -270,6 +271,13 @@ asio::awaitable<json> calibration_plan(ServiceCore& s, const json& p) {
   json j = to_json(plan);
   j["source"] = plan.source;
   j["count"] = plan.poses.size();
+  // The prediction renders and fits every pose's arc (tens of ms): off the loop.
+  auto predicted = value_off_loop<json>(s, [plan, config] { return to_json(predict_plan(plan, config, configured_noise(config))); });
+  try {
+    j["prediction"] = co_await std::move(predicted);
+  } catch (const PlanError& e) {
+    throw rpc::server_error(ServerError::plan_error, std::string("the prediction: ") + e.what());
+  }
   co_return j;
 }
 

@@ -70,6 +70,13 @@ struct CalibrationConfig {
   // out along the flange z, the sensor looking along the flange z (180 degrees about flange x).
   Pose nominal_hand_eye{{0.0, 0.0, 370.0}, {0.0, 1.0, 0.0, 0.0}};
   double standoff_mm = 295.0;          // sphere centre to sensor along the sensor's -z
+  // What stands around the sphere, for the prediction of the arc each pose sees (handeye plan):
+  // the stem that holds it (a vertical cylinder) and the table top it stands on (base z).
+  double stem_radius_mm = 4.0;
+  double table_top_z_mm = 0.0;
+  // The sensor's range noise (1-sigma) on the sphere, for the predicted 1-sigma of a plan; a run
+  // estimates its own and reports it (range_noise_mm of the result).
+  double range_noise_mm = 0.025;
   int pose_count = 15;
   double max_tilt_deg = 25.0;
   double yaw_span_deg = 90.0;

@@ -74,6 +74,14 @@ struct PosePlanRequest {
 // The request for the nominal plan: calibration.nominal_hand_eye and calibration.sphere_center_base_mm.
 PosePlanRequest nominal_plan_request(const CalibrationConfig& calibration, const RobotConfig& robot);
 
+// One pose of a design, placed with the request's hand-eye, sphere and standoff (its label says the
+// design; the workspace is not checked).
+PlannedPose place_pose(const PosePlanRequest& request, std::size_t index, const PoseDesign& design);
+
+// The largest |arc_x_mm| a design may have: the arc inside the field of view with the planner's
+// margin. Throws PlanError when the sphere does not fit the measurement area at the standoff.
+double arc_x_limit_mm(const CalibrationConfig& calibration);
+
 // Throws PlanError (bad inputs, a design outside the measurement area, a pose outside the workspace).
 PosePlan plan_calibration_poses(const PosePlanRequest& request);
 

@@ -1,0 +1,100 @@
+#pragma once
+// How good will X be, and how long will it take, before the robot moves: the predicted 1-sigma of
+// a pose plan (calib/plan_information.h) from the arcs its poses will see, and a plan chosen for
+// it from candidate poses.
+//
+// The arc a pose will see is rendered from the configured cell (the sphere, its stem, the table,
+// the nominal X) with the simulated cell's Gocator 2340 model (sim/cell's profile renderer: the
+// measurement range, the field of view, the camera's line of sight), without noise, and fitted as
+// a run fits it; the noise model is the configured one or a run's estimate. The cell time adds
+// each move (distance at the run's speed, or the rotation at the module's reorientation speed),
+// the settle time and the capture at the sensor's frame rate.
+#include "handeye/calib/observability.h"
+#include "handeye/calib/plan_information.h"
+#include "handeye/io/config.h"
+#include "handeye/run/pose_plan.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handeye {
+
+// The noise the prediction assumes, and where it comes from.
+struct PredictionNoise {
+  double range_noise_mm = 0.025;
+  calib::RobotRepeatability robot;
+  std::string source = "configured (calibration.range_noise_mm, robot.repeatability_mm/_deg)";
+};
+
+PredictionNoise configured_noise(const Config& config);
+
+struct CellTimeModel {
+  double orientation_speed_deg_s = 60.0;  // the RAPID module's VORI
+  double frame_rate_hz = 200.0;           // the sensor's job
+  double per_pose_overhead_s = 0.2;       // reach check, replies, the fit
+};
+
+struct PosePrediction {
+  std::size_t index = 0;
+  std::string label;
+  std::size_t arc_points = 0;  // inliers of one profile's fit
+  std::string unusable;        // why the pose will not give an arc, empty when it will
+};
+
+struct CellTime {
+  double moves_s = 0.0;
+  double settle_s = 0.0;
+  double capture_s = 0.0;
+  double total_s = 0.0;
+};
+
+struct PlanPrediction {
+  PredictionNoise noise;
+  calib::UncertaintyPrediction predicted;
+  std::optional<calib::ObservabilityResult> observability;  // when enough poses see an arc
+  std::vector<PosePrediction> poses;
+  std::size_t usable_poses = 0;
+  CellTime time;
+};
+
+// Throws PlanError when the configured cell cannot be modelled (the standoff puts the sphere out
+// of range).
+PlanPrediction predict_plan(const PosePlan& plan, const Config& config, const PredictionNoise& noise,
+                            const CellTimeModel& time_model = {});
+
+// A plan chosen for the information its poses bring: candidate designs (tilts up to
+// calibration.max_tilt_deg about eight azimuths, yaws over calibration.yaw_span_deg, cut offsets of
+// both signs over calibration.cut_offset_fraction, the arc across the field of view), each kept
+// only when its flange is inside the workspace and the arc it will see (in range and view, not
+// hidden by the stem or the table) is long enough to fit. The reference pose first, then a greedy optimal design, then ordered for short travel.
+struct CandidateCounts {
+  std::size_t designs = 0;
+  std::size_t outside_workspace = 0;
+  std::size_t no_usable_arc = 0;  // sphere out of range or view, hidden, or too short an arc
+  std::size_t kept = 0;
+};
+
+struct PlanChoice {
+  std::size_t max_poses = 15;
+  std::optional<calib::Tolerance> target;  // stop choosing once the prediction meets it
+};
+
+struct ChosenPlan {
+  PosePlan plan;
+  PlanPrediction prediction;
+  CandidateCounts candidates;
+  bool target_reached = false;
+};
+
+// Throws PlanError (a cell that cannot be modelled, no usable candidate).
+ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const PlanChoice& choice,
+                       const CellTimeModel& time_model = {});
+
+nlohmann::json to_json(const PlanPrediction& prediction);
+nlohmann::json to_json(const CandidateCounts& counts);
+
+}  // namespace handeye

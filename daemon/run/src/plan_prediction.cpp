@@ -1,0 +1,268 @@
+#include "handeye/run/plan_prediction.h"
+#include "handeye/common/angles.h"
+
+#include "handeye/calib/abb_pose.h"
+#include "handeye/calib/dataset.h"
+#include "handeye/calib/pose_fit.h"
+#include "handeye/gocator/sensor_geometry.h"
+#include "handeye/sim/profile_renderer.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+namespace handeye {
+namespace {
+
+namespace g2340 = gocator::g2340;
+
+// Points whose sphere normal is flatter than this to the sensor's view are not counted on.
+constexpr double kGrazingCos = 0.35;
+
+Eigen::Isometry3d to_isometry(const Pose& pose) { return calib::isometry_from_abb(pose.position_mm, pose.quaternion); }
+
+// The configured cell as the renderer's scene: the nominal X stands for the true one, no noise.
+sim::Scene nominal_scene(const CalibrationConfig& c) {
+  sim::Scene scene;
+  scene.sphere.center_base_mm = c.sphere_center_base_mm;
+  scene.sphere.radius_mm = c.sphere_radius_mm;
+  scene.sphere.stem_radius_mm = c.stem_radius_mm;
+  scene.table.top_z_mm = c.table_top_z_mm;
+  scene.true_hand_eye = c.nominal_hand_eye;
+  scene.noise.enabled = false;
+  return scene;
+}
+
+struct ExpectedArc {
+  std::vector<Eigen::Vector2d> inliers;  // of one profile
+  std::string unusable;
+};
+
+ExpectedArc expected_arc(const sim::Scene& scene, const Eigen::Isometry3d& flange, double radius) {
+  const sim::SimProfile profile = sim::render_profile(scene, flange, nullptr);
+  calib::DatasetPose pose;
+  pose.flange = flange;
+  std::vector<Eigen::Vector2d> points;
+  for (std::size_t i = 0; i < profile.z_mm.size(); ++i) {
+    if (std::isnan(profile.z_mm[i])) continue;
+    points.emplace_back(profile.x_start_mm + static_cast<double>(i) * profile.x_step_mm, profile.z_mm[i]);
+  }
+  ExpectedArc out;
+  if (points.empty()) {
+    out.unusable = "the sensor will see nothing (the sphere outside its range or view)";
+    return out;
+  }
+  pose.profiles.push_back(std::move(points));
+  const calib::PoseFit fit = calib::fit_pose(pose, radius);
+  if (!fit.usable()) {
+    out.unusable = "no usable arc: " + (fit.arc.reason.empty() ? std::string(calib::to_string(fit.arc.status)) : fit.arc.reason);
+    return out;
+  }
+  // A real sensor loses or spikes the points it sees at a grazing angle; the prediction counts on
+  // none of them (the simulated cell's noise model: docs/simulated-cell.md).
+  for (const auto& p : calib::arc_points(pose, fit)) {
+    if ((p.y() - fit.arc.circle.centre.y()) / radius >= kGrazingCos) out.inliers.push_back(p);
+  }
+  return out;
+}
+
+calib::InformationModel information_model(const CalibrationConfig& c, const PredictionNoise& noise) {
+  calib::InformationModel m;
+  m.hand_eye = to_isometry(c.nominal_hand_eye);
+  m.sphere_centre_base = Eigen::Vector3d(c.sphere_center_base_mm.data());
+  m.sphere_radius_mm = c.sphere_radius_mm;
+  m.range_noise_mm = noise.range_noise_mm;
+  m.robot = noise.robot;
+  return m;
+}
+
+// A pose's information from its expected arc: every profile of the pose sees the same arc.
+calib::PoseInformation information_of(const Eigen::Isometry3d& flange, const ExpectedArc& arc,
+                                      const calib::InformationModel& model, int profiles_per_pose) {
+  std::vector<Eigen::Vector2d> points;
+  points.reserve(arc.inliers.size() * static_cast<std::size_t>(profiles_per_pose));
+  for (int k = 0; k < profiles_per_pose; ++k) points.insert(points.end(), arc.inliers.begin(), arc.inliers.end());
+  return calib::pose_information(calib::BundlePose{flange, std::move(points)}, model);
+}
+
+double move_seconds(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double speed_mm_s,
+                    double orientation_speed_deg_s) {
+  const double distance = (to.translation() - from.translation()).norm();
+  const double angle = degrees(Eigen::AngleAxisd(from.rotation().transpose() * to.rotation()).angle());
+  return std::max(distance / speed_mm_s, angle / orientation_speed_deg_s);
+}
+
+CellTime cell_time(const std::vector<Eigen::Isometry3d>& flanges, const CalibrationConfig& c, const CellTimeModel& m) {
+  CellTime t;
+  for (std::size_t k = 1; k < flanges.size(); ++k) {
+    t.moves_s += move_seconds(flanges[k - 1], flanges[k], c.speed_mm_s, m.orientation_speed_deg_s);
+  }
+  const auto n = static_cast<double>(flanges.size());
+  t.settle_s = n * c.settle_ms / 1000.0;
+  t.capture_s = n * (c.profiles_per_pose / m.frame_rate_hz + m.per_pose_overhead_s);
+  t.total_s = t.moves_s + t.settle_s + t.capture_s;
+  return t;
+}
+
+bool inside(const Pose& flange, const WorkspaceConfig& w) {
+  for (int i = 0; i < 3; ++i) {
+    if (!(flange.position_mm[i] >= w.min[i] && flange.position_mm[i] <= w.max[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+PredictionNoise configured_noise(const Config& config) {
+  PredictionNoise n;
+  n.range_noise_mm = config.calibration.range_noise_mm;
+  n.robot = {config.robot.repeatability_mm, config.robot.repeatability_deg};
+  return n;
+}
+
+PlanPrediction predict_plan(const PosePlan& plan, const Config& config, const PredictionNoise& noise,
+                            const CellTimeModel& time_model) {
+  const auto& c = config.calibration;
+  arc_x_limit_mm(c);  // throws when the sphere cannot be in the measurement area at all
+  const sim::Scene scene = nominal_scene(c);
+  const calib::InformationModel model = information_model(c, noise);
+  PlanPrediction out;
+  out.noise = noise;
+  calib::PoseInformation total = calib::PoseInformation::Zero();
+  std::vector<Eigen::Isometry3d> flanges, usable_flanges;
+  std::vector<Eigen::Vector3d> centres;
+  const Eigen::Isometry3d hand_eye = to_isometry(c.nominal_hand_eye);
+  for (const auto& pose : plan.poses) {
+    const Eigen::Isometry3d flange = to_isometry(pose.flange);
+    flanges.push_back(flange);
+    const ExpectedArc arc = expected_arc(scene, flange, c.sphere_radius_mm);
+    out.poses.push_back({pose.index, pose.label, arc.inliers.size(), arc.unusable});
+    if (!arc.unusable.empty()) continue;
+    ++out.usable_poses;
+    total += information_of(flange, arc, model, c.profiles_per_pose);
+    usable_flanges.push_back(flange);
+    centres.push_back((flange * hand_eye).inverse() * model.sphere_centre_base);
+  }
+  out.predicted = calib::predict_uncertainty(total);
+  if (usable_flanges.size() >= 3) {
+    calib::ObservabilityProblem problem;
+    problem.flanges = usable_flanges;
+    problem.centres_sensor = centres;
+    problem.hand_eye = hand_eye;
+    problem.standoff_mm = c.standoff_mm;
+    out.observability = calib::analyse_observability(problem);
+  }
+  out.time = cell_time(flanges, c, time_model);
+  return out;
+}
+
+ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const PlanChoice& choice,
+                       const CellTimeModel& time_model) {
+  const auto& c = config.calibration;
+  const double arc_x = 0.8 * arc_x_limit_mm(c);
+  const sim::Scene scene = nominal_scene(c);
+  const calib::InformationModel model = information_model(c, noise);
+  PosePlanRequest request = nominal_plan_request(c, config.robot);
+
+  std::vector<PoseDesign> designs;
+  const auto [lo, hi] = c.cut_offset_fraction;
+  designs.push_back({0.0, 0.0, 0.0, 0.5 * (lo + hi), 0.0});  // the reference: upright over the sphere
+  for (double tilt : {0.4, 0.7, 1.0}) {
+    for (int az = 0; az < 8; ++az) {
+      for (double yaw : {-0.5, -1.0 / 6.0, 1.0 / 6.0, 0.5}) {
+        for (double cut : {-hi, -0.5 * (lo + hi), -lo, lo, 0.5 * (lo + hi), hi}) {
+          for (double x : {-arc_x, 0.0, arc_x}) {
+            designs.push_back({tilt * c.max_tilt_deg, 45.0 * az, yaw * c.yaw_span_deg, cut, x});
+          }
+        }
+      }
+    }
+  }
+
+  ChosenPlan out;
+  out.candidates.designs = designs.size();
+  std::vector<PlannedPose> kept;
+  std::vector<calib::PoseInformation> information;
+  for (const auto& design : designs) {
+    PlannedPose pose = place_pose(request, kept.size(), design);
+    if (!inside(pose.flange, config.robot.workspace)) {
+      ++out.candidates.outside_workspace;
+      continue;
+    }
+    const Eigen::Isometry3d flange = to_isometry(pose.flange);
+    const ExpectedArc arc = expected_arc(scene, flange, c.sphere_radius_mm);
+    if (!arc.unusable.empty()) {
+      ++out.candidates.no_usable_arc;
+      continue;
+    }
+    information.push_back(information_of(flange, arc, model, c.profiles_per_pose));
+    kept.push_back(std::move(pose));
+  }
+  out.candidates.kept = kept.size();
+  if (kept.empty()) throw PlanError("no candidate pose is inside the workspace with a usable arc of the sphere");
+
+  calib::PoseSelectionProblem selection;
+  selection.candidates = information;
+  if (kept.front().design->tilt_deg == 0.0) selection.first = {0};  // the reference was kept
+  selection.max_poses = choice.max_poses;
+  selection.min_poses = static_cast<std::size_t>(std::max(c.min_good_poses, 5));
+  selection.target = choice.target;
+  selection.standoff_mm = c.standoff_mm;
+  const calib::PoseSelection chosen = calib::select_poses(selection);
+  out.target_reached = chosen.target_reached;
+
+  std::vector<Eigen::Isometry3d> flanges;
+  for (std::size_t k : chosen.chosen) flanges.push_back(to_isometry(kept[k].flange));
+  const auto order = calib::order_for_travel(flanges, 0, c.standoff_mm);
+  out.plan.source = choice.target ? fmt::format("chosen for a 1-sigma of {:g} mm, {:g} deg from {} candidate poses",
+                                                choice.target->position_mm, choice.target->rotation_deg, kept.size())
+                                  : fmt::format("chosen from {} candidate poses", kept.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    PlannedPose pose = kept[chosen.chosen[order[k]]];
+    pose = place_pose(request, k, *pose.design);
+    out.plan.poses.push_back(std::move(pose));
+  }
+  out.prediction = predict_plan(out.plan, config, noise, time_model);
+  return out;
+}
+
+nlohmann::json to_json(const PlanPrediction& p) {
+  using nlohmann::json;
+  json poses = json::array();
+  for (const auto& pose : p.poses) {
+    json j = {{"index", pose.index}, {"label", pose.label}, {"arc_points", pose.arc_points}};
+    if (!pose.unusable.empty()) j["unusable"] = pose.unusable;
+    poses.push_back(std::move(j));
+  }
+  json out = {{"noise",
+               {{"range_noise_mm", p.noise.range_noise_mm},
+                {"robot_position_mm", p.noise.robot.position_mm},
+                {"robot_rotation_deg", p.noise.robot.rotation_deg},
+                {"source", p.noise.source}}},
+              {"determined", p.predicted.determined},
+              {"usable_poses", p.usable_poses},
+              {"poses", std::move(poses)},
+              {"cell_time_s",
+               {{"moves", p.time.moves_s}, {"settle", p.time.settle_s}, {"capture", p.time.capture_s}, {"total", p.time.total_s}}}};
+  if (p.predicted.determined) {
+    out["position_std_mm"] = p.predicted.uncertainty.position_std_mm;
+    out["rotation_std_deg"] = p.predicted.uncertainty.rotation_std_deg;
+  }
+  if (p.observability) {
+    out["observability"] = {{"level", calib::to_string(p.observability->level)},
+                            {"condition_number", p.observability->condition_number},
+                            {"weakest_direction", p.observability->weakest_direction}};
+  }
+  return out;
+}
+
+nlohmann::json to_json(const CandidateCounts& c) {
+  return {{"designs", c.designs},
+          {"outside_workspace", c.outside_workspace},
+          {"no_usable_arc", c.no_usable_arc},
+          {"kept", c.kept}};
+}
+
+}  // namespace handeye

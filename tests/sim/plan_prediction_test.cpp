@@ -1,0 +1,164 @@
+// The predicted 1-sigma of a plan against the solve of simulated captures of it, the candidate
+// filters, and the chosen plan against the fixed recipe.
+#include "handeye/calib/abb_pose.h"
+#include "handeye/calib/calibration.h"
+#include "handeye/io/config.h"
+#include "handeye/run/plan_prediction.h"
+#include "handeye/run/pose_plan.h"
+#include "handeye/sim/profile_renderer.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <random>
+
+namespace handeye {
+namespace {
+
+using ::testing::HasSubstr;
+
+Config sim_config() { return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json"); }
+
+double largest(const std::array<double, 3>& v) { return *std::max_element(v.begin(), v.end()); }
+
+Eigen::Isometry3d iso(const Pose& p) { return calib::isometry_from_abb(p.position_mm, p.quaternion); }
+
+// A capture of the plan in the simulated cell (its sphere and X a few mm and degrees off the
+// configured ones, as a real cell is): the simulated Gocator's noise model, a robot that reaches
+// each pose within its repeatability.
+calib::Dataset simulated_capture(const PosePlan& plan, const Config& c, std::uint32_t seed) {
+  const sim::Scene scene;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss;
+  calib::Dataset dataset;
+  dataset.sphere_radius_mm = c.calibration.sphere_radius_mm;
+  for (const auto& pose : plan.poses) {
+    const Eigen::Isometry3d reported = iso(pose.flange);
+    Eigen::Isometry3d reached = reported;
+    const Eigen::Vector3d w(gauss(rng), gauss(rng), gauss(rng));
+    const double rot = c.robot.repeatability_deg * M_PI / 180.0;
+    reached.linear() = Eigen::AngleAxisd(rot * w.norm(), w.normalized()).toRotationMatrix() * reported.rotation();
+    reached.translation() += c.robot.repeatability_mm * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    calib::DatasetPose recorded;
+    recorded.flange = reported;
+    for (int k = 0; k < c.calibration.profiles_per_pose; ++k) {
+      const sim::SimProfile profile = sim::render_profile(scene, reached, &rng);
+      std::vector<Eigen::Vector2d> points;
+      for (std::size_t i = 0; i < profile.z_mm.size(); ++i) {
+        if (!std::isnan(profile.z_mm[i])) points.emplace_back(profile.x_start_mm + static_cast<double>(i) * profile.x_step_mm, profile.z_mm[i]);
+      }
+      recorded.profiles.push_back(std::move(points));
+    }
+    dataset.poses.push_back(std::move(recorded));
+  }
+  return dataset;
+}
+
+calib::CalibrationResult solve(const calib::Dataset& dataset, const Config& c) {
+  calib::CalibrationOptions options;
+  options.robot = {c.robot.repeatability_mm, c.robot.repeatability_deg};
+  options.standoff_mm = c.calibration.standoff_mm;
+  return calib::calibrate(dataset, options);
+}
+
+TEST(PlanPrediction, TheDefaultPlansPredictionIsWhatTheSolveOfItsCapturesClaims) {
+  const Config c = sim_config();
+  const PosePlan plan = make_pose_plan(c.calibration, c.robot);
+  const PlanPrediction predicted = predict_plan(plan, c, configured_noise(c));
+  ASSERT_TRUE(predicted.predicted.determined);
+  EXPECT_EQ(predicted.usable_poses, plan.poses.size());
+  ASSERT_TRUE(predicted.observability.has_value());
+  EXPECT_EQ(predicted.observability->level, calib::ObservabilityLevel::good);
+  for (const auto& pose : predicted.poses) EXPECT_GT(pose.arc_points, 20u) << pose.label;
+  EXPECT_GT(predicted.time.moves_s, 0.0);
+  EXPECT_NEAR(predicted.time.settle_s, 15 * c.calibration.settle_ms / 1000.0, 1e-9);
+
+  double ratio_t = 0.0, ratio_r = 0.0;
+  constexpr int kSeeds = 4;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const auto result = solve(simulated_capture(plan, c, static_cast<std::uint32_t>(seed)), c);
+    ASSERT_TRUE(result.ok()) << result.reason;
+    ratio_t += largest(predicted.predicted.uncertainty.position_std_mm) / largest(result.claimed.position_std_mm);
+    ratio_r += largest(predicted.predicted.uncertainty.rotation_std_deg) / largest(result.claimed.rotation_std_deg);
+  }
+  ratio_t /= kSeeds;
+  ratio_r /= kSeeds;
+  std::cout << "predicted / claimed 1-sigma (largest axis, mean of " << kSeeds << " captures): translation " << ratio_t
+            << ", rotation " << ratio_r << "\n";
+  EXPECT_NEAR(ratio_t, 1.0, 0.25);
+  EXPECT_NEAR(ratio_r, 1.0, 0.25);
+}
+
+TEST(PlanPrediction, PosesThatWillSeeNoArcAreNamedAndTakeNoPart) {
+  const Config c = sim_config();
+  PosePlan plan = make_pose_plan(c.calibration, c.robot);
+  plan.poses[3].flange.position_mm[2] += 400.0;  // the sphere beyond the far end of the range
+  const PlanPrediction predicted = predict_plan(plan, c, configured_noise(c));
+  EXPECT_EQ(predicted.usable_poses, plan.poses.size() - 1);
+  EXPECT_THAT(predicted.poses[3].unusable, HasSubstr("nothing"));
+  EXPECT_EQ(predicted.poses[3].arc_points, 0u);
+  EXPECT_TRUE(predicted.predicted.determined);
+}
+
+TEST(PlanPrediction, CandidatesOutsideTheWorkspaceNearTheTableOrWithoutAnArcAreFilteredOut) {
+  Config c = sim_config();
+  const ChosenPlan open = choose_plan(c, configured_noise(c), {});
+  EXPECT_GT(open.candidates.kept, 100u);
+  EXPECT_EQ(open.candidates.designs,
+            open.candidates.kept + open.candidates.outside_workspace + open.candidates.no_usable_arc);
+  for (const auto& pose : open.plan.poses) {
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_GE(pose.flange.position_mm[i], c.robot.workspace.min[i]);
+      EXPECT_LE(pose.flange.position_mm[i], c.robot.workspace.max[i]);
+    }
+  }
+
+  Config narrow = c;
+  narrow.robot.workspace.max[0] = c.calibration.sphere_center_base_mm[0] + 10.0;
+  const ChosenPlan boxed = choose_plan(narrow, configured_noise(narrow), {});
+  EXPECT_GT(boxed.candidates.outside_workspace, open.candidates.outside_workspace);
+  for (const auto& pose : boxed.plan.poses) EXPECT_LE(pose.flange.position_mm[0], narrow.robot.workspace.max[0]);
+
+  // Designs whose arc would leave the view or be too short to fit are dropped, not planned.
+  EXPECT_GT(open.candidates.no_usable_arc, 0u);
+  for (const auto& pose : predict_plan(open.plan, c, configured_noise(c)).poses) EXPECT_TRUE(pose.unusable.empty()) << pose.label;
+
+  Config out_of_range = c;
+  out_of_range.calibration.standoff_mm = 150.0;  // nearer than the Gocator 2340's 190 mm clearance
+  EXPECT_THROW(choose_plan(out_of_range, configured_noise(out_of_range), {}), PlanError);
+}
+
+TEST(PlanPrediction, TheChosenPlanBeatsTheRecipeAndStopsAtATarget) {
+  const Config c = sim_config();
+  const auto noise = configured_noise(c);
+  const PlanPrediction recipe = predict_plan(make_pose_plan(c.calibration, c.robot), c, noise);
+  ASSERT_TRUE(recipe.predicted.determined);
+  const ChosenPlan chosen = choose_plan(c, noise, {15, std::nullopt});
+  ASSERT_EQ(chosen.plan.poses.size(), 15u);
+  ASSERT_TRUE(chosen.prediction.predicted.determined);
+  const auto& r = recipe.predicted.uncertainty;
+  const auto& o = chosen.prediction.predicted.uncertainty;
+  std::cout << "recipe: " << largest(r.position_std_mm) << " mm, " << largest(r.rotation_std_deg) << " deg, "
+            << recipe.time.total_s << " s; chosen: " << largest(o.position_std_mm) << " mm, "
+            << largest(o.rotation_std_deg) << " deg, " << chosen.prediction.time.total_s << " s\n";
+  EXPECT_LT(largest(o.position_std_mm), largest(r.position_std_mm));
+  EXPECT_LT(largest(o.rotation_std_deg), largest(r.rotation_std_deg));
+  EXPECT_THAT(chosen.plan.poses.front().label, HasSubstr("reference"));
+  EXPECT_NO_THROW(check_plan_in_workspace(chosen.plan, c.robot.workspace));
+
+  // To the recipe's 1-sigma: fewer poses, and said so.
+  const calib::Tolerance target{largest(r.position_std_mm), largest(r.rotation_std_deg)};
+  const ChosenPlan targeted = choose_plan(c, noise, {30, target});
+  EXPECT_TRUE(targeted.target_reached);
+  EXPECT_LT(targeted.plan.poses.size(), 15u);
+  EXPECT_LE(largest(targeted.prediction.predicted.uncertainty.position_std_mm), target.position_mm * 1.0001);
+  EXPECT_LE(largest(targeted.prediction.predicted.uncertainty.rotation_std_deg), target.rotation_deg * 1.0001);
+  EXPECT_THAT(targeted.plan.source, HasSubstr("chosen for a 1-sigma of"));
+}
+
+}  // namespace
+}  // namespace handeye
