@@ -9,6 +9,7 @@
 #include "handeye/io/json_reader.h"
 #include "handeye/rpc/client.h"
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include <unistd.h>
@@ -237,6 +238,21 @@ json follow_run(rpc::Client& client, const std::string& id, bool quiet) {
   return finished;
 }
 
+// Poses used, the cell time and, with a target, whether it was reached.
+void print_run_figures(const json& result) {
+  if (!result.is_object() || !result.contains("run") || !result["run"].is_object()) return;
+  const json& run = result["run"];
+  std::cout << fmt::format("poses used: {} of {} planned, cell time {:.1f} s\n", run.value("poses_used", 0),
+                           run.value("poses_planned", 0), run.value("cell_time_s", 0.0));
+  if (!run.contains("target")) return;
+  const json& t = run["target"];
+  const json& a = t["achieved"];
+  std::cout << fmt::format("target {:g} mm, {:g} deg: {} (claimed {:.4f} mm, {:.4f} deg{})\n", t.value("position_mm", 0.0),
+                           t.value("rotation_deg", 0.0), t.value("reached", false) ? "reached" : "NOT reached",
+                           a.value("position_mm", 0.0), a.value("rotation_deg", 0.0),
+                           t.value("stopped_early", false) ? ", stopped before the end of the plan" : "");
+}
+
 int finish_run(rpc::Client& client, const std::string& id, const Common& common) {
   const json finished = follow_run(client, id, common.json_output);
   const json result = client.call("calibration.result", {{"run", id}});
@@ -257,6 +273,7 @@ int finish_run(rpc::Client& client, const std::string& id, const Common& common)
         print_calibration_result(result["result"], &tool);
       }
     }
+    print_run_figures(result["result"]);
     std::cout << "files: " << result.value("dir", "") << "\n";
   }
   if (finished.value("state", "") != "succeeded") return kFailed;
@@ -297,6 +314,7 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
   static std::string plan_file;
   static std::string plan_name;
   static bool no_wait = false;
+  static std::string target;
   auto* calibrate = root.add_subcommand("calibrate", "run a calibration and show its progress and result");
   add_common(calibrate, common);
   auto* plan_option = calibrate->add_option(
@@ -304,6 +322,8 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
   calibrate->add_option("--plan-name", plan_name, "a plan of the daemon's calibration.plan_dir, by its file name")
       ->excludes(plan_option);
   calibrate->add_flag("--no-wait", no_wait, "print the run id and return at once");
+  calibrate->add_option("--target", target,
+                        "stop when the claimed 1-sigma of X meets MM,DEG per axis (calibration.target_sigma)");
   calibrate->callback([&selected] {
     selected = [] {
       return guarded([] {
@@ -318,6 +338,14 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
           }
         }
         if (!plan_name.empty()) params["plan_name"] = plan_name;
+        if (!target.empty()) {
+          double mm = 0.0, deg = 0.0;
+          if (!parse_mm_deg(target, mm, deg) || mm <= 0.0 || deg <= 0.0) {
+            std::cerr << "handeye calibrate: --target: expected MM,DEG, both positive, got '" << target << "'\n";
+            return static_cast<int>(kUsage);
+          }
+          params["target_sigma"] = {mm, deg};
+        }
         rpc::Client c(common.socket);
         c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
         const auto started = c.call("calibration.start", params);

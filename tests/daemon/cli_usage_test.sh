@@ -96,5 +96,7 @@ grep -q "MM,DEG" <<<"$out" || { echo "FAIL: handeye plan bad target: $out"; fail
 echo '{"poses": 3}' >"$pdir/bad.json"
 out=$(check 2 "handeye plan --plan bad" "$handeye" plan --plan "$pdir/bad.json")
 grep -q "poses" <<<"$out" || { echo "FAIL: handeye plan bad plan file: $out"; fail=1; }
+out=$(check 2 "handeye calibrate --target bad" "$handeye" calibrate --target 0.1 --socket "$pdir/none.sock")
+grep -q "MM,DEG" <<<"$out" || { echo "FAIL: handeye calibrate --target bad: $out"; fail=1; }
 rm -rf "$pdir"
 exit $fail

@@ -156,5 +156,15 @@ TEST(Config, MinGoodPosesAboveTheGeneratedPlanIsRefused) {
   EXPECT_EQ(error_of({{"calibration", {{"pose_count", 8}, {"min_good_poses", 8}}}}), "no error");
 }
 
+TEST(Config, TheTargetAndThePredictionsCellAreChecked) {
+  EXPECT_FALSE(has_target(Config{}.calibration)) << "no target by default: the whole plan is visited";
+  EXPECT_TRUE(has_target(parse_config({{"calibration", {{"target_sigma", {0.03, 0.03}}}}}).calibration));
+  EXPECT_THAT(error_of({{"calibration", {{"target_sigma", {0.03, 0.0}}}}}), HasSubstr("calibration.target_sigma: expected [mm, deg]"));
+  EXPECT_THAT(error_of({{"calibration", {{"target_sigma", {-1.0, 0.1}}}}}), HasSubstr("calibration.target_sigma"));
+  EXPECT_THAT(error_of({{"calibration", {{"target_max_poses", 6}}}}), HasSubstr("calibration.target_max_poses: must not be below"));
+  EXPECT_THAT(error_of({{"calibration", {{"table_top_z_mm", 50.0}}}}), HasSubstr("calibration.table_top_z_mm: must be below the sphere"));
+  EXPECT_THAT(error_of({{"calibration", {{"range_noise_mm", 0.0}}}}), HasSubstr("calibration.range_noise_mm"));
+}
+
 }  // namespace
 }  // namespace handeye

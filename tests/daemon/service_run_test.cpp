@@ -117,6 +117,61 @@ TEST_F(ServiceRun, AnAcceptedXIsWhatVerifyChecksAndItOutlivesARestart) {
 
 // calibration.apply writes a run's X to the controller's tooldata only when confirmed, in the
 // frame asked for, and every write is in the run's run.json; a module without TOOL is named.
+TEST_F(ServiceRun, ARunWithATargetStopsWhenItsClaimMeetsItAndSaysSoWhenNot) {
+  config.calibration.target_max_poses = 12;
+  start();
+  rpc::Client c(config.daemon.socket_path, 120s);
+  c.call("subscribe", {{"topics", {"run.finished"}}});
+  const auto error_of = [&](const json& params) -> std::string {
+    try {
+      c.call("calibration.start", params);
+    } catch (const rpc::CallError& e) {
+      return std::to_string(e.code()) + " " + e.what();
+    }
+    return "started";
+  };
+  EXPECT_THAT(error_of({{"target_sigma", {0.1, 0.0}}}), ::testing::HasSubstr("-32602"));
+  EXPECT_THAT(error_of({{"target_sigma", {0.1, -1.0}}}), ::testing::HasSubstr("params.target_sigma"));
+
+  // A loose target: met (together with the tolerance, 0.1 mm and 0.1 deg, which the run must
+  // meet too) before the 12 planned.
+  const auto loose = c.call("calibration.start", {{"target_sigma", {0.2, 0.2}}});
+  EXPECT_EQ(loose["poses"], 12);
+  const json finished = wait_finished(c);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
+  const json result = c.call("calibration.result", {{"run", loose["run"]}})["result"];
+  const json& run = result["run"];
+  EXPECT_GE(run["poses_used"].get<int>(), 6);
+  EXPECT_LT(run["poses_visited"].get<int>(), 12);
+  EXPECT_EQ(run["poses_used"], run["poses_visited"]);
+  EXPECT_EQ(run["poses_planned"], 12);
+  EXPECT_GT(run["cell_time_s"].get<double>(), 0.0);
+  EXPECT_TRUE(run["target"]["reached"].get<bool>());
+  EXPECT_TRUE(run["target"]["stopped_early"].get<bool>());
+  EXPECT_LE(run["target"]["achieved"]["position_mm"].get<double>(), 0.1);
+  EXPECT_LE(run["target"]["achieved"]["rotation_deg"].get<double>(), 0.1);
+  const auto& claimed = result["uncertainty"]["position_std_mm"];
+  EXPECT_DOUBLE_EQ(run["target"]["achieved"]["position_mm"].get<double>(),
+                   std::max({claimed[0].get<double>(), claimed[1].get<double>(), claimed[2].get<double>()}));
+
+  // A target no 12 poses reach: every pose visited, the X still given (within the tolerance), and
+  // the result says the target was not reached.
+  const auto tight = c.call("calibration.start", {{"target_sigma", {0.0001, 0.0001}}});
+  ASSERT_EQ(wait_finished(c)["state"], "succeeded");
+  const json tight_run = c.call("calibration.result", {{"run", tight["run"]}})["result"]["run"];
+  EXPECT_EQ(tight_run["poses_visited"], 12);
+  EXPECT_FALSE(tight_run["target"]["reached"].get<bool>());
+  EXPECT_FALSE(tight_run["target"]["stopped_early"].get<bool>());
+
+  // Without a target: today's run, the whole plan of pose_count poses and no target block.
+  const auto plain = c.call("calibration.start");
+  EXPECT_EQ(plain["poses"], 10);
+  ASSERT_EQ(wait_finished(c)["state"], "succeeded");
+  const json plain_run = c.call("calibration.result", {{"run", plain["run"]}})["result"]["run"];
+  EXPECT_EQ(plain_run["poses_visited"], 10);
+  EXPECT_FALSE(plain_run.contains("target"));
+}
+
 TEST_F(ServiceRun, ApplyWritesTheRunsXToTheControllerOnlyWhenConfirmedAndRecordsIt) {
   start();
   rpc::Client c(config.daemon.socket_path, 60s);

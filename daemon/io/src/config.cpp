@@ -112,6 +112,12 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("speed_mm_s", c.speed_mm_s, 0.1, 2000.0);
   if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
   if (c.speed_mm_s < robot.min_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not be below robot.min_speed_mm_s");
+  r.read("target_sigma", c.target_sigma);
+  check_target_sigma(c.target_sigma, r.path_of("target_sigma"));
+  r.read("target_max_poses", c.target_max_poses, 5, 1000);
+  if (c.target_max_poses < c.min_good_poses) {
+    throw JsonError(r.path_of("target_max_poses"), "must not be below min_good_poses (" + std::to_string(c.min_good_poses) + ")");
+  }
   r.read("plan_file", c.plan_file);
   if (c.plan_file.empty() && c.min_good_poses > c.pose_count) {
     throw JsonError(r.path_of("min_good_poses"), "must not exceed pose_count (" + std::to_string(c.pose_count) +
@@ -146,6 +152,13 @@ void read_daemon(JsonObjectReader r, DaemonConfig& d) {
 nlohmann::json reconnect_json(const ReconnectConfig& c) { return {{"initial_ms", c.initial_ms}, {"max_ms", c.max_ms}}; }
 
 }  // namespace
+
+void check_target_sigma(const std::array<double, 2>& target, const std::string& path) {
+  const bool none = target[0] == 0.0 && target[1] == 0.0;
+  if (!none && !(target[0] > 0.0 && target[1] > 0.0 && std::isfinite(target[0]) && std::isfinite(target[1]))) {
+    throw JsonError(path, "expected [mm, deg], both positive (or [0, 0]: no target)");
+  }
+}
 
 ToolLoad tool_load_of(const nlohmann::json& config) {
   ToolLoad load;
@@ -228,6 +241,8 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"two_stage", c.calibration.two_stage},
         {"coarse_pose_count", c.calibration.coarse_pose_count},
         {"speed_mm_s", c.calibration.speed_mm_s},
+        {"target_sigma", c.calibration.target_sigma},
+        {"target_max_poses", c.calibration.target_max_poses},
         {"plan_file", c.calibration.plan_file},
         {"plan_dir", c.calibration.plan_dir},
         {"method", c.calibration.method},

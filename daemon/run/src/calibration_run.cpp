@@ -253,6 +253,7 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
       const auto count = static_cast<std::size_t>(cal.profiles_per_pose);
       const auto timeout = std::chrono::milliseconds(2000 + 100 * cal.profiles_per_pose);
       const auto profiles = co_await sensor_.capture(count, timeout);
+      last_capture_ = std::chrono::steady_clock::now();
       check_cancelled();
 
       report("fitting", pose.label);
@@ -364,6 +365,56 @@ asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
   co_await std::move(written_off_loop);
 }
 
+json CalibrationRun::run_figures(const calib::CalibrationResult& solved) const {
+  const auto& cal = setup_.config.calibration;
+  const auto end = last_capture_.value_or(std::chrono::steady_clock::now());
+  json j = {{"poses_used", record_.recorded_poses},
+            {"poses_planned", setup_.plan.poses.size()},
+            {"poses_visited", std::min(current_ + 1, setup_.plan.poses.size())},
+            {"cell_time_s", seconds(end - started_)}};
+  if (has_target(cal)) {
+    const auto& claim = solved.claimed;
+    const double pos = *std::max_element(claim.position_std_mm.begin(), claim.position_std_mm.end());
+    const double rot = *std::max_element(claim.rotation_std_deg.begin(), claim.rotation_std_deg.end());
+    j["target"] = {{"position_mm", cal.target_sigma[0]},
+                   {"rotation_deg", cal.target_sigma[1]},
+                   {"achieved", {{"position_mm", pos}, {"rotation_deg", rot}}},
+                   {"reached", solved.ok() && pos <= cal.target_sigma[0] && rot <= cal.target_sigma[1]},
+                   {"stopped_early", stopped_at_target_}};
+  }
+  return j;
+}
+
+asio::awaitable<bool> CalibrationRun::target_reached() {
+  const auto& cal = setup_.config.calibration;
+  if (!has_target(cal) || setup_.kind != RunKind::calibration) co_return false;
+  if (record_.recorded_poses < static_cast<std::size_t>(std::max(cal.min_good_poses, 5))) co_return false;
+  report("target check", "after " + std::to_string(record_.recorded_poses) + " poses");
+  const calib::Dataset snapshot = dataset_;
+  auto options = solve_options(setup_.config);
+  // The check asks only for the claim; the final solve judges the tolerance.
+  options.accept_beyond_tolerance = true;
+  auto solved = std::make_shared<calib::CalibrationResult>();
+  std::function<void()> work = [solved, snapshot, options] { *solved = calib::calibrate(snapshot, options); };
+  auto task = setup_.run_off_loop(std::move(work));
+  co_await std::move(task);
+  check_cancelled();
+  if (!solved->ok()) {
+    log("info", fmt::format("target check after {} poses: no solution yet ({})", record_.recorded_poses, solved->reason));
+    co_return false;
+  }
+  const auto& claim = solved->claimed;
+  const double pos = *std::max_element(claim.position_std_mm.begin(), claim.position_std_mm.end());
+  const double rot = *std::max_element(claim.rotation_std_deg.begin(), claim.rotation_std_deg.end());
+  // A target looser than the tolerance would stop with an X the final solve then refuses.
+  const double stop_mm = cal.accept_beyond_tolerance ? cal.target_sigma[0] : std::min(cal.target_sigma[0], cal.tolerance_mm);
+  const double stop_deg = cal.accept_beyond_tolerance ? cal.target_sigma[1] : std::min(cal.target_sigma[1], cal.tolerance_deg);
+  const bool met = pos <= stop_mm && rot <= stop_deg;
+  log("info", fmt::format("target check after {} poses: claimed 1-sigma {:.4f} mm, {:.4f} deg (stops at {:g} mm, {:g} deg){}",
+                          record_.recorded_poses, pos, rot, stop_mm, stop_deg, met ? ": reached" : ""));
+  co_return met;
+}
+
 asio::awaitable<void> CalibrationRun::solve() {
   const auto& cal = setup_.config.calibration;
   report("solving", std::to_string(dataset_.poses.size()) + " poses, " + cal.method + " method");
@@ -374,14 +425,17 @@ asio::awaitable<void> CalibrationRun::solve() {
   auto task = setup_.run_off_loop(std::move(work));
   co_await std::move(task);
   if (!solved->ok()) {
-    auto failure = std::make_shared<const json>(failure_to_json(*solved));
+    json failed = failure_to_json(*solved);
+    failed["run"] = run_figures(*solved);
+    auto failure = std::make_shared<const json>(std::move(failed));
     calibration_result_ = failure;
     auto written_off_loop = write_off_loop([this, failure] { files_.write_result(*failure); });
     co_await std::move(written_off_loop);
     finish(RunState::failed, "the solve refused the dataset: " + solved->reason);
     co_return;
   }
-  const json r = result_to_json(*solved, setup_.config.robot.tool_load);
+  json r = result_to_json(*solved, setup_.config.robot.tool_load);
+  r["run"] = run_figures(*solved);
   auto written = std::make_shared<const json>(r);
   calibration_result_ = written;
   auto written_off_loop = write_off_loop([this, written] { files_.write_result(*written); });
@@ -390,6 +444,7 @@ asio::awaitable<void> CalibrationRun::solve() {
                                    {"quaternion", r["hand_eye"]["quaternion"]}}},
                      {"method", r.value("method", cal.method)}};
   if (r.contains("uncertainty")) record_.summary["uncertainty"] = r["uncertainty"];
+  record_.summary["run"] = r["run"];
   if (r.contains("robot_noise")) record_.summary["robot_noise"] = r["robot_noise"];
   if (r.contains("center_consistency")) record_.summary["center_consistency_rms_mm"] = r["center_consistency"].value("rms_mm", 0.0);
   if (r.contains("residuals")) record_.summary["residual_rms_mm"] = r["residuals"].value("rms_mm", 0.0);
@@ -473,6 +528,10 @@ asio::awaitable<void> CalibrationRun::execute() {
     co_await std::move(written_off_loop);
     report("pose done", outcome.reason);  // which pose: progress's "pose" (k of total), one numbering
     co_await maybe_replan(current_ + 1);
+    if (outcome.kind == PoseOutcome::Kind::recorded && co_await target_reached()) {
+      stopped_at_target_ = current_ + 1 < setup_.plan.poses.size();
+      break;
+    }
   }
   check_cancelled();
   const std::size_t needed = setup_.kind == RunKind::verify ? 1 : static_cast<std::size_t>(cal.min_good_poses);

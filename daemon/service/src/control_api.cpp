@@ -286,6 +286,12 @@ asio::awaitable<json> calibration_start(ServiceCore& s, const json& p, const rpc
   JsonObjectReader r(params, "params");
   Config config = s.config;
   r.read("two_stage", config.calibration.two_stage);
+  if (r.has("target_sigma")) {
+    r.read("target_sigma", config.calibration.target_sigma);
+    check_target_sigma(config.calibration.target_sigma, r.path_of("target_sigma"));
+  }
+  // With a target a generated plan is as long as a target run may go; the run stops when reached.
+  if (has_target(config.calibration)) config.calibration.pose_count = config.calibration.target_max_poses;
   bool generated = false;
   auto planned = plan_from_params(s, r, params, config, generated);
   PosePlan plan = co_await std::move(planned);

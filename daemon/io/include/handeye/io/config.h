@@ -87,6 +87,11 @@ struct CalibrationConfig {
   bool two_stage = true;
   int coarse_pose_count = 6;
   double speed_mm_s = 100.0;
+  // A run that stops when its claimed 1-sigma of X meets this (mm, deg per axis; 0, 0: no target,
+  // the plan is visited whole). With a target a generated plan has target_max_poses poses, and
+  // the run solves after each pose from min_good_poses on.
+  std::array<double, 2> target_sigma{0.0, 0.0};
+  int target_max_poses = 30;
   std::string plan_file;               // the operator's plan; empty: generate it from the fields above
   std::string plan_dir;                // where clients may name plans (params.plan_name); empty: nowhere
   std::string method = "bundle";       // "bundle" or "centres"
@@ -99,6 +104,8 @@ struct CalibrationConfig {
   // robot link fails the run, naming the reason (a production cell wants a person to look first).
   bool resume_after_robot_reconnect = false;
 };
+
+inline bool has_target(const CalibrationConfig& c) { return c.target_sigma[0] > 0.0 && c.target_sigma[1] > 0.0; }
 
 struct DaemonConfig {
   std::string socket_path = "/run/handeyed/handeyed.sock";
@@ -120,6 +127,9 @@ struct Config {
   RobotConfig robot;
   CalibrationConfig calibration;
 };
+
+// calibration.target_sigma's rule: [0, 0] (none) or both positive. Throws JsonError at `path`.
+void check_target_sigma(const std::array<double, 2>& target, const std::string& path);
 
 // Throws JsonError naming the key path.
 Config parse_config(const nlohmann::json& json);

@@ -26,6 +26,10 @@
 #include <optional>
 #include <string>
 
+namespace handeye::calib {
+struct CalibrationResult;
+}
+
 namespace handeye {
 
 // The stored model a verification compares against.
@@ -91,6 +95,11 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   boost::asio::awaitable<void> wait_devices();
   boost::asio::awaitable<void> sleep(std::chrono::milliseconds duration);
   boost::asio::awaitable<void> maybe_replan(std::size_t next_index);
+  // With calibration.target_sigma: solves the poses so far (from min_good_poses on) and says
+  // whether the claimed 1-sigma meets the target.
+  boost::asio::awaitable<bool> target_reached();
+  // result.json's "run": poses used, planned and visited, the cell time, and the target's outcome.
+  nlohmann::json run_figures(const calib::CalibrationResult& solved) const;
   boost::asio::awaitable<void> solve();
   boost::asio::awaitable<void> verify();
   void report(const std::string& stage, const std::string& message = {});
@@ -120,6 +129,8 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   std::vector<std::size_t> recorded_plan_index_;
   std::size_t current_ = 0;  // index into plan.poses of the pose in flight
   bool replanned_ = false;
+  bool stopped_at_target_ = false;
+  std::optional<std::chrono::steady_clock::time_point> last_capture_;  // the cell time ends here
   std::uint64_t robot_links_lost_at_start_ = 0;
   bool cancelled_ = false;
   std::string cancel_reason_;
