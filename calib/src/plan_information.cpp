@@ -148,8 +148,15 @@ PoseSelection select_poses(const PoseSelectionProblem& problem) {
   return out;
 }
 
+double move_seconds(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double speed_mm_s,
+                    double orientation_speed_deg_s) {
+  const double distance = (to.translation() - from.translation()).norm();
+  const double angle = degrees(so3::log(from.rotation().transpose() * to.rotation()).norm());
+  return std::max(distance / speed_mm_s, angle / orientation_speed_deg_s);
+}
+
 std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& flanges, std::size_t start,
-                                          double standoff_mm) {
+                                          double speed_mm_s, double orientation_speed_deg_s) {
   std::vector<std::size_t> order;
   if (flanges.empty()) return order;
   if (start >= flanges.size()) throw std::invalid_argument("travel order: start " + std::to_string(start) + " of " + std::to_string(flanges.size()) + " poses");
@@ -162,8 +169,7 @@ std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& 
     double nearest = std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < flanges.size(); ++k) {
       if (visited[k]) continue;
-      const double angle = so3::log(flanges[at].rotation().transpose() * flanges[k].rotation()).norm();
-      const double d = (flanges[k].translation() - flanges[at].translation()).norm() + angle * standoff_mm;
+      const double d = move_seconds(flanges[at], flanges[k], speed_mm_s, orientation_speed_deg_s);
       if (d < nearest) {
         nearest = d;
         next = k;
@@ -172,6 +178,24 @@ std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& 
     visited[next] = true;
     order.push_back(next);
     at = next;
+  }
+  // 2-opt on the open path (its start fixed): reverse a stretch whenever that shortens it.
+  auto cost = [&](std::size_t a, std::size_t b) {
+    return move_seconds(flanges[order[a]], flanges[order[b]], speed_mm_s, orientation_speed_deg_s);
+  };
+  const std::size_t n = order.size();
+  for (bool improved = true; improved;) {
+    improved = false;
+    for (std::size_t i = 1; i + 1 < n; ++i) {
+      for (std::size_t j = i + 1; j < n; ++j) {
+        const double before = cost(i - 1, i) + (j + 1 < n ? cost(j, j + 1) : 0.0);
+        const double after = cost(i - 1, j) + (j + 1 < n ? cost(i, j + 1) : 0.0);
+        if (after < before - 1e-9) {
+          std::reverse(order.begin() + static_cast<std::ptrdiff_t>(i), order.begin() + static_cast<std::ptrdiff_t>(j) + 1);
+          improved = true;
+        }
+      }
+    }
   }
   return order;
 }

@@ -165,7 +165,7 @@ TEST(PlanInformation, TheTravelOrderVisitsEveryPoseOnceAndShortensAShuffledLine)
     }
     return s;
   };
-  const auto order = order_for_travel(shuffled, 0, 300.0);
+  const auto order = order_for_travel(shuffled, 0, 100.0, 60.0);
   ASSERT_EQ(order.size(), shuffled.size());
   EXPECT_EQ(order.front(), 0u);
   std::vector<std::size_t> identity(shuffled.size());
@@ -175,7 +175,28 @@ TEST(PlanInformation, TheTravelOrderVisitsEveryPoseOnceAndShortensAShuffledLine)
   EXPECT_EQ(sorted, identity);
   EXPECT_NEAR(length(order), 110.0, 1e-9);  // the line walked end to end from its first pose
   EXPECT_GT(length(identity), length(order));
-  EXPECT_THROW(order_for_travel(shuffled, 12, 300.0), std::invalid_argument);
+  EXPECT_THROW(order_for_travel(shuffled, 12, 100.0, 60.0), std::invalid_argument);
+}
+
+TEST(PlanInformation, TheTravelOrderUndoesTheZigzagOfTheNearestNeighbour) {
+  // From the middle of a line, the nearest neighbour zigzags 0, +1, -2, +3, -4, +5 (25 units);
+  // going to one end first and then to the other is 14 or 17.
+  std::vector<Eigen::Isometry3d> poses;
+  for (double x : {0.0, 1.0, -2.0, 3.0, -4.0, 5.0}) {
+    Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
+    p.translation() = Eigen::Vector3d(100.0 * x, 0.0, 0.0);
+    poses.push_back(p);
+  }
+  const auto order = order_for_travel(poses, 0, 100.0, 60.0);
+  double seconds = 0.0;
+  for (std::size_t k = 1; k < order.size(); ++k) seconds += move_seconds(poses[order[k - 1]], poses[order[k]], 100.0, 60.0);
+  EXPECT_EQ(order.front(), 0u);
+  EXPECT_LE(seconds, 17.0 + 1e-9);
+  // A rotation is timed at the reorientation speed: 30 deg at 60 deg/s, against 10 mm at 100 mm/s.
+  Eigen::Isometry3d turned = Eigen::Isometry3d::Identity();
+  turned.linear() = Eigen::AngleAxisd(30.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  turned.translation() = Eigen::Vector3d(10.0, 0.0, 0.0);
+  EXPECT_NEAR(move_seconds(Eigen::Isometry3d::Identity(), turned, 100.0, 60.0), 0.5, 1e-9);
 }
 
 }  // namespace

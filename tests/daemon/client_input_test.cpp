@@ -75,6 +75,7 @@ TEST_F(ClientInput, APlanIsNamedOnlyInsidePlanDirAndEveryOtherNameGetsTheSameRef
   EXPECT_EQ(generated["prediction"]["position_std_mm"].size(), 3u);
   EXPECT_EQ(generated["prediction"]["usable_poses"], generated["count"]);
   EXPECT_GT(generated["prediction"]["cell_time_s"]["total"].get<double>(), 0.0);
+  EXPECT_THAT(generated["prediction"]["noise"]["source"].get<std::string>(), ::testing::HasSubstr("configured"));
   std::ofstream(plans / "good.json") << json{{"poses", generated["poses"]}}.dump(1);
   // Secret-looking files next to and inside plan_dir: none of their bytes may come back.
   std::ofstream(dir / "secret.json") << R"({"poses": [], "SECRET_KEY_NAME": 1})";

@@ -8,6 +8,7 @@
 
 #include "handeye/io/dataset_json.h"
 #include "handeye/mock/abb_controller.h"
+#include "handeye/run/plan_prediction.h"
 #include "support/command_runner.h"
 
 #include <Eigen/Geometry>
@@ -170,6 +171,26 @@ TEST_F(ServiceRun, ARunWithATargetStopsWhenItsClaimMeetsItAndSaysSoWhenNot) {
   const json plain_run = c.call("calibration.result", {{"run", plain["run"]}})["result"]["run"];
   EXPECT_EQ(plain_run["poses_visited"], 10);
   EXPECT_FALSE(plain_run.contains("target"));
+
+  // A plan's prediction now uses the noise the newest run estimated.
+  const json noise = c.call("calibration.plan")["prediction"]["noise"];
+  EXPECT_EQ(noise["source"], "estimated by run " + plain["run"].get<std::string>());
+  const json plain_result = c.call("calibration.result", {{"run", plain["run"]}})["result"];
+  EXPECT_DOUBLE_EQ(noise["range_noise_mm"].get<double>(), plain_result["range_noise_mm"].get<double>());
+  EXPECT_DOUBLE_EQ(noise["robot_position_mm"].get<double>(), plain_result["robot_noise"]["used"]["position_mm"].get<double>());
+}
+
+TEST_F(ServiceRun, AChosenPlansLaterPosesArePlacedAgainWithTheCoarseX) {
+  start();
+  rpc::Client c(config.daemon.socket_path, 120s);
+  c.call("subscribe", {{"topics", {"run.finished"}}});
+  const ChosenPlan chosen = choose_plan(config, configured_noise(config), {10, std::nullopt});
+  const auto started = c.call("calibration.start", {{"plan", to_json(chosen.plan)}});
+  const json finished = wait_finished(c);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
+  EXPECT_THAT(finished["plan_source"].get<std::string>(),
+              ::testing::HasSubstr("from pose 6: their designs placed with the coarse hand-eye"));
+  for (const auto& w : finished["warnings"]) EXPECT_THAT(w.get<std::string>(), ::testing::Not(::testing::HasSubstr("kept as is")));
 }
 
 TEST_F(ServiceRun, ApplyWritesTheRunsXToTheControllerOnlyWhenConfirmedAndRecordsIt) {

@@ -160,5 +160,43 @@ TEST(PlanPrediction, TheChosenPlanBeatsTheRecipeAndStopsAtATarget) {
   EXPECT_THAT(targeted.plan.source, HasSubstr("chosen for a 1-sigma of"));
 }
 
+TEST(PlanPrediction, AChosenPlansFirstStageKeepsTheMiddleCutOffsetAndItsDesignsArePlacedAgainWithACoarseX) {
+  const Config c = sim_config();
+  const ChosenPlan chosen = choose_plan(c, configured_noise(c), {15, std::nullopt});
+  ASSERT_GT(chosen.plan.poses.size(), static_cast<std::size_t>(c.calibration.coarse_pose_count));
+  const double mid = 0.5 * (c.calibration.cut_offset_fraction[0] + c.calibration.cut_offset_fraction[1]);
+  for (int k = 0; k < c.calibration.coarse_pose_count; ++k) {
+    ASSERT_TRUE(chosen.plan.poses[k].design.has_value());
+    EXPECT_NEAR(std::abs(chosen.plan.poses[k].design->cut_offset_fraction), mid, 1e-9) << chosen.plan.poses[k].label;
+  }
+
+  // A coarse X 2 mm and 1 deg off the nominal one: each design placed again so that, seen through
+  // the coarse X, the sphere sits where the design puts it in the sensor frame.
+  Pose coarse = c.calibration.nominal_hand_eye;
+  coarse.position_mm[0] += 2.0;
+  const Eigen::Quaterniond turned = Eigen::Quaterniond(coarse.quaternion[0], coarse.quaternion[1], coarse.quaternion[2],
+                                                       coarse.quaternion[3]) *
+                                    Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d::UnitY()));
+  coarse.quaternion = {turned.w(), turned.x(), turned.y(), turned.z()};
+  std::array<double, 3> centre = c.calibration.sphere_center_base_mm;
+  centre[1] += 1.5;
+  const std::vector<PlannedPose> tail(chosen.plan.poses.begin() + 6, chosen.plan.poses.end());
+  const PosePlan placed = replace_designs_with_coarse_hand_eye(c.calibration, c.robot, coarse, centre, tail);
+  ASSERT_EQ(placed.poses.size(), tail.size());
+  for (std::size_t k = 0; k < tail.size(); ++k) {
+    EXPECT_EQ(placed.poses[k].index, tail[k].index);
+    EXPECT_EQ(placed.poses[k].label, tail[k].label);
+    const Eigen::Vector3d seen =
+        (iso(placed.poses[k].flange) * iso(coarse)).inverse() * Eigen::Vector3d(centre.data());
+    const Eigen::Vector3d designed(tail[k].sphere_center_sensor_mm->data());
+    EXPECT_LT((seen - designed).norm(), 1e-6) << tail[k].label;
+    EXPECT_GT((Eigen::Vector3d(placed.poses[k].flange.position_mm.data()) -
+               Eigen::Vector3d(tail[k].flange.position_mm.data())).norm(), 0.5);
+  }
+  std::vector<PlannedPose> undesigned = tail;
+  undesigned[1].design.reset();
+  EXPECT_THROW(replace_designs_with_coarse_hand_eye(c.calibration, c.robot, coarse, centre, undesigned), PlanError);
+}
+
 }  // namespace
 }  // namespace handeye

@@ -322,8 +322,11 @@ asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
   if (record_.recorded_poses < static_cast<std::size_t>(cal.coarse_pose_count)) co_return;
   if (next_index >= setup_.plan.poses.size()) co_return;
   replanned_ = true;
-  if (!setup_.plan_generated) {
-    warn("two-stage run: the plan came from a file, so the rest of it is kept as is");
+  const auto& poses = setup_.plan.poses;
+  const bool designed = std::all_of(poses.begin() + static_cast<std::ptrdiff_t>(next_index), poses.end(),
+                                    [](const PlannedPose& p) { return p.design.has_value(); });
+  if (!setup_.plan_generated && !designed) {
+    warn("two-stage run: the plan's poses carry no designs, so the rest of it is kept as is");
     co_return;
   }
   report("coarse solve", "after " + std::to_string(record_.recorded_poses) + " poses");
@@ -348,7 +351,11 @@ asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
   const std::array<double, 3> centre{c.x(), c.y(), c.z()};
   try {
     const std::size_t first = setup_.plan.poses[next_index].index;
-    PosePlan tail = replan_with_coarse_hand_eye(cal, setup_.config.robot, coarse_x, centre, first);
+    PosePlan tail = setup_.plan_generated
+                        ? replan_with_coarse_hand_eye(cal, setup_.config.robot, coarse_x, centre, first)
+                        : replace_designs_with_coarse_hand_eye(
+                              cal, setup_.config.robot, coarse_x, centre,
+                              {poses.begin() + static_cast<std::ptrdiff_t>(next_index), poses.end()});
     setup_.plan.poses.resize(next_index);
     for (auto& p : tail.poses) setup_.plan.poses.push_back(std::move(p));
     setup_.plan.source += "; from pose " + std::to_string(first) + ": " + tail.source;

@@ -87,17 +87,10 @@ calib::PoseInformation information_of(const Eigen::Isometry3d& flange, const Exp
   return calib::pose_information(calib::BundlePose{flange, std::move(points)}, model);
 }
 
-double move_seconds(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double speed_mm_s,
-                    double orientation_speed_deg_s) {
-  const double distance = (to.translation() - from.translation()).norm();
-  const double angle = degrees(Eigen::AngleAxisd(from.rotation().transpose() * to.rotation()).angle());
-  return std::max(distance / speed_mm_s, angle / orientation_speed_deg_s);
-}
-
 CellTime cell_time(const std::vector<Eigen::Isometry3d>& flanges, const CalibrationConfig& c, const CellTimeModel& m) {
   CellTime t;
   for (std::size_t k = 1; k < flanges.size(); ++k) {
-    t.moves_s += move_seconds(flanges[k - 1], flanges[k], c.speed_mm_s, m.orientation_speed_deg_s);
+    t.moves_s += calib::move_seconds(flanges[k - 1], flanges[k], c.speed_mm_s, m.orientation_speed_deg_s);
   }
   const auto n = static_cast<double>(flanges.size());
   t.settle_s = n * c.settle_ms / 1000.0;
@@ -119,6 +112,26 @@ PredictionNoise configured_noise(const Config& config) {
   PredictionNoise n;
   n.range_noise_mm = config.calibration.range_noise_mm;
   n.robot = {config.robot.repeatability_mm, config.robot.repeatability_deg};
+  return n;
+}
+
+std::optional<PredictionNoise> noise_of_result(const nlohmann::json& result, const std::string& run_id) {
+  const auto number = [](const nlohmann::json& j, const char* key) -> std::optional<double> {
+    if (!j.is_object() || !j.contains(key) || !j[key].is_number()) return std::nullopt;
+    const double v = j[key].get<double>();
+    return std::isfinite(v) && v > 0.0 ? std::optional(v) : std::nullopt;
+  };
+  if (!result.is_object() || !result.contains("robot_noise")) return std::nullopt;
+  const auto& robot = result["robot_noise"];
+  if (!robot.is_object() || !robot.value("estimated_from_run", false) || !robot.contains("used")) return std::nullopt;
+  const auto range = number(result, "range_noise_mm");
+  const auto position = number(robot["used"], "position_mm");
+  const auto rotation = number(robot["used"], "rotation_deg");
+  if (!range || !position || !rotation) return std::nullopt;
+  PredictionNoise n;
+  n.range_noise_mm = *range;
+  n.robot = {*position, *rotation};
+  n.source = "estimated by run " + run_id;
   return n;
 }
 
@@ -203,9 +216,30 @@ ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const
   out.candidates.kept = kept.size();
   if (kept.empty()) throw PlanError("no candidate pose is inside the workspace with a usable arc of the sphere");
 
+  // A two-stage run places its first coarse_pose_count poses with the nominal X, which may be a
+  // few mm and degrees off: those are chosen among the designs whose cut offset is in the middle
+  // of its range (the recipe's first stage does the same), so that an error of X cannot take the
+  // laser plane off the sphere. The run re-places the rest with the coarse X.
+  const double mid = 0.5 * (lo + hi);
+  const bool staged = c.two_stage && static_cast<std::size_t>(c.coarse_pose_count) < choice.max_poses;
+  std::vector<std::size_t> first_stage;
+  if (kept.front().design->tilt_deg == 0.0) first_stage.push_back(0);  // the reference was kept
+  if (staged) {
+    std::vector<std::size_t> safe;
+    for (std::size_t k = 0; k < kept.size(); ++k) {
+      if (std::abs(std::abs(kept[k].design->cut_offset_fraction) - mid) < 1e-9) safe.push_back(k);
+    }
+    calib::PoseSelectionProblem stage;
+    for (std::size_t k : safe) stage.candidates.push_back(information[k]);
+    if (!first_stage.empty() && !safe.empty() && safe.front() == 0) stage.first = {0};
+    stage.max_poses = static_cast<std::size_t>(c.coarse_pose_count);
+    stage.standoff_mm = c.standoff_mm;
+    first_stage.clear();
+    for (std::size_t k : calib::select_poses(stage).chosen) first_stage.push_back(safe[k]);
+  }
   calib::PoseSelectionProblem selection;
   selection.candidates = information;
-  if (kept.front().design->tilt_deg == 0.0) selection.first = {0};  // the reference was kept
+  selection.first = first_stage;
   selection.max_poses = choice.max_poses;
   selection.min_poses = static_cast<std::size_t>(std::max(c.min_good_poses, 5));
   selection.target = choice.target;
@@ -213,9 +247,25 @@ ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const
   const calib::PoseSelection chosen = calib::select_poses(selection);
   out.target_reached = chosen.target_reached;
 
-  std::vector<Eigen::Isometry3d> flanges;
-  for (std::size_t k : chosen.chosen) flanges.push_back(to_isometry(kept[k].flange));
-  const auto order = calib::order_for_travel(flanges, 0, c.standoff_mm);
+  // Short travel within each stage: the first stage from the reference, the rest from where the
+  // first stage ends.
+  auto flange_of = [&](std::size_t k) { return to_isometry(kept[chosen.chosen[k]].flange); };
+  const std::size_t split = std::min(first_stage.size(), chosen.chosen.size());
+  std::vector<std::size_t> order;
+  {
+    std::vector<Eigen::Isometry3d> flanges;
+    for (std::size_t k = 0; k < split; ++k) flanges.push_back(flange_of(k));
+    for (std::size_t k : calib::order_for_travel(flanges, 0, c.speed_mm_s, time_model.orientation_speed_deg_s)) order.push_back(k);
+  }
+  if (chosen.chosen.size() > split) {
+    std::vector<Eigen::Isometry3d> flanges;
+    if (!order.empty()) flanges.push_back(flange_of(order.back()));
+    for (std::size_t k = split; k < chosen.chosen.size(); ++k) flanges.push_back(flange_of(k));
+    const std::size_t offset = order.empty() ? 0 : 1;
+    for (std::size_t k : calib::order_for_travel(flanges, 0, c.speed_mm_s, time_model.orientation_speed_deg_s)) {
+      if (k >= offset) order.push_back(split + k - offset);
+    }
+  }
   out.plan.source = choice.target ? fmt::format("chosen for a 1-sigma of {:g} mm, {:g} deg from {} candidate poses",
                                                 choice.target->position_mm, choice.target->rotation_deg, kept.size())
                                   : fmt::format("chosen from {} candidate poses", kept.size());

@@ -220,6 +220,26 @@ PosePlan replan_with_coarse_hand_eye(const CalibrationConfig& calibration, const
   return plan_calibration_poses(r);
 }
 
+PosePlan replace_designs_with_coarse_hand_eye(const CalibrationConfig& calibration, const RobotConfig& robot,
+                                              const Pose& coarse_hand_eye,
+                                              const std::array<double, 3>& coarse_sphere_center_base_mm,
+                                              const std::vector<PlannedPose>& poses) {
+  PosePlanRequest r = nominal_plan_request(calibration, robot);
+  r.hand_eye = coarse_hand_eye;
+  r.sphere_center_base_mm = coarse_sphere_center_base_mm;
+  validate(r);
+  PosePlan plan;
+  plan.source = "their designs placed with the coarse hand-eye";
+  for (const auto& pose : poses) {
+    if (!pose.design) throw PlanError("pose " + std::to_string(pose.index) + " has no design to place", pose.index);
+    PlannedPose placed = place_pose(r, pose.index, *pose.design);
+    placed.label = pose.label;
+    plan.poses.push_back(std::move(placed));
+  }
+  check_plan_in_workspace(plan, r.workspace);
+  return plan;
+}
+
 void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& workspace) {
   for (const auto& pose : plan.poses) {
     for (int i = 0; i < 3; ++i) {

@@ -271,8 +271,21 @@ asio::awaitable<json> calibration_plan(ServiceCore& s, const json& p) {
   json j = to_json(plan);
   j["source"] = plan.source;
   j["count"] = plan.poses.size();
-  // The prediction renders and fits every pose's arc (tens of ms): off the loop.
-  auto predicted = value_off_loop<json>(s, [plan, config] { return to_json(predict_plan(plan, config, configured_noise(config))); });
+  // With the noise the newest succeeded calibration estimated, else the configured one. Reading
+  // the store, rendering and fitting every pose's arc (tens of ms): off the loop.
+  auto predicted = value_off_loop<json>(s, [plan, config, store = &s.store] {
+    PredictionNoise noise = configured_noise(config);
+    try {
+      if (const auto last = store->latest_succeeded(RunKind::calibration)) {
+        if (const auto result = store->load_result(last->id)) {
+          if (auto estimated = noise_of_result(*result, last->id)) noise = *estimated;
+        }
+      }
+    } catch (const std::exception& e) {
+      noise.source += std::string(" (the last run's estimate could not be read: ") + e.what() + ")";
+    }
+    return to_json(predict_plan(plan, config, noise));
+  });
   try {
     j["prediction"] = co_await std::move(predicted);
   } catch (const PlanError& e) {

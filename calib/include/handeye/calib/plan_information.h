@@ -66,9 +66,14 @@ struct PoseSelection {
 // Throws std::invalid_argument for an index of `first` outside the candidates.
 PoseSelection select_poses(const PoseSelectionProblem& problem);
 
-// A visiting order for short travel: nearest neighbour from `start`, the distance between two
-// flange poses being their position change plus their rotation angle times the stand-off.
+// The time of a linear move between two flange poses: the position change at the speed or the
+// rotation at the reorientation speed, whichever takes longer (as the robot module plans it).
+double move_seconds(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, double speed_mm_s,
+                    double orientation_speed_deg_s);
+
+// A visiting order for short travel: nearest neighbour in move time from `start`, then 2-opt
+// (a stretch reversed whenever that makes the open path shorter).
 std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& flanges, std::size_t start,
-                                          double standoff_mm);
+                                          double speed_mm_s, double orientation_speed_deg_s);
 
 }  // namespace handeye::calib

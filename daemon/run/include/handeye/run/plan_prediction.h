@@ -31,6 +31,9 @@ struct PredictionNoise {
 };
 
 PredictionNoise configured_noise(const Config& config);
+// The noise a run's result.json estimated (its range noise and the robot pose noise it used), when
+// it has them (a bundle solve); source names the run.
+std::optional<PredictionNoise> noise_of_result(const nlohmann::json& result, const std::string& run_id);
 
 struct CellTimeModel {
   double orientation_speed_deg_s = 60.0;  // the RAPID module's VORI

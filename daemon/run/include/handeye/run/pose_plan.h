@@ -97,6 +97,14 @@ PosePlan replan_with_coarse_hand_eye(const CalibrationConfig& calibration, const
                                      const std::array<double, 3>& coarse_sphere_center_base_mm,
                                      std::size_t first_pose);
 
+// Two-stage run of a plan whose poses carry their designs (a chosen plan, a plan file written by
+// `handeye plan -o`): the same designs placed with the coarse hand-eye and sphere centre, each
+// pose keeping its index. Throws PlanError (a pose without a design, one outside the workspace).
+PosePlan replace_designs_with_coarse_hand_eye(const CalibrationConfig& calibration, const RobotConfig& robot,
+                                              const Pose& coarse_hand_eye,
+                                              const std::array<double, 3>& coarse_sphere_center_base_mm,
+                                              const std::vector<PlannedPose>& poses);
+
 // Throws PlanError naming the first pose whose flange position leaves the workspace box.
 void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& workspace);
 

@@ -1,0 +1,6 @@
+# Planning for an accuracy in the simulated cell: the predicted 1-sigma and cell time of the fixed
+# recipe and of a chosen plan against what runs of them achieve. Takes about a minute a seed at
+# speed-up 1: build/bench/plan_bench [--seeds 20] [--speedup 1].
+handeye_add_bench(plan_bench SOURCES plan_bench.cpp LIBS handeye::service handeye::run handeye::sim_cell)
+target_include_directories(plan_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_compile_definitions(plan_bench PRIVATE HANDEYE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
