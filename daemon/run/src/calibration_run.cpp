@@ -316,6 +316,18 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
                      " times; last: " + last_error);
 }
 
+asio::awaitable<std::shared_ptr<const calib::CalibrationResult>> CalibrationRun::solve_recorded(
+    calib::CalibrationOptions options) {
+  const calib::Dataset snapshot = dataset_;
+  auto solved = std::make_shared<calib::CalibrationResult>();
+  std::function<void()> work = [solved, snapshot, options = std::move(options)] {
+    *solved = calib::calibrate(snapshot, options);
+  };
+  auto task = setup_.run_off_loop(std::move(work));
+  co_await std::move(task);
+  co_return solved;
+}
+
 asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
   const auto& cal = setup_.config.calibration;
   if (replanned_ || !cal.two_stage || setup_.kind != RunKind::calibration) co_return;
@@ -330,17 +342,14 @@ asio::awaitable<void> CalibrationRun::maybe_replan(std::size_t next_index) {
     co_return;
   }
   report("coarse solve", "after " + std::to_string(record_.recorded_poses) + " poses");
-  const calib::Dataset snapshot = dataset_;
   auto options = solve_options(setup_.config);
   options.drop_outliers = false;
   // A few coarse poses rarely meet the final tolerance; the coarse X only places the rest of the
   // plan. The gate and the sign checks still refuse a coarse X that does not fit.
   options.accept_beyond_tolerance = true;
   // Named, not a temporary of the co_await: GCC 12 destroys those twice.
-  auto coarse = std::make_shared<calib::CalibrationResult>();
-  std::function<void()> work = [coarse, snapshot, options] { *coarse = calib::calibrate(snapshot, options); };
-  auto task = setup_.run_off_loop(std::move(work));
-  co_await std::move(task);
+  auto solving = solve_recorded(options);
+  const auto coarse = co_await std::move(solving);
   check_cancelled();
   if (!coarse->ok()) {
     warn("two-stage run: the coarse solve failed (" + coarse->reason + "); the rest of the nominal plan is kept");
@@ -397,14 +406,11 @@ asio::awaitable<bool> CalibrationRun::target_reached() {
   if (!has_target(cal) || setup_.kind != RunKind::calibration) co_return false;
   if (record_.recorded_poses < static_cast<std::size_t>(std::max(cal.min_good_poses, 5))) co_return false;
   report("target check", "after " + std::to_string(record_.recorded_poses) + " poses");
-  const calib::Dataset snapshot = dataset_;
   auto options = solve_options(setup_.config);
   // The check asks only for the claim; the final solve judges the tolerance.
   options.accept_beyond_tolerance = true;
-  auto solved = std::make_shared<calib::CalibrationResult>();
-  std::function<void()> work = [solved, snapshot, options] { *solved = calib::calibrate(snapshot, options); };
-  auto task = setup_.run_off_loop(std::move(work));
-  co_await std::move(task);
+  auto solving = solve_recorded(options);
+  const auto solved = co_await std::move(solving);
   check_cancelled();
   if (!solved->ok()) {
     log("info", fmt::format("target check after {} poses: no solution yet ({})", record_.recorded_poses, solved->reason));
@@ -425,12 +431,8 @@ asio::awaitable<bool> CalibrationRun::target_reached() {
 asio::awaitable<void> CalibrationRun::solve() {
   const auto& cal = setup_.config.calibration;
   report("solving", std::to_string(dataset_.poses.size()) + " poses, " + cal.method + " method");
-  const calib::Dataset snapshot = dataset_;
-  const auto options = solve_options(setup_.config);
-  auto solved = std::make_shared<calib::CalibrationResult>();
-  std::function<void()> work = [solved, snapshot, options] { *solved = calib::calibrate(snapshot, options); };
-  auto task = setup_.run_off_loop(std::move(work));
-  co_await std::move(task);
+  auto solving = solve_recorded(solve_options(setup_.config));
+  const auto solved = co_await std::move(solving);
   if (!solved->ok()) {
     json failed = failure_to_json(*solved);
     failed["run"] = run_figures(*solved);

@@ -27,6 +27,7 @@
 #include <string>
 
 namespace handeye::calib {
+struct CalibrationOptions;
 struct CalibrationResult;
 }
 
@@ -95,6 +96,8 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   boost::asio::awaitable<void> wait_devices();
   boost::asio::awaitable<void> sleep(std::chrono::milliseconds duration);
   boost::asio::awaitable<void> maybe_replan(std::size_t next_index);
+  // The poses recorded so far (a copy), solved off the loop.
+  boost::asio::awaitable<std::shared_ptr<const calib::CalibrationResult>> solve_recorded(calib::CalibrationOptions options);
   // With calibration.target_sigma: solves the poses so far (from min_good_poses on) and says
   // whether the claimed 1-sigma meets the target.
   boost::asio::awaitable<bool> target_reached();
