@@ -389,9 +389,9 @@ json CalibrationRun::run_figures(const calib::CalibrationResult& solved) const {
             {"poses_visited", std::min(current_ + 1, setup_.plan.poses.size())},
             {"cell_time_s", seconds(end - started_)}};
   if (has_target(cal)) {
-    const auto& claim = solved.claimed;
-    const double pos = *std::max_element(claim.position_std_mm.begin(), claim.position_std_mm.end());
-    const double rot = *std::max_element(claim.rotation_std_deg.begin(), claim.rotation_std_deg.end());
+    // The verdict holds the claim's largest axis (the tolerance verdict judges the same figures).
+    const double pos = solved.verdict.position_std_mm;
+    const double rot = solved.verdict.rotation_std_deg;
     j["target"] = {{"position_mm", cal.target_sigma[0]},
                    {"rotation_deg", cal.target_sigma[1]},
                    {"achieved", {{"position_mm", pos}, {"rotation_deg", rot}}},
@@ -416,15 +416,15 @@ asio::awaitable<bool> CalibrationRun::target_reached() {
     log("info", fmt::format("target check after {} poses: no solution yet ({})", record_.recorded_poses, solved->reason));
     co_return false;
   }
-  const auto& claim = solved->claimed;
-  const double pos = *std::max_element(claim.position_std_mm.begin(), claim.position_std_mm.end());
-  const double rot = *std::max_element(claim.rotation_std_deg.begin(), claim.rotation_std_deg.end());
-  // A target looser than the tolerance would stop with an X the final solve then refuses.
-  const double stop_mm = cal.accept_beyond_tolerance ? cal.target_sigma[0] : std::min(cal.target_sigma[0], cal.tolerance_mm);
-  const double stop_deg = cal.accept_beyond_tolerance ? cal.target_sigma[1] : std::min(cal.target_sigma[1], cal.tolerance_deg);
-  const bool met = pos <= stop_mm && rot <= stop_deg;
-  log("info", fmt::format("target check after {} poses: claimed 1-sigma {:.4f} mm, {:.4f} deg (stops at {:g} mm, {:g} deg){}",
-                          record_.recorded_poses, pos, rot, stop_mm, stop_deg, met ? ": reached" : ""));
+  const double pos = solved->verdict.position_std_mm;  // the claim's largest axis
+  const double rot = solved->verdict.rotation_std_deg;
+  // A target looser than the tolerance would stop with an X the final solve then refuses: the
+  // solve's own tolerance verdict must pass too (its options accept beyond it only for the claim).
+  const bool within_tolerance = cal.accept_beyond_tolerance || solved->verdict.within;
+  const bool met = pos <= cal.target_sigma[0] && rot <= cal.target_sigma[1] && within_tolerance;
+  log("info", fmt::format("target check after {} poses: claimed 1-sigma {:.4f} mm, {:.4f} deg (target {:g} mm, {:g} deg{}){}",
+                          record_.recorded_poses, pos, rot, cal.target_sigma[0], cal.target_sigma[1],
+                          within_tolerance ? "" : "; beyond the tolerance", met ? ": reached" : ""));
   co_return met;
 }
 
