@@ -1,16 +1,20 @@
 #include "handeye/calib/bundle_solver.h"
 #include "handeye/common/angles.h"
 
+#include "handeye/calib/pose_structure.h"
+
 #include "bundle_cost.h"
 #include "so3.h"
 
 #include <ceres/ceres.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <string>
 
 namespace handeye::calib {
 namespace {
@@ -138,26 +142,31 @@ struct PriorRedundancy {
   double rotation = 0.0;
 };
 
-// Redundancy of the correction priors, sum over priors of 1 - Cov(k, k) / sigma_k^2 (how much of
-// each prior the data check), from the posterior covariance of each pose's correction. The
-// corrections are eliminated per pose (Schur complement on the 9-10 shared parameters), so this
-// costs O(poses). The quaternion's columns are taken to its 3-dimensional tangent; the shared
-// parameters' parametrisation does not change the corrections' marginal covariance.
-PriorRedundancy prior_redundancy(const std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>>& factors,
-                                 const std::vector<int>& sizes, const Eigen::Matrix<double, 6, 1>& inv_prior,
-                                 bool fit_radius, const double* q) {
-  PriorRedundancy out;
-  if (factors.empty() || sizes.size() != 5) return out;
+// Each pose's Jacobian factor taken to the tangent spaces and its correction eliminated against
+// its prior (Schur complement): what both the redundancy of the priors and the structured pose
+// error need. Columns of a factor: q(4) t(3) c(3) radius(1) correction(6); the quaternion's columns
+// go to the 3-dimensional tangent of Ceres' QuaternionManifold (delta * q: half a rotation vector).
+struct ReducedPoses {
+  int shared = 0;                                  // 9, or 10 with the radius
+  Eigen::MatrixXd s_gg;                            // information on the shared parameters
+  std::vector<Eigen::Matrix<double, 6, 6>> h_inv;  // (H_cc + prior)^-1 per pose
+  std::vector<Eigen::MatrixXd> h_cg;               // correction x shared per pose
+};
+
+using PoseFactors = std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>>;
+
+ReducedPoses reduce_poses(const PoseFactors& factors, const Eigen::Matrix<double, 6, 1>& prior_info, bool fit_radius,
+                          const double* q) {
+  ReducedPoses out;
   const int g = fit_radius ? 10 : 9;
-  // Quaternion [w x y z] tangent as Ceres' QuaternionManifold has it (delta * q).
+  out.shared = g;
   Eigen::Matrix<double, 4, 3> plus;
   plus << -q[1], -q[2], -q[3], q[0], q[3], -q[2], -q[3], q[0], q[1], q[2], -q[1], q[0];
-  const Eigen::Matrix<double, 6, 1> prior_info = inv_prior.cwiseProduct(inv_prior);
-  Eigen::MatrixXd s_gg = Eigen::MatrixXd::Zero(g, g);
-  std::vector<Eigen::Matrix<double, 6, 6>> h_inv(factors.size());
-  std::vector<Eigen::MatrixXd> h_cg(factors.size());
+  out.s_gg = Eigen::MatrixXd::Zero(g, g);
+  out.h_inv.resize(factors.size());
+  out.h_cg.resize(factors.size());
   for (std::size_t i = 0; i < factors.size(); ++i) {
-    const Eigen::MatrixXd& r = factors[i].first;  // columns: q(4) t(3) c(3) radius(1) correction(6)
+    const Eigen::MatrixXd& r = factors[i].first;
     Eigen::MatrixXd a(r.rows(), g + 6);
     a.leftCols(3) = r.leftCols(4) * plus;
     a.middleCols(3, 6) = r.middleCols(4, 6);
@@ -166,19 +175,172 @@ PriorRedundancy prior_redundancy(const std::vector<std::pair<Eigen::MatrixXd, st
     const Eigen::MatrixXd h = a.transpose() * a;
     Eigen::Matrix<double, 6, 6> h_cc = h.bottomRightCorner(6, 6);
     h_cc.diagonal() += prior_info;
-    h_inv[i] = h_cc.inverse();
-    h_cg[i] = h.bottomLeftCorner(6, g);
-    s_gg += h.topLeftCorner(g, g) - h_cg[i].transpose() * h_inv[i] * h_cg[i];
+    out.h_inv[i] = h_cc.inverse();
+    out.h_cg[i] = h.bottomLeftCorner(6, g);
+    out.s_gg += h.topLeftCorner(g, g) - out.h_cg[i].transpose() * out.h_inv[i] * out.h_cg[i];
   }
-  const Eigen::MatrixXd s_inv = s_gg.completeOrthogonalDecomposition().pseudoInverse();
+  return out;
+}
+
+// Redundancy of the correction priors, sum over priors of 1 - Cov(k, k) / sigma_k^2 (how much of
+// each prior the data check), from the posterior covariance of each pose's correction. The
+// corrections are eliminated per pose, so this costs O(poses); the shared parameters'
+// parametrisation does not change the corrections' marginal covariance.
+PriorRedundancy prior_redundancy(const PoseFactors& factors, const std::vector<int>& sizes,
+                                 const Eigen::Matrix<double, 6, 1>& inv_prior, bool fit_radius, const double* q) {
+  PriorRedundancy out;
+  if (factors.empty() || sizes.size() != 5) return out;
+  const Eigen::Matrix<double, 6, 1> prior_info = inv_prior.cwiseProduct(inv_prior);
+  const ReducedPoses red = reduce_poses(factors, prior_info, fit_radius, q);
+  const Eigen::MatrixXd s_inv = red.s_gg.completeOrthogonalDecomposition().pseudoInverse();
   for (std::size_t i = 0; i < factors.size(); ++i) {
-    const Eigen::MatrixXd k = h_inv[i] * h_cg[i];
-    const Eigen::Matrix<double, 6, 6> cov = h_inv[i] + k * s_inv * k.transpose();
+    const Eigen::MatrixXd k = red.h_inv[i] * red.h_cg[i];
+    const Eigen::Matrix<double, 6, 6> cov = red.h_inv[i] + k * s_inv * k.transpose();
     for (int j = 0; j < 6; ++j) {
       const double r = std::clamp(1.0 - cov(j, j) * prior_info(j), 0.0, 1.0);
       (j < 3 ? out.rotation : out.position) += r;
     }
   }
+  return out;
+}
+
+constexpr std::size_t kMinStructurePoses = 10;
+constexpr int kMaxStructureRounds = 60;
+constexpr double kStructureTolerance = 0.01;
+
+// What the structured error's estimate needs from a solve: the factors at its solution and the
+// white priors it used.
+struct StructureInput {
+  const PoseFactors& factors;
+  const std::vector<std::size_t>& factor_pose;  // the pose of each factor
+  Eigen::MatrixXd features;                     // pose_features of all poses
+  const std::vector<Eigen::Matrix<double, 6, 1>>& corrections;
+  Eigen::Matrix<double, 6, 1> solved_inv_prior;
+  bool fit_radius = false;
+  const double* q = nullptr;
+  double variance_factor = 1.0;
+};
+
+// The corrections' structured part as a random effect, linearised at the solution: correction_i =
+// C f_i + w_i, w_i white (sigma_w per group, floored at the stated repeatability), and C's
+// coefficients zero-mean with four sigmas: rotation offsets (feature 1), rotation slopes, position
+// offsets, position slopes (apart, because a joint offset is mostly a constant rotation, which one
+// pooled sigma would shrink towards slopes a tenth of its size). One Gauss-Newton step from the
+// solution (C = 0, the white priors the solve used) gives the posterior means of X, c and C; the
+// corrections are eliminated per pose, the shared parameters and the 36 coefficients stay. The
+// six sigmas are estimated as the white noise alone is, sum of squares over the redundancy of
+// their priors, and iterated, so the white part no longer carries the structure. `fixed` (the
+// jackknife's solves): its sigmas taken as given, one step.
+StructuredPoseError structured_pose_error(const StructureInput& in, const RobotRepeatability& used,
+                                          const RobotRepeatability& stated, const StructuredPoseError* fixed) {
+  StructuredPoseError out;
+  if (in.factors.size() < kMinStructurePoses) {
+    out.not_estimated = "fewer than " + std::to_string(kMinStructurePoses) + " poses with points";
+    return out;
+  }
+  const Eigen::Matrix<double, 6, 1> solved_info = in.solved_inv_prior.cwiseProduct(in.solved_inv_prior);
+  const int f = static_cast<int>(in.features.cols());
+  const int m = 6 * f;  // coefficient of correction axis k on feature j at k * f + j
+  auto component = [f](int k) { return static_cast<std::size_t>((k < 3 * f ? 0 : 2) + (k % f == 0 ? 0 : 1)); };
+  std::vector<Eigen::MatrixXd> feature_rows(in.factors.size());  // F_i, 6 x m
+  for (std::size_t i = 0; i < in.factors.size(); ++i) {
+    feature_rows[i] = Eigen::MatrixXd::Zero(6, m);
+    const auto row = static_cast<Eigen::Index>(in.factor_pose[i]);
+    for (int k = 0; k < 6; ++k) feature_rows[i].row(k).segment(k * f, f) = in.features.row(row);
+  }
+  const auto sq_rad = [](double deg) { return std::pow(radians(deg), 2); };
+  double white_r = sq_rad(used.rotation_deg), white_p = std::pow(used.position_mm, 2);
+  std::array<double, 4> var{white_r, white_r, white_p, white_p};
+  if (fixed != nullptr) {
+    white_r = sq_rad(fixed->white.rotation_deg), white_p = std::pow(fixed->white.position_mm, 2);
+    var = {sq_rad(fixed->rotation_offset_deg), sq_rad(fixed->rotation_deg), std::pow(fixed->position_offset_mm, 2),
+           std::pow(fixed->position_mm, 2)};
+    for (double& v : var) v = std::max(v, 1e-18);
+  }
+  const double floor_r = sq_rad(stated.rotation_deg), floor_p = std::pow(stated.position_mm, 2);
+  Eigen::MatrixXd cov;
+  const int rounds = fixed != nullptr ? 1 : kMaxStructureRounds;
+  for (int round = 0; round < rounds; ++round) {
+    Eigen::Matrix<double, 6, 1> info;
+    info << 1 / white_r, 1 / white_r, 1 / white_r, 1 / white_p, 1 / white_p, 1 / white_p;
+    const ReducedPoses red = reduce_poses(in.factors, info, in.fit_radius, in.q);
+    const int g = red.shared, n = g + m;
+    Eigen::MatrixXd full = Eigen::MatrixXd::Zero(n, n);
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+    std::vector<Eigen::MatrixXd> couple(in.factors.size());              // B_i = [-H_cg, P F_i]
+    std::vector<Eigen::Matrix<double, 6, 1>> shift(in.factors.size());  // the priors' gradient change at the solution
+    full.topLeftCorner(g, g) = red.s_gg;
+    for (std::size_t i = 0; i < in.factors.size(); ++i) {
+      const Eigen::Matrix<double, 6, 1>& c = in.corrections[in.factor_pose[i]];
+      const Eigen::MatrixXd pf = info.asDiagonal() * feature_rows[i];
+      couple[i].resize(6, n);
+      couple[i] << -red.h_cg[i], pf;
+      shift[i] = -(info - solved_info).cwiseProduct(c);
+      full.topRightCorner(g, m) += red.h_cg[i].transpose() * red.h_inv[i] * pf;
+      full.bottomRightCorner(m, m) += feature_rows[i].transpose() * pf - pf.transpose() * red.h_inv[i] * pf;
+      rhs.head(g) -= red.h_cg[i].transpose() * red.h_inv[i] * shift[i];
+      rhs.tail(m) += pf.transpose() * c + pf.transpose() * red.h_inv[i] * shift[i];
+    }
+    full.bottomLeftCorner(m, g) = full.topRightCorner(g, m).transpose();
+    // In units of the coefficients' sigma (C = s u, u ~ N(0, 1)): well conditioned when s is small.
+    Eigen::VectorXd unit = Eigen::VectorXd::Ones(n);
+    for (int k = 0; k < m; ++k) unit(g + k) = std::sqrt(var[component(k)]);
+    Eigen::MatrixXd scaled = unit.asDiagonal() * full * unit.asDiagonal();
+    scaled.bottomRightCorner(m, m).diagonal().array() += 1.0;
+    cov = unit.asDiagonal() * scaled.completeOrthogonalDecomposition().pseudoInverse() * unit.asDiagonal();
+    const Eigen::VectorXd y = cov * rhs;
+    out.iterations = round + 1;
+    out.hand_eye_shift << 2.0 * y.head(3), y.segment(3, 3);  // the quaternion tangent is half the rotation vector
+    out.sphere_centre_shift = y.segment(6, 3);
+    if (fixed != nullptr) break;
+    std::array<double, 4> coeff_sq{0, 0, 0, 0}, coeff_red{0, 0, 0, 0};
+    std::array<double, 2> white_sq{0, 0}, white_red{0, 0};
+    for (int k = 0; k < m; ++k) {
+      coeff_sq[component(k)] += y(g + k) * y(g + k);
+      coeff_red[component(k)] += std::clamp(1.0 - cov(g + k, g + k) / var[component(k)], 0.0, 1.0);
+    }
+    for (std::size_t i = 0; i < in.factors.size(); ++i) {
+      const Eigen::Matrix<double, 6, 1> delta = red.h_inv[i] * (shift[i] + couple[i] * y);
+      const Eigen::Matrix<double, 6, 1> w = in.corrections[in.factor_pose[i]] + delta - feature_rows[i] * y.tail(m);
+      Eigen::MatrixXd gain = red.h_inv[i] * couple[i];
+      gain.rightCols(m) -= feature_rows[i];
+      const Eigen::Matrix<double, 6, 6> w_cov = red.h_inv[i] + gain * cov * gain.transpose();
+      for (int k = 0; k < 6; ++k) {
+        const std::size_t group = k < 3 ? 0 : 1;
+        white_sq[group] += w(k) * w(k);
+        white_red[group] += std::clamp(1.0 - w_cov(k, k) * info(k), 0.0, 1.0);
+      }
+    }
+    out.rotation_redundancy = coeff_red[0] + coeff_red[1];
+    out.position_redundancy = coeff_red[2] + coeff_red[3];
+    auto next = [](double sq, double redundancy, double current) {
+      return redundancy >= kMinRedundancy ? std::max(sq / redundancy, 1e-18) : current;
+    };
+    auto moved = [](double a, double b) { return std::abs(std::sqrt(a / b) - 1.0) >= kStructureTolerance; };
+    bool settled = true;
+    for (std::size_t c = 0; c < 4; ++c) {
+      const double v = next(coeff_sq[c], coeff_red[c], var[c]);
+      settled = settled && !moved(v, var[c]);
+      var[c] = v;
+    }
+    const double next_wr = std::max(next(white_sq[0], white_red[0], white_r), floor_r);
+    const double next_wp = std::max(next(white_sq[1], white_red[1], white_p), floor_p);
+    settled = settled && !moved(next_wr, white_r) && !moved(next_wp, white_p);
+    white_r = next_wr, white_p = next_wp;
+    if (settled) break;
+  }
+  out.ran = true;
+  out.rotation_offset_deg = degrees(std::sqrt(var[0]));
+  out.rotation_deg = degrees(std::sqrt(var[1]));
+  out.position_offset_mm = std::sqrt(var[2]);
+  out.position_mm = std::sqrt(var[3]);
+  out.white.rotation_deg = degrees(std::sqrt(white_r));
+  out.white.position_mm = std::sqrt(white_p);
+  Eigen::Matrix<double, 6, 6> x_cov = cov.topLeftCorner(6, 6);
+  Eigen::Matrix<double, 6, 6> scale = Eigen::Matrix<double, 6, 6>::Identity();
+  scale.topLeftCorner<3, 3>() *= 2.0;
+  out.uncertainty = describe_uncertainty(in.variance_factor * scale * x_cov * scale);
+  out.sphere_centre_covariance = in.variance_factor * cov.block(6, 6, 3, 3);
   return out;
 }
 
@@ -241,6 +403,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   // the redundancy of the priors both need only J^T J.
   std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>> factors;
   std::vector<int> factor_sizes;
+  std::vector<std::size_t> factor_pose;  // the pose each factor belongs to
   auto solve = [&](double noise_sigma) {
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::TAKE_OWNERSHIP;
@@ -249,6 +412,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
     const Huber huber{problem.huber_sigmas};
     std::vector<std::pair<const PosePointsCost*, std::vector<double*>>> pose_costs;
+    factor_pose.clear();
     for (std::size_t i = 0; i < n; ++i) {
       if (problem.poses[i].points_mm.empty()) continue;
       auto* cost = new PosePointsCost(problem.poses[i], weights[i], 1.0 / noise_sigma, huber, with_correction);
@@ -260,6 +424,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       }
       cp.AddResidualBlock(cost, nullptr, blocks);
       pose_costs.emplace_back(cost, blocks);
+      factor_pose.push_back(i);
     }
     cp.SetManifold(s.q, new ceres::QuaternionManifold);
     if (!problem.fit_radius) cp.SetParameterBlockConstant(s.radius);
@@ -281,7 +446,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     const double p = 9.0 + (problem.fit_radius ? 1.0 : 0.0) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
     out.variance_factor = m > p ? 2.0 * summary.final_cost / (m - p) : std::numeric_limits<double>::infinity();
     factors.clear();
-    if (!problem.compute_covariance && !(with_correction && problem.estimate_robot_noise)) return;
+    const bool structure_given = problem.given_structure && problem.given_structure->applied;
+    if (!problem.compute_covariance && !(with_correction && (problem.estimate_robot_noise || structure_given))) return;
     for (const auto& [cost, blocks] : pose_costs) factors.emplace_back(jacobian_factor(*cost, blocks), blocks);
     if (!pose_costs.empty()) factor_sizes = pose_costs.front().first->parameter_block_sizes();
   };
@@ -381,14 +547,47 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       sigma = range_sigma_at_solution();
     }
   }
+  // The corrections' structure: tested, and when they follow the pose, X and c taken from the
+  // model that has the structure in it (applied below, after the covariance of the white model).
+  const bool structure_wanted = noise.ran || (problem.given_structure && problem.given_structure->applied);
+  if (structure_wanted) {
+    std::vector<Eigen::Isometry3d> flanges;
+    for (const auto& pose : problem.poses) flanges.push_back(pose.flange);
+    if (noise.ran) {
+      PoseStructureProblem test;
+      test.flanges = flanges;
+      test.corrections = s.corrections;
+      out.pose_structure = test_pose_structure(test);
+    }
+    const StructureInput input{factors, factor_pose, pose_features(flanges), s.corrections, inv_prior,
+                               problem.fit_radius, s.q, out.variance_factor};
+    const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
+    out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
+    out.structured.applied = out.structured.ran && out.structured.uncertainty.valid &&
+                             (noise.ran ? problem.model_pose_structure && out.pose_structure.significant : true);
+  } else {
+    out.structured.not_estimated = noise.not_estimated;
+  }
   const bool covariance_ok = problem.compute_covariance && covariance();
   out.converged = summary.termination_type == ceres::CONVERGENCE;
   out.final_cost = summary.final_cost;
   out.iterations = iterations;
   if (!covariance_ok) out.uncertainty.valid = false;
+  if (out.structured.applied) {
+    // The X returned is the structured model's, and so are its covariance and the centre's.
+    out.structured.white_uncertainty = out.uncertainty;
+    out.uncertainty = out.structured.uncertainty;
+    out.sphere_centre_covariance = out.structured.sphere_centre_covariance;
+  }
   out.range_noise_mm = sigma;
   out.hand_eye = hand_eye_of(s);
   out.sphere_centre_base = Eigen::Vector3d(s.c);
+  if (out.structured.applied) {
+    const Eigen::Vector3d w = out.structured.hand_eye_shift.head<3>();
+    out.hand_eye.linear() = so3::exp(w) * out.hand_eye.rotation();
+    out.hand_eye.translation() += out.structured.hand_eye_shift.tail<3>();
+    out.sphere_centre_base += out.structured.sphere_centre_shift;
+  }
   out.sphere_radius_mm = s.radius[0];
   out.pose_corrections = s.corrections;
   for (std::size_t i = 0; i < n; ++i) {

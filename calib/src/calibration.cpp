@@ -180,6 +180,7 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     bp.sphere_radius_mm = dataset.sphere_radius_mm;
     bp.fit_radius = options.fit_radius;
     bp.robot = options.robot;
+    bp.model_pose_structure = options.model_pose_structure;
     bp.initial_hand_eye = centres.hand_eye;
     bp.initial_sphere_centre = centres.sphere_centre_base;
     for (auto i : bundle_index) bp.poses.push_back(BundlePose{dataset.poses[i].flange, inputs[i].arc_points});
@@ -199,11 +200,11 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     result.radius_fitted = options.fit_radius;
     result.robot_noise = bundle.robot_noise;
     if (const auto sentence = robot_noise_sentence(bundle.robot_noise)) result.warnings.push_back(*sentence);
-    PoseStructureProblem structure;
-    for (const auto& pose : bp.poses) structure.flanges.push_back(pose.flange);
-    structure.corrections = bundle.pose_corrections;
-    if (bundle.robot_noise.ran) result.pose_structure = test_pose_structure(structure);
-    if (result.pose_structure.structured) result.warnings.push_back(pose_structure_sentence(result.pose_structure));
+    result.pose_structure = bundle.pose_structure;
+    result.structured_error = bundle.structured;
+    if (result.pose_structure.structured) {
+      result.warnings.push_back(pose_structure_sentence(result.pose_structure, bundle.structured.applied));
+    }
   }
   if (!result.uncertainty.valid) result.warnings.push_back("the covariance could not be computed: no 1-sigma");
   result.claimed = claim_of(result.uncertainty, result.jackknife, options.disagreement_ratio);

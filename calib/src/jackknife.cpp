@@ -90,6 +90,7 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
   loo.compute_covariance = false;
   loo.given_range_noise_mm = full.range_noise_mm;
   loo.max_iterations = problem.max_iterations;
+  if (full.structured.applied) loo.given_structure = full.structured;
   std::size_t with_points = 0;
   for (const auto& p : problem.poses) with_points += p.points_mm.empty() ? 0 : 1;
   if (with_points < kMinPoses) {

@@ -3,6 +3,7 @@
 #include "handeye/calib/number_text.h"
 
 #include <Eigen/Dense>
+#include <boost/math/distributions/fisher_f.hpp>
 
 #include <algorithm>
 
@@ -15,6 +16,7 @@ constexpr std::size_t kMinPoses = 10;
 struct GroupFit {
   double f = 0.0;
   double explained = 0.0;
+  double p = 1.0;  // of F under independent corrections
 };
 
 // Regression of the three columns of y on the features, pooled over the columns.
@@ -29,25 +31,33 @@ GroupFit regress(const Eigen::MatrixXd& features, const Eigen::MatrixXd& y) {
   g.explained = ess / tss;
   const double df_model = 3.0 * (kRegressors - 1), df_residual = 3.0 * (n - kRegressors);
   g.f = rss > 0.0 ? (ess / df_model) / (rss / df_residual) : 0.0;
+  g.p = rss > 0.0 ? boost::math::cdf(boost::math::complement(boost::math::fisher_f(df_model, df_residual), g.f)) : 0.0;
   return g;
 }
 
 }  // namespace
 
+Eigen::MatrixXd pose_features(const std::vector<Eigen::Isometry3d>& flanges) {
+  const std::size_t n = flanges.size();
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& b : flanges) mean += b.translation() / static_cast<double>(std::max<std::size_t>(n, 1));
+  Eigen::MatrixXd features(static_cast<Eigen::Index>(n), kRegressors);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d z = flanges[i].rotation().col(2);
+    const Eigen::Vector3d t = (flanges[i].translation() - mean) / 100.0;
+    features.row(static_cast<Eigen::Index>(i)) << 1.0, z.x(), z.y(), t.x(), t.y(), t.z();
+  }
+  return features;
+}
+
 PoseStructureResult test_pose_structure(const PoseStructureProblem& problem) {
   PoseStructureResult out;
   const std::size_t n = problem.flanges.size();
   if (n < kMinPoses || problem.corrections.size() != n) return out;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& b : problem.flanges) mean += b.translation() / static_cast<double>(n);
-  // Positions in units of 100 mm, so that the columns are of similar size (tilts are cosines).
-  Eigen::MatrixXd features(static_cast<Eigen::Index>(n), kRegressors);
+  const Eigen::MatrixXd features = pose_features(problem.flanges);
   Eigen::MatrixXd rotation(static_cast<Eigen::Index>(n), 3), position(static_cast<Eigen::Index>(n), 3);
   for (std::size_t i = 0; i < n; ++i) {
     const auto row = static_cast<Eigen::Index>(i);
-    const Eigen::Vector3d z = problem.flanges[i].rotation().col(2);
-    const Eigen::Vector3d t = (problem.flanges[i].translation() - mean) / 100.0;
-    features.row(row) << 1.0, z.x(), z.y(), t.x(), t.y(), t.z();
     rotation.row(row) = problem.corrections[i].head<3>().transpose();
     position.row(row) = problem.corrections[i].tail<3>().transpose();
   }
@@ -58,19 +68,27 @@ PoseStructureResult test_pose_structure(const PoseStructureProblem& problem) {
   out.rotation_explained = rot.explained;
   out.position_f = pos.f;
   out.position_explained = pos.explained;
+  out.rotation_p = rot.p;
+  out.position_p = pos.p;
   out.structured = rot.f > problem.structured_f || pos.f > problem.structured_f;
+  // Two groups tested: each at half the level.
+  out.significant = out.structured || std::min(rot.p, pos.p) < problem.model_level / 2.0;
   return out;
 }
 
-std::string pose_structure_sentence(const PoseStructureResult& s) {
-  return "the flange pose corrections follow the pose (the flange's tilt and position explain " +
-         fixed_text(100.0 * s.position_explained, 0) + " % of the position corrections, " +
-         fixed_text(100.0 * s.rotation_explained, 0) + " % of the rotation corrections; F " +
-         fixed_text(s.position_f, 1) + " and " + fixed_text(s.rotation_f, 1) +
-         ", about 1 for independent errors): the robot's pose errors have structure (joint offsets, "
-         "sag under the sensor's load) that neither the covariance nor the jackknife sees in full; on "
-         "simulated joint offsets and sag the real error of X was 1.3-1.8x the claimed translation "
-         "1-sigma: calibrate the robot's kinematics, or allow for up to 2x the claimed translation 1-sigma";
+std::string pose_structure_sentence(const PoseStructureResult& s, bool modelled) {
+  const std::string seen = "the flange pose corrections follow the pose (the flange's tilt and position explain " +
+                           fixed_text(100.0 * s.position_explained, 0) + " % of the position corrections, " +
+                           fixed_text(100.0 * s.rotation_explained, 0) + " % of the rotation corrections; F " +
+                           fixed_text(s.position_f, 1) + " and " + fixed_text(s.rotation_f, 1) +
+                           ", about 1 for independent errors): the robot's pose errors have structure (joint "
+                           "offsets, sag under the sensor's load)";
+  if (modelled) {
+    return seen + "; X was solved with that structure in the model (a pose error linear in the flange's tilt and "
+                  "position, its size estimated from the run) and the claimed 1-sigma includes it";
+  }
+  return seen + " that neither the covariance nor the jackknife sees in full, and it could not be modelled: allow "
+                "for up to 2x the claimed translation 1-sigma";
 }
 
 }  // namespace handeye::calib

@@ -1,4 +1,5 @@
 #include "handeye/calib/verify.h"
+#include "handeye/calib/pose_structure.h"
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/number_text.h"
@@ -66,10 +67,15 @@ VerifyResult verify(const VerifyProblem& problem) {
   out.sphere_centre_base = solved.sphere_centre_base;
   out.uncertainty = solved.uncertainty;
   out.robot_noise = solved.robot_noise;
+  out.pose_structure = solved.pose_structure;
+  out.structured_error = solved.structured;
   if (problem.jackknife) out.jackknife = jackknife_bundle(bp, solved);
   out.claimed = claim_of(out.uncertainty, out.jackknife);
   if (const auto sentence = robot_noise_sentence(out.robot_noise)) out.warnings.push_back(*sentence);
-  if (const auto sentence = disagreement_sentence(out.uncertainty, out.jackknife, out.claimed)) out.warnings.push_back(*sentence);
+  if (out.pose_structure.structured) out.warnings.push_back(pose_structure_sentence(out.pose_structure, solved.structured.applied));
+  if (const auto sentence = disagreement_sentence(out.uncertainty, out.jackknife, out.claimed)) {
+    out.warnings.push_back(*sentence);
+  }
   out.drift_translation_mm = solved.hand_eye.translation() - problem.hand_eye.translation();
   out.drift_rotation_deg =
       degrees(Eigen::AngleAxisd(problem.hand_eye.rotation().transpose() * solved.hand_eye.rotation()).angle());

@@ -74,6 +74,14 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
   s << "  robot pose noise: stated " << robot_text(n.stated);
   if (n.ran) s << ", estimated from the run " << robot_text(n.estimated) << ", used " << robot_text(n.used);
   s << "\n";
+  if (r.structured_error.applied) {
+    const auto& m = r.structured_error;
+    s << "  pose errors that follow the pose, modelled: slopes " << f(m.position_mm, 4) << " mm, " << f(m.rotation_deg, 4)
+      << " deg per unit of tilt or 100 mm, white part " << robot_text(m.white) << "; the white model alone claimed "
+      << (m.white_uncertainty.valid ? triple(m.white_uncertainty.position_std_mm, 4) + " mm " + triple(m.white_uncertainty.rotation_std_deg, 4) + " deg"
+                                    : std::string("(none)"))
+      << "\n";
+  }
   s << "  sphere centre base mm [" << f(r.sphere_centre_base.x()) << ", " << f(r.sphere_centre_base.y()) << ", "
     << f(r.sphere_centre_base.z()) << "]  radius " << f(r.sphere_radius_mm, 4) << " mm"
     << (r.radius_fitted ? " (fitted +- " + f(r.sphere_radius_std_mm, 4) + ")" : " (given)") << "\n";

@@ -150,6 +150,38 @@ TEST(DatasetJson, PoseFitRefusalsNameTheField) {
   EXPECT_EQ(error_of(d), "(no error)");
 }
 
+TEST(DatasetJson, ResultSaysWhenThePoseErrorsStructureWasModelled) {
+  synthetic::Scene scene;
+  synthetic::PosePlan plan;
+  plan.count = 15;
+  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {0.01, 0.005}, 1, 5);
+  synthetic::StructuredRobotError joints;
+  joints.joint2_offset_deg = 0.15;
+  joints.joint3_offset_deg = -0.1;
+  synthetic::apply_structured_error(cap, joints);
+  calib::CalibrationOptions options;
+  options.accept_beyond_tolerance = true;
+  const calib::CalibrationResult r = calib::calibrate(cap.dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  ASSERT_TRUE(r.structured_error.applied);
+  const json j = result_to_json(r);
+  const json& p = j["pose_structure"];
+  EXPECT_TRUE(p["tested"].get<bool>());
+  EXPECT_TRUE(p["modelled"].get<bool>());
+  EXPECT_DOUBLE_EQ(p["position"]["f"].get<double>(), r.pose_structure.position_f);
+  EXPECT_DOUBLE_EQ(p["rotation"]["p"].get<double>(), r.pose_structure.rotation_p);
+  EXPECT_DOUBLE_EQ(p["model"]["position_slope_mm"].get<double>(), r.structured_error.position_mm);
+  EXPECT_DOUBLE_EQ(p["model"]["white"]["position_mm"].get<double>(), r.structured_error.white.position_mm);
+  EXPECT_GE(p["model"]["rounds"].get<int>(), 1);
+  // The covariance beside the claim is the structured model's, the white model's is kept apart.
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_DOUBLE_EQ(j["uncertainty"]["covariance"]["position_std_mm"][k].get<double>(),
+                     r.structured_error.uncertainty.position_std_mm[k]);
+    EXPECT_DOUBLE_EQ(p["white_model_covariance"]["rotation_std_deg"][k].get<double>(),
+                     r.structured_error.white_uncertainty.rotation_std_deg[k]);
+  }
+}
+
 TEST(DatasetJson, ResultHasTheDocumentedFields) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
@@ -189,6 +221,10 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
   EXPECT_FALSE(jc["robot_noise"]["estimated_from_run"].get<bool>());
   EXPECT_FALSE(jc["robot_noise"].contains("estimated"));
   EXPECT_EQ(jc["robot_noise"]["not_estimated"].get<std::string>(), centres.robot_noise.not_estimated);
+  // Eight poses are too few to test the corrections against the pose.
+  EXPECT_FALSE(j["pose_structure"]["tested"].get<bool>());
+  EXPECT_FALSE(j["pose_structure"]["modelled"].get<bool>());
+  EXPECT_EQ(j["pose_structure"]["not_modelled"].get<std::string>().find("fewer than 10"), 0u) << j["pose_structure"];
   EXPECT_NE(j["frame_note"].get<std::string>().find("opposite y"), std::string::npos);
   EXPECT_EQ(j["rapid_tooldata"].get<std::string>().rfind("PERS tooldata tGocator := [TRUE,[[", 0), 0u);
   EXPECT_NE(j["rapid_tooldata_note"].get<std::string>().find("placeholder"), std::string::npos);

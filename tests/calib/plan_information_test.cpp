@@ -60,6 +60,9 @@ TEST(PlanInformation, ThePredictionIsTheCovarianceTheSolverClaimsOnNoisyData) {
                                         kProfilesPerPose, static_cast<std::uint32_t>(100 + seed));
     CalibrationOptions options;
     options.robot = kRobot;
+    // The prediction is the white model's; the quiet structure test models structure in about 7 %
+    // of white runs, whose claim is then that model's.
+    options.model_pose_structure = false;
     const CalibrationResult solved = calibrate(cap.dataset, options);
     ASSERT_TRUE(solved.ok()) << solved.reason;
     for (int k = 0; k < 3; ++k) {

@@ -40,21 +40,23 @@ double norm3(const std::array<double, 3>& v) { return std::hypot(v[0], v[1], v[2
 
 struct Honesty {
   double error_t_sq = 0, error_r_sq = 0, claim_t_sq = 0, claim_r_sq = 0, cov_t_sq = 0, cov_r_sq = 0;
+  double plain_error_t_sq = 0, plain_claim_t_sq = 0;  // the runs solved with the white model
   double used_pos = 0, used_rot = 0;
   int n = 0;
-  int structured = 0;         // runs whose corrections were found to follow the pose
-  int said = 0;               // and that said so in the warnings
-  int unwarned_dishonest = 0; // runs not warned whose translation error exceeded 1.5x the claim
+  int structured = 0;  // runs whose corrections were found to follow the pose clearly (said in words)
+  int modelled = 0;    // runs solved with the structure in the model (a quieter test)
+  int said = 0;        // warnings that said so
   void add(const CalibrationResult& r, const Capture& cap) {
     const bool warned = r.pose_structure.structured;
     structured += warned ? 1 : 0;
+    modelled += r.structured_error.applied ? 1 : 0;
     for (const auto& w : r.warnings) said += w.find("the flange pose corrections follow the pose") == 0 ? 1 : 0;
-    if (!warned && translation_error_mm(r.hand_eye, cap.hand_eye) > 1.5 * norm3(r.claimed.position_std_mm)) {
-      ++unwarned_dishonest;
-    }
-    error_t_sq += std::pow(translation_error_mm(r.hand_eye, cap.hand_eye), 2);
+    const double e_t = std::pow(translation_error_mm(r.hand_eye, cap.hand_eye), 2);
+    const double c_t = std::pow(norm3(r.claimed.position_std_mm), 2);
+    if (!r.structured_error.applied) plain_error_t_sq += e_t, plain_claim_t_sq += c_t;
+    error_t_sq += e_t;
+    claim_t_sq += c_t;
     error_r_sq += std::pow(rotation_error_deg(r.hand_eye, cap.hand_eye), 2);
-    claim_t_sq += std::pow(norm3(r.claimed.position_std_mm), 2);
     claim_r_sq += std::pow(norm3(r.claimed.rotation_std_deg), 2);
     cov_t_sq += std::pow(norm3(r.uncertainty.position_std_mm), 2);
     cov_r_sq += std::pow(norm3(r.uncertainty.rotation_std_deg), 2);
@@ -62,30 +64,42 @@ struct Honesty {
     used_rot += r.robot_noise.used.rotation_deg;
     ++n;
   }
+  double rms_t() const { return std::sqrt(error_t_sq / n); }
+  double rms_r() const { return std::sqrt(error_r_sq / n); }
   double ratio_t() const { return std::sqrt(error_t_sq / claim_t_sq); }  // real error / claimed
   double ratio_r() const { return std::sqrt(error_r_sq / claim_r_sq); }
+  double plain_ratio_t() const { return plain_claim_t_sq > 0 ? std::sqrt(plain_error_t_sq / plain_claim_t_sq) : 0.0; }
   double covariance_ratio_t() const { return std::sqrt(error_t_sq / cov_t_sq); }
   double covariance_ratio_r() const { return std::sqrt(error_r_sq / cov_r_sq); }
   void print(const char* label) const {
-    std::cout << label << ": RMS error " << std::sqrt(error_t_sq / n) << " mm " << std::sqrt(error_r_sq / n)
-              << " deg; claimed " << std::sqrt(claim_t_sq / n) << " mm " << std::sqrt(claim_r_sq / n)
-              << " deg; error/claimed " << ratio_t() << " " << ratio_r() << "; error/covariance " << covariance_ratio_t()
-              << " " << covariance_ratio_r() << "; mean robot sigma used " << used_pos / n << " mm " << used_rot / n
-              << " deg; corrections follow the pose in " << structured << " of " << n << " (not warned and error > 1.5x: "
-              << unwarned_dishonest << ")\n";
+    std::cout << label << ": RMS error " << rms_t() << " mm " << rms_r() << " deg; claimed " << std::sqrt(claim_t_sq / n)
+              << " mm " << std::sqrt(claim_r_sq / n) << " deg; error/claimed " << ratio_t() << " " << ratio_r()
+              << "; error/white covariance " << covariance_ratio_t() << " " << covariance_ratio_r()
+              << "; mean robot sigma used " << used_pos / n << " mm " << used_rot / n << " deg; corrections follow the pose in "
+              << structured << " of " << n << ", modelled in " << modelled << " (translation error/claimed where not: "
+              << plain_ratio_t() << ")\n";
   }
 };
 
-Honesty over_seeds(double noise_factor, double joint_offset_deg = 0.0, double sag_deg = 0.0) {
+struct Case {
+  double noise_factor = 1.0;     // white robot noise, times the stated
+  double joint_offset_deg = 0.0;  // joints 2 and 3 offsets ~ N(0, this)
+  double sag_deg = 0.0;           // sag gain ~ N(0, this)
+  int seeds = kSeeds;
+  bool model_pose_structure = true;
+};
+
+Honesty over_seeds(const Case& c) {
   Honesty h;
-  for (int k = 0; k < kSeeds; ++k) {
+  for (int k = 0; k < c.seeds; ++k) {
     const auto seed = static_cast<std::uint32_t>(31 + k);
-    const synthetic::RobotNoise robot{noise_factor * kStated.position_mm, noise_factor * kStated.rotation_deg};
+    const synthetic::RobotNoise robot{c.noise_factor * kStated.position_mm, c.noise_factor * kStated.rotation_deg};
     Capture cap = capture_for(seed, robot);
-    if (joint_offset_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_joint_offsets(joint_offset_deg, seed));
-    if (sag_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_sag(sag_deg, seed));
+    if (c.joint_offset_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_joint_offsets(c.joint_offset_deg, seed));
+    if (c.sag_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_sag(c.sag_deg, seed));
     CalibrationOptions options;
     options.robot = kStated;
+    options.model_pose_structure = c.model_pose_structure;
     options.accept_beyond_tolerance = true;  // judged here on honesty, not on the tolerance
     const CalibrationResult r = calibrate(cap.dataset, options);
     EXPECT_TRUE(r.ok()) << "seed " << seed << ": " << r.reason;
@@ -94,8 +108,10 @@ Honesty over_seeds(double noise_factor, double joint_offset_deg = 0.0, double sa
   return h;
 }
 
-void expect_honest(const Honesty& h) {
-  ASSERT_GE(h.n, kSeeds - 1);
+Honesty over_seeds(double noise_factor) { return over_seeds(Case{noise_factor}); }
+
+void expect_honest(const Honesty& h, int seeds = kSeeds) {
+  ASSERT_GE(h.n, seeds - 1);
   EXPECT_GT(h.ratio_t(), 1.0 / 1.5);
   EXPECT_LT(h.ratio_t(), 1.5);
   EXPECT_GT(h.ratio_r(), 1.0 / 1.5);
@@ -112,41 +128,48 @@ TEST_P(NoisierRobot, ClaimedOneSigmaMatchesTheRealError) {
   // The estimate finds the noise (isotropic, per group) to within a third.
   EXPECT_NEAR(h.used_pos / h.n, factor * kStated.position_mm, factor * kStated.position_mm / 3.0);
   EXPECT_NEAR(h.used_rot / h.n, factor * kStated.rotation_deg, factor * kStated.rotation_deg / 3.0);
-  // White errors do not follow the pose, whatever their size: no warning of structure.
+  // White errors do not follow the pose, whatever their size: no warning of structure, and the
+  // quieter test that models it passes at about its level (5 %).
   EXPECT_LE(h.structured, 1);
+  EXPECT_LE(h.modelled, 3);
 }
 
 INSTANTIATE_TEST_SUITE_P(Factors, NoisierRobot, ::testing::Values(2.0, 5.0, 10.0));
 
-TEST(RobotNoise, JointOffsetErrorIsClaimedHonestly) {
-  const Honesty h = over_seeds(1.0, 0.05);
-  h.print("joint 2 and 3 offsets ~ N(0, 0.05 deg) + the stated white noise");
-  expect_honest(h);
-  // The corrections show the structure, and the warning says so.
-  EXPECT_GE(h.structured, h.n - 1);
+// Structured pose errors on top of the stated white noise, 32 seeds: where the corrections follow
+// the pose, X is solved with the structure in the model. The claim is honest, and X is more
+// accurate than the white model's (which claimed too little in translation, 1.2-1.7x).
+constexpr int kStructuredSeeds = 32;
+
+void expect_structure_modelled(const Case& c, const char* label) {
+  const Honesty h = over_seeds(c);
+  h.print(label);
+  expect_honest(h, c.seeds);
+  // Most runs model the structure (with the white noise on top, not all: a small draw hides in
+  // it), and those where it is clear say so.
+  EXPECT_GE(3 * h.modelled, 2 * h.n);
+  EXPECT_GE(h.modelled, h.structured);
+  EXPECT_GE(h.structured, h.n / 3);
   EXPECT_EQ(h.said, h.structured);
+  // Where it is not modelled, the white model's claim stays within 1.5x.
+  EXPECT_LT(h.plain_ratio_t(), 1.5);
+  Case white = c;
+  white.model_pose_structure = false;
+  const Honesty w = over_seeds(white);
+  w.print((std::string(label) + ", the white model's X").c_str());
+  EXPECT_EQ(w.modelled, 0);
+  EXPECT_LT(h.rms_r(), 0.8 * w.rms_r());
+  EXPECT_LT(h.rms_t(), 1.05 * w.rms_t());
 }
 
-// Not met: a sag that grows smoothly with the tilt biases every leave-one-out solve alike, so the
-// jackknife does not see it, and the covariance (with the estimated noise) claims 1.6x too little
-// in translation (rotation 1.0x). The part of the sag that X absorbs leaves no trace in the data
-// (docs/calibration.md, section 3); what can be seen, the structure of the corrections, is warned
-// about (next test). Kept, disabled, as the known limit of both estimates.
-TEST(RobotNoise, DISABLED_SagErrorIsClaimedHonestly) {
-  const Honesty h = over_seeds(1.0, 0.0, 0.02);
-  h.print("tilt-dependent sag, gain ~ N(0, 0.02 deg) + the stated white noise");
-  expect_honest(h);
+TEST(RobotNoise, JointOffsetErrorIsModelledAndClaimedHonestly) {
+  expect_structure_modelled({.joint_offset_deg = 0.05, .seeds = kStructuredSeeds},
+                            "joint 2 and 3 offsets ~ N(0, 0.05 deg) + the stated white noise");
 }
 
-TEST(RobotNoise, SagIsDetectedAndSaidWhereTheClaimIsTooSmall) {
-  const Honesty h = over_seeds(1.0, 0.0, 0.02);
-  h.print("tilt-dependent sag, gain ~ N(0, 0.02 deg) + the stated white noise");
-  ASSERT_GE(h.n, kSeeds - 1);
-  // Most sags are seen in the corrections and said in words; the ones that are not (a small gain)
-  // left a claim that was honest.
-  EXPECT_GE(h.structured, h.n - 4);
-  EXPECT_EQ(h.said, h.structured);
-  EXPECT_EQ(h.unwarned_dishonest, 0);
+TEST(RobotNoise, SagErrorIsModelledAndClaimedHonestly) {
+  expect_structure_modelled({.sag_deg = 0.02, .seeds = kStructuredSeeds},
+                            "tilt-dependent sag, gain ~ N(0, 0.02 deg) + the stated white noise");
 }
 
 TEST(PoseStructure, CorrectionsThatAreAFunctionOfThePoseAreStructured) {
@@ -175,13 +198,16 @@ TEST(PoseStructure, CorrectionsThatAreAFunctionOfThePoseAreStructured) {
   const PoseStructureResult w = test_pose_structure(white);
   ASSERT_TRUE(w.tested);
   EXPECT_FALSE(w.structured) << w.position_f << " " << w.rotation_f;
+  EXPECT_FALSE(w.significant) << w.position_p << " " << w.rotation_p;
   const PoseStructureResult s = test_pose_structure(sag);
   ASSERT_TRUE(s.tested);
   EXPECT_TRUE(s.structured);
   EXPECT_GT(s.position_explained, 0.9);
   EXPECT_GT(s.rotation_explained, 0.9);
   EXPECT_GT(s.position_f, 20.0);
-  const std::string sentence = pose_structure_sentence(s);
+  EXPECT_TRUE(s.significant);
+  EXPECT_LT(s.position_p, 1e-6);
+  const std::string sentence = pose_structure_sentence(s, true);
   EXPECT_EQ(sentence.find("the flange pose corrections follow the pose"), 0u) << sentence;
   // Too few poses to regress on six features: not tested, not structured.
   sag.flanges.resize(9);

@@ -192,7 +192,8 @@ void apply_structured_error(Capture& capture, const StructuredRobotError& error)
                                      rotation_about(axis, elbow, error.joint3_offset_deg * kRadPerDeg);
     const double sag = error.sag_gain_deg * kRadPerDeg * 4.0 * truth.rotation().col(2).dot(error.sag_tilt_direction);
     const Eigen::Isometry3d offset = joints * rotation_about(error.sag_axis, shoulder, sag);
-    capture.dataset.poses[i].flange = offset.inverse() * truth;  // what the controller reports
+    // What the controller reports: the structured error on top of the white one already drawn.
+    capture.dataset.poses[i].flange = offset.inverse() * capture.dataset.poses[i].flange;
   }
 }
 

@@ -229,6 +229,31 @@ json robot_noise_json(const calib::RobotNoiseEstimate& n) {
   return j;
 }
 
+// The corrections' structure: the test, and the model X was solved with when they follow the pose.
+json pose_structure_json(const calib::PoseStructureResult& p, const calib::StructuredPoseError& m) {
+  json j{{"tested", p.tested}, {"modelled", m.applied}, {"said", p.structured}};
+  if (p.tested) {
+    j["position"] = {{"f", p.position_f}, {"p", p.position_p}, {"explained", p.position_explained}};
+    j["rotation"] = {{"f", p.rotation_f}, {"p", p.rotation_p}, {"explained", p.rotation_explained}};
+  }
+  if (m.ran) {
+    j["model"] = {{"position_slope_mm", m.position_mm},
+                  {"rotation_slope_deg", m.rotation_deg},
+                  {"position_offset_mm", m.position_offset_mm},
+                  {"rotation_offset_deg", m.rotation_offset_deg},
+                  {"white", robot_sigma_json(m.white)},
+                  {"rounds", m.iterations},
+                  {"redundancy", {{"position", m.position_redundancy}, {"rotation", m.rotation_redundancy}}}};
+  } else if (!m.not_estimated.empty()) {
+    j["not_modelled"] = m.not_estimated;
+  }
+  if (m.applied && m.white_uncertainty.valid) {
+    j["white_model_covariance"] = {{"position_std_mm", m.white_uncertainty.position_std_mm},
+                                   {"rotation_std_deg", m.white_uncertainty.rotation_std_deg}};
+  }
+  return j;
+}
+
 json jackknife_json(const calib::JackknifeResult& k) {
   if (!k.valid) return json{{"position_std_mm", nullptr}, {"rotation_std_deg", nullptr}, {"skipped", k.skipped}};
   return json{{"position_std_mm", k.position_std_mm},
@@ -351,6 +376,7 @@ json verify_result_to_json(const calib::VerifyResult& r) {
                          {"quaternion", calib::abb_quaternion(r.hand_eye)}};
     j["new_uncertainty"] = uncertainty_json(r.uncertainty, r.jackknife, r.claimed);
     j["robot_noise"] = robot_noise_json(r.robot_noise);
+    j["pose_structure"] = pose_structure_json(r.pose_structure, r.structured_error);
   } else {
     j["hand_eye_drift"] = nullptr;
   }
@@ -410,6 +436,7 @@ json result_to_json(const calib::CalibrationResult& r, const ToolLoad& load) {
       {"tolerance", tolerance_json(r.verdict)},
       {"range_noise_mm", r.range_noise_mm},
       {"robot_noise", robot_noise_json(r.robot_noise)},
+      {"pose_structure", pose_structure_json(r.pose_structure, r.structured_error)},
       {"variance_factor", number_or_null(r.variance_factor)},
       {"converged", r.converged},
       {"warnings", r.warnings},

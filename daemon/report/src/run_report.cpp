@@ -178,6 +178,18 @@ std::string judgement(const json& r) {
     };
     h += row("robot pose noise", "stated " + part("stated") + "; estimated " + part("estimated") + "; used " + part("used"));
   }
+  if (r.contains("pose_structure") && r["pose_structure"].is_object()) {
+    const auto& p = r["pose_structure"];
+    const auto f_of = [&](const char* group) {
+      const auto f = number_at(p, {group, "f"}), explained = number_at(p, {group, "explained"});
+      return f && explained ? fmt::format("F {:.1f}, {:.0f} % explained", *f, 100.0 * *explained) : std::string("-");
+    };
+    if (p.value("tested", false)) {
+      h += row("pose corrections against the pose",
+               "position " + f_of("position") + "; rotation " + f_of("rotation") +
+                   (p.value("modelled", false) ? "; modelled: X solved with the structure in the model" : "; not modelled"));
+    }
+  }
   h += "</table>\n";
   const json warnings = r.value("warnings", json::array());
   if (warnings.is_array() && !warnings.empty()) {

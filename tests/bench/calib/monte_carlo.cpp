@@ -4,8 +4,9 @@
 //   (b) plus robot repeatability 0.01 mm / 0.005 deg per axis: RMS error against the claimed
 //       1-sigma (the solver is told the robot's repeatability).
 //   (d) a robot noisier than stated (2x, 5x, 10x the 0.01 mm / 0.005 deg it is told, white) and
-//       pose errors with structure (a joint offset, drawn per trial): the pose noise estimated
-//       from the run and the jackknife against the real error.
+//       pose errors with structure (joint offsets, a sag, drawn per trial, on top of the stated
+//       white noise): the pose noise estimated from the run, the structure modelled where the
+//       corrections follow the pose, and the jackknife, against the real error.
 //   (c) few or narrow poses (5 poses; orientations within a few degrees) over seeds: how often the
 //       solve is accepted, refused, and whether an accepted X ever has a wrong sign or an error
 //       beyond 3x its claimed 1-sigma.
@@ -32,6 +33,7 @@ struct Tally {
   double t_sq = 0, r_sq = 0, claimed_t_sq = 0, claimed_r_sq = 0, cov_t_sq = 0, cov_r_sq = 0;
   int n = 0, failed = 0;
   int structured = 0;  // solves warned that the pose corrections follow the pose
+  int modelled = 0;    // solves whose X has the corrections' structure in the model
   double seconds = 0;
   void add(const CalibrationResult& r, const synthetic::Capture& cap) {
     if (!r.ok()) {
@@ -39,6 +41,7 @@ struct Tally {
       return;
     }
     structured += r.pose_structure.structured ? 1 : 0;
+    modelled += r.structured_error.applied ? 1 : 0;
     t_sq += (r.hand_eye.translation() - cap.hand_eye.translation()).squaredNorm();
     const double a = Eigen::AngleAxisd(cap.hand_eye.rotation().transpose() * r.hand_eye.rotation()).angle() * kDeg;
     r_sq += a * a;
@@ -97,9 +100,9 @@ std::pair<double, double> cramer_rao(const synthetic::Scene& scene, const std::v
 
 void print(const char* label, const Tally& t) {
   std::printf("  %-34s RMS error %.4f mm %.5f deg | claimed 1-sigma %.4f mm %.5f deg | ratio %.2f %.2f | covariance "
-              "alone %.4f mm %.5f deg, ratio %.2f %.2f | structure warned %d | %.1f ms/solve%s\n",
+              "alone %.4f mm %.5f deg, ratio %.2f %.2f | structure warned %d, modelled %d | %.1f ms/solve%s\n",
               label, t.rms_t(), t.rms_r(), t.sigma_t(), t.sigma_r(), t.rms_t() / t.sigma_t(), t.rms_r() / t.sigma_r(),
-              t.cov_t(), t.cov_r(), t.rms_t() / t.cov_t(), t.rms_r() / t.cov_r(), t.structured,
+              t.cov_t(), t.cov_r(), t.rms_t() / t.cov_t(), t.rms_r() / t.cov_r(), t.structured, t.modelled,
               1000.0 * t.seconds / std::max(t.n + t.failed, 1),
               t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
 }
@@ -129,6 +132,7 @@ int main(int argc, char** argv) {
     const char* label;
     Method method;
     RobotRepeatability told;
+    bool model_pose_structure = true;
   };
   const auto run_case = [&](const char* title, synthetic::RobotNoise robot, const std::vector<Variant>& variants,
                             const synthetic::StructuredRobotError* structured = nullptr) {
@@ -147,6 +151,7 @@ int main(int argc, char** argv) {
         CalibrationOptions options;
         options.method = variants[v].method;
         options.robot = variants[v].told;
+        options.model_pose_structure = variants[v].model_pose_structure;
         options.accept_beyond_tolerance = true;  // the honesty of the claim is the question here
         const auto start = std::chrono::steady_clock::now();
         const auto r = calibrate(cap.dataset, options);
@@ -185,14 +190,12 @@ int main(int argc, char** argv) {
     synthetic::StructuredRobotError joints, sag;
     joints.joint2_offset_deg = 0.05;
     sag.sag_gain_deg = 0.02;
-    run_case("(d) joint 2, 3 offsets ~ N(0, 0.05 deg) per trial, plus", {0.01, 0.005},
-             {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
-              {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}},
-             &joints);
-    run_case("(d) tilt-dependent sag, gain ~ N(0, 0.02 deg) per trial, plus", {0.01, 0.005},
-             {{"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
-              {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}},
-             &sag);
+    const std::vector<Variant> structured_variants{
+        {"bundle, told 0.01 mm 0.005 deg", Method::bundle, {0.01, 0.005}},
+        {"bundle, structure not modelled", Method::bundle, {0.01, 0.005}, false},
+        {"centres, told 0.01 mm 0.005 deg", Method::centres, {0.01, 0.005}}};
+    run_case("(d) joint 2, 3 offsets ~ N(0, 0.05 deg) per trial, plus", {0.01, 0.005}, structured_variants, &joints);
+    run_case("(d) tilt-dependent sag, gain ~ N(0, 0.02 deg) per trial, plus", {0.01, 0.005}, structured_variants, &sag);
   }
 
   if (!wanted('c')) return 0;

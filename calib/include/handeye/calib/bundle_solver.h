@@ -6,10 +6,12 @@
 // The pose noise is estimated from the run (variance-component estimation): the stated
 // repeatability is only its floor, because poses spread over the workspace carry the robot's
 // pose accuracy (kinematic errors, joint offsets, elasticity), not its repeatability.
+#include "handeye/calib/pose_structure.h"
 #include "handeye/calib/uncertainty.h"
 
 #include <Eigen/Geometry>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,16 +22,47 @@ struct BundlePose {
   std::vector<Eigen::Vector2d> points_mm;  // inliers of the arc, (x, z) sensor frame
 };
 
+// Pose errors that follow the pose (joint offsets, sag under the sensor's load) as a random
+// effect: each pose's correction is C f_i + white, with f_i the flange's features (pose_features:
+// 1, tilt, position) and C a 6 x 6 matrix of coefficients drawn with one sigma for its position
+// rows and one for its rotation rows, estimated from the run as the white noise is. Part of such
+// an error is absorbed by X and leaves no trace; the model says how much could be, at the size the
+// visible part shows, and X's covariance with C marginalised carries it.
+struct StructuredPoseError {
+  bool ran = false;
+  std::string not_estimated;        // why, when not ran
+  double position_mm = 0.0;         // 1-sigma of a position slope (mm per feature unit)
+  double rotation_deg = 0.0;        // of a rotation slope (deg per feature unit)
+  double position_offset_mm = 0.0;  // of a constant position error (confounded with the sphere centre)
+  double rotation_offset_deg = 0.0; // of a constant rotation error (base frame)
+  RobotRepeatability white;         // the white part beside it (floored at the stated)
+  double position_redundancy = 0.0; // how many of a group's 18 coefficients the data check
+  double rotation_redundancy = 0.0;
+  int iterations = 0;
+  HandEyeUncertainty uncertainty;   // of X with the coefficients marginalised
+  Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
+  HandEyeUncertainty white_uncertainty;  // when applied: the white model's, for comparison
+  // The step from the white model's X and c to this model's: rotation (about the flange axes,
+  // rad) and translation (mm) of X, the sphere centre (mm).
+  Eigen::Matrix<double, 6, 1> hand_eye_shift = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector3d sphere_centre_shift = Eigen::Vector3d::Zero();
+  bool applied = false;  // the corrections follow the pose: X, c and the claim are this model's
+};
+
 struct BundleProblem {
   std::vector<BundlePose> poses;
   double sphere_radius_mm = 12.7;
   bool fit_radius = false;
   RobotRepeatability robot;  // stated; zero: poses taken as exact (a zero component is not estimated)
   bool estimate_robot_noise = true;  // false: the priors use `robot` as given
+  bool model_pose_structure = true;  // false: the structure is tested, X stays the white model's
   // Warm start (the jackknife's leave-one-out solves): the range noise taken as given instead of
   // estimated, and the pose corrections started here (one per pose) instead of at 0.
   double given_range_noise_mm = 0.0;  // 0: estimated
   std::vector<Eigen::Matrix<double, 6, 1>> initial_corrections;
+  // The jackknife's solves of a run whose corrections follow the pose: that model's sigmas as
+  // given, and its step applied to each solution.
+  std::optional<StructuredPoseError> given_structure;
   Eigen::Isometry3d initial_hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d initial_sphere_centre = Eigen::Vector3d::Zero();
   double huber_sigmas = 3.0;   // robust loss threshold in units of the range noise
@@ -66,8 +99,10 @@ struct BundleResult {
   std::vector<Eigen::Matrix<double, 6, 1>> pose_corrections;
   double range_noise_mm = 0.0;   // estimated 1-sigma along the range axis
   RobotNoiseEstimate robot_noise;
+  PoseStructureResult pose_structure;  // do the corrections follow the pose (with the robot noise estimate)
+  StructuredPoseError structured;      // estimated with the robot noise (10 poses or more)
   double variance_factor = 0.0;  // of the whitened residuals; about 1 when the noise model fits
-  HandEyeUncertainty uncertainty;
+  HandEyeUncertainty uncertainty;  // of the X returned (the structured model's when applied)
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
   double initial_cost = 0.0;
   double final_cost = 0.0;

@@ -31,6 +31,9 @@ struct CalibrationOptions {
   // gate predicts with this (pose errors of a mm are a wrong convention, not a robot).
   RobotRepeatability robot_noise_limit{0.3, 0.1};
   bool jackknife = true;                // leave-one-pose-out spread of X, next to the covariance
+  // When the bundle's pose corrections follow the pose, solve X with that structure in the model
+  // (false: the white model's X, with the structure only said in words).
+  bool model_pose_structure = true;
   std::size_t jackknife_max_poses = 60; // above this many poses it is skipped (cost: one solve per pose)
   double disagreement_ratio = 1.5;      // pooled jackknife / covariance 1-sigma above this: the claim, said in words
   ArcFitOptions arc;
@@ -102,7 +105,7 @@ struct CalibrationResult {
   // is an outlier; 0 when there were no poses to judge by.
   double residual_outlier_above_mm = 0.0;
   double centre_outlier_above_mm = 0.0;
-  HandEyeUncertainty uncertainty;  // the covariance's (with the estimated robot noise)
+  HandEyeUncertainty uncertainty;  // the covariance's (with the estimated robot noise; the structured model's when applied)
   JackknifeResult jackknife;
   ClaimedUncertainty claimed;      // what the verdict, the tolerance and the ambiguity check use
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
@@ -116,6 +119,9 @@ struct CalibrationResult {
   RobotRepeatability robot;        // stated
   RobotNoiseEstimate robot_noise;  // stated, estimated and used (bundle); the stated only (centres)
   PoseStructureResult pose_structure;  // do the bundle's pose corrections follow the pose (bundle only)
+  // Those corrections' structure as a random effect, and X's covariance with it marginalised: the
+  // claim's covariance when the corrections follow the pose (bundle only).
+  StructuredPoseError structured_error;
   PlausibilityCheck plausibility;
   std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
   ToleranceVerdict verdict;

@@ -16,7 +16,13 @@ namespace handeye::calib {
 struct PoseStructureProblem {
   std::vector<Eigen::Isometry3d> flanges;                     // as reported
   std::vector<Eigen::Matrix<double, 6, 1>> corrections;      // rotation vector (rad), translation (mm)
-  double structured_f = 4.0;  // F above this (either group): the corrections follow the pose
+  double structured_f = 4.0;  // F above this (either group): the corrections follow the pose, said in words
+  // Below this chance of an F as large from independent corrections (either group, each at half
+  // of it), the bundle models the structure: a quieter test than the one said in words, because
+  // modelling structure that is not there costs little (about 5 % in translation) and missing
+  // structure that is there under-claims by up to 1.7x. (The nominal chance is conservative here:
+  // white corrections passed it in 3 of 64 synthetic runs, not 6.)
+  double model_level = 0.1;
 };
 
 struct PoseStructureResult {
@@ -28,12 +34,20 @@ struct PoseStructureResult {
   double position_f = 0.0;
   double rotation_explained = 0.0;  // R^2: fraction of the corrections' variance the pose explains
   double position_explained = 0.0;
-  bool structured = false;
+  double rotation_p = 1.0;  // chance of an F as large from independent corrections
+  double position_p = 1.0;
+  bool structured = false;   // F above structured_f: said in words
+  bool significant = false;  // p below model_level (or structured): the bundle models it
 };
 
 PoseStructureResult test_pose_structure(const PoseStructureProblem& problem);
 
-// In words, when the corrections follow the pose.
-std::string pose_structure_sentence(const PoseStructureResult& structure);
+// The regressors, one row per flange: 1, its tilt (z axis x, y), its position about the mean in
+// units of 100 mm (so that the columns are of similar size; tilts are cosines).
+Eigen::MatrixXd pose_features(const std::vector<Eigen::Isometry3d>& flanges);
+
+// In words, when the corrections follow the pose, and whether X was solved with the structure
+// modelled (the bundle's StructuredPoseError applied).
+std::string pose_structure_sentence(const PoseStructureResult& structure, bool modelled);
 
 }  // namespace handeye::calib

@@ -57,10 +57,12 @@ struct VerifyResult {
   bool resolved = false;
   Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
-  HandEyeUncertainty uncertainty;  // the covariance's
+  HandEyeUncertainty uncertainty;  // the covariance's (the structured model's when applied)
   JackknifeResult jackknife;
   ClaimedUncertainty claimed;      // what `inconclusive` is judged on
   RobotNoiseEstimate robot_noise;
+  PoseStructureResult pose_structure;  // do the corrections follow the pose
+  StructuredPoseError structured_error;  // applied: the re-solved X and its covariance are that model's
   Eigen::Vector3d drift_translation_mm = Eigen::Vector3d::Zero();  // new - stored, flange frame
   double drift_rotation_deg = 0.0;
   double sphere_shift_mm = 0.0;  // |new c - stored c|
