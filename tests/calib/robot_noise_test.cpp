@@ -358,5 +358,31 @@ TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
   EXPECT_LT(r.drift_translation_mm.norm(), 3.0 * norm3(r.claimed.position_std_mm));
 }
 
+TEST(RobotNoise, VerifyModelsPoseErrorsThatFollowThePose) {
+  Capture cap = capture_for(47, {0.01, 0.005});
+  synthetic::StructuredRobotError joints;
+  joints.joint2_offset_deg = 0.15;
+  joints.joint3_offset_deg = -0.1;
+  synthetic::apply_structured_error(cap, joints);
+  VerifyProblem p;
+  p.hand_eye = cap.hand_eye;
+  p.sphere_centre_base = cap.sphere_centre_base;
+  p.sphere_radius_mm = 12.7;
+  p.poses = cap.dataset.poses;
+  p.robot = kStated;
+  p.tolerance = {1.0, 1.0};
+  const VerifyResult r = verify(p);
+  ASSERT_TRUE(r.resolved) << r.reason;
+  EXPECT_TRUE(r.pose_structure.structured);
+  EXPECT_TRUE(r.structured_error.applied);
+  bool said = false;
+  for (const auto& w : r.warnings) said = said || w.find("the flange pose corrections follow the pose") == 0;
+  EXPECT_TRUE(said);
+  EXPECT_EQ(r.uncertainty.position_std_mm, r.structured_error.uncertainty.position_std_mm);
+  // The re-solved X is within 3x its claim of the true one, in both groups.
+  EXPECT_LT(r.drift_translation_mm.norm(), 3.0 * norm3(r.claimed.position_std_mm));
+  EXPECT_LT(r.drift_rotation_deg, 3.0 * norm3(r.claimed.rotation_std_deg));
+}
+
 }  // namespace
 }  // namespace handeye::calib
