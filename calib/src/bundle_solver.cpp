@@ -234,7 +234,9 @@ struct StructureInput {
 StructuredPoseError structured_pose_error(const StructureInput& in, const RobotRepeatability& used,
                                           const RobotRepeatability& stated, const StructuredPoseError* fixed) {
   StructuredPoseError out;
-  if (in.factors.size() < kMinStructurePoses) {
+  // The estimate needs the test's poses; with the sigmas given (a leave-one-out solve of a run
+  // that had them) the priors carry the model, so that solve takes the same step as the full one.
+  if (in.factors.size() < (fixed != nullptr ? std::size_t{2} : kMinStructurePoses)) {
     out.not_estimated = "fewer than " + std::to_string(kMinStructurePoses) + " poses with points";
     return out;
   }

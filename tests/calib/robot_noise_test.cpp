@@ -283,6 +283,30 @@ TEST(RobotNoise, PosesTakenAsExactWhenTheRobotIsStatedZero) {
   EXPECT_FALSE(r.robot_noise.not_estimated.empty());
 }
 
+TEST(RobotNoise, TheJackknifeOfAModelledRunTakesTheModelsStepWithOnePoseLess) {
+  // Ten poses: the fewest the structure is tested on; each leave-one-out solve has nine, and must
+  // still take the structured step, or the spread would be the step itself.
+  synthetic::Scene scene;
+  synthetic::PosePlan plan;
+  plan.count = 10;
+  plan.seed = 44;
+  Capture cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(),
+                                   {0.01, 0.005}, 2, 544);
+  synthetic::StructuredRobotError joints;
+  joints.joint2_offset_deg = 0.15;
+  joints.joint3_offset_deg = -0.1;
+  synthetic::apply_structured_error(cap, joints);
+  CalibrationOptions options;
+  options.robot = kStated;
+  options.accept_beyond_tolerance = true;
+  const CalibrationResult r = calibrate(cap.dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  ASSERT_TRUE(r.structured_error.applied);
+  ASSERT_TRUE(r.jackknife.valid);
+  EXPECT_EQ(r.jackknife.solves, 10u);
+  EXPECT_FALSE(r.claimed.jackknife_larger) << r.claimed.position_ratio << " " << r.claimed.rotation_ratio;
+}
+
 TEST(RobotNoise, JackknifeCanBeTurnedOff) {
   const Capture cap = capture_for(43, {0.01, 0.005});
   CalibrationOptions options;
