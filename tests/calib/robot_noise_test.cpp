@@ -26,6 +26,8 @@ using testing::translation_error_mm;
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr RobotRepeatability kStated{0.01, 0.005};
 constexpr int kSeeds = 16;
+// Joint offsets large enough that every run sees them.
+const synthetic::StructuredRobotError kLargeJointOffsets{.joint2_offset_deg = 0.15, .joint3_offset_deg = -0.1};
 
 Capture capture_for(std::uint32_t seed, synthetic::RobotNoise robot) {
   synthetic::Scene scene;
@@ -292,10 +294,7 @@ TEST(RobotNoise, TheJackknifeOfAModelledRunTakesTheModelsStepWithOnePoseLess) {
   plan.seed = 44;
   Capture cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(),
                                    {0.01, 0.005}, 2, 544);
-  synthetic::StructuredRobotError joints;
-  joints.joint2_offset_deg = 0.15;
-  joints.joint3_offset_deg = -0.1;
-  synthetic::apply_structured_error(cap, joints);
+  synthetic::apply_structured_error(cap, kLargeJointOffsets);
   CalibrationOptions options;
   options.robot = kStated;
   options.accept_beyond_tolerance = true;
@@ -362,8 +361,8 @@ TEST(Jackknife, ClaimIsTheLargerWithThePooledRatioAndDisagreementIsSaid) {
   EXPECT_EQ(claim_of(cov, jack).position_std_mm, cov.position_std_mm);
 }
 
-TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
-  const Capture cap = capture_for(47, {0.05, 0.025});
+// Verify of the true X against the capture's poses, the robot stated as in the other tests.
+VerifyResult verify_true_x(const Capture& cap) {
   VerifyProblem p;
   p.hand_eye = cap.hand_eye;
   p.sphere_centre_base = cap.sphere_centre_base;
@@ -371,7 +370,12 @@ TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
   p.poses = cap.dataset.poses;
   p.robot = kStated;
   p.tolerance = {1.0, 1.0};
-  const VerifyResult r = verify(p);
+  return verify(p);
+}
+
+TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
+  const Capture cap = capture_for(47, {0.05, 0.025});
+  const VerifyResult r = verify_true_x(cap);
   ASSERT_TRUE(r.resolved) << r.reason;
   EXPECT_EQ(r.status, VerifyStatus::pass) << r.reason;
   EXPECT_TRUE(r.robot_noise.ran);
@@ -384,18 +388,8 @@ TEST(RobotNoise, VerifyEstimatesTheNoiseAndJudgesTheClaim) {
 
 TEST(RobotNoise, VerifyModelsPoseErrorsThatFollowThePose) {
   Capture cap = capture_for(47, {0.01, 0.005});
-  synthetic::StructuredRobotError joints;
-  joints.joint2_offset_deg = 0.15;
-  joints.joint3_offset_deg = -0.1;
-  synthetic::apply_structured_error(cap, joints);
-  VerifyProblem p;
-  p.hand_eye = cap.hand_eye;
-  p.sphere_centre_base = cap.sphere_centre_base;
-  p.sphere_radius_mm = 12.7;
-  p.poses = cap.dataset.poses;
-  p.robot = kStated;
-  p.tolerance = {1.0, 1.0};
-  const VerifyResult r = verify(p);
+  synthetic::apply_structured_error(cap, kLargeJointOffsets);
+  const VerifyResult r = verify_true_x(cap);
   ASSERT_TRUE(r.resolved) << r.reason;
   EXPECT_TRUE(r.pose_structure.structured);
   EXPECT_TRUE(r.structured_error.applied);
