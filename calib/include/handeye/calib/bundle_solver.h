@@ -24,10 +24,10 @@ struct BundlePose {
 
 // Pose errors that follow the pose (joint offsets, sag under the sensor's load) as a random
 // effect: each pose's correction is C f_i + white, with f_i the flange's features (pose_features:
-// 1, tilt, position) and C a 6 x 6 matrix of coefficients drawn with one sigma for its position
-// rows and one for its rotation rows, estimated from the run as the white noise is. Part of such
-// an error is absorbed by X and leaves no trace; the model says how much could be, at the size the
-// visible part shows, and X's covariance with C marginalised carries it.
+// 1, tilt, position) and C a 6 x 6 matrix of coefficients drawn with four sigmas (offsets and
+// slopes, of the rotation and of the position rows), estimated from the run as the white noise
+// is. Part of such an error is absorbed by X and leaves no trace; the model says how much could
+// be, at the size the visible part shows, and X's covariance with C marginalised carries it.
 struct StructuredPoseError {
   bool ran = false;
   std::string not_estimated;        // why, when not ran
