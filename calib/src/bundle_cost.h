@@ -32,7 +32,10 @@ class PosePointsCost final : public ceres::CostFunction {
  public:
   PosePointsCost(const BundlePose& pose, std::vector<double> weights, double inv_sigma, Huber huber,
                  bool with_correction)
-      : pose_(pose), weights_(std::move(weights)), inv_sigma_(inv_sigma), huber_(huber),
+      : pose_(pose),
+        weights_(std::move(weights)),
+        inv_sigma_(inv_sigma),
+        huber_(huber),
         with_correction_(with_correction) {
     set_num_residuals(static_cast<int>(pose.points_mm.size()));
     auto* sizes = mutable_parameter_block_sizes();
@@ -78,8 +81,8 @@ class PosePointsCost final : public ceres::CostFunction {
         // d(R(q) p)/dq for q = [w, v]: R p = p + 2w (v x p) + 2 v x (v x p).
         Eigen::Matrix<double, 3, 4> d;
         d.col(0) = 2.0 * qv.cross(p);
-        d.rightCols<3>() =
-            2.0 * (-qw * so3::skew(p) + qv.dot(p) * Eigen::Matrix3d::Identity() + qv * p.transpose() - 2.0 * p * qv.transpose());
+        d.rightCols<3>() = 2.0 * (-qw * so3::skew(p) + qv.dot(p) * Eigen::Matrix3d::Identity() + qv * p.transpose() -
+                                  2.0 * p * qv.transpose());
         Eigen::Map<Eigen::Matrix<double, 1, 4>> row(jacobians[0] + 4 * j);
         row = scale * a.transpose() * d;
       }

@@ -124,7 +124,6 @@ std::vector<double> range_weights(const BundlePose& pose, const Eigen::Isometry3
   return w;
 }
 
-
 Eigen::Matrix<double, 6, 1> inverse_prior(const RobotRepeatability& robot) {
   const double rot_sigma = std::max(radians(robot.rotation_deg), 1e-9);
   const double pos_sigma = std::max(robot.position_mm, 1e-9);
@@ -269,7 +268,7 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
     const int g = red.shared, n = g + m;
     Eigen::MatrixXd full = Eigen::MatrixXd::Zero(n, n);
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
-    std::vector<Eigen::MatrixXd> couple(in.factors.size());              // B_i = [-H_cg, P F_i]
+    std::vector<Eigen::MatrixXd> couple(in.factors.size());             // B_i = [-H_cg, P F_i]
     std::vector<Eigen::Matrix<double, 6, 1>> shift(in.factors.size());  // the priors' gradient change at the solution
     full.topLeftCorner(g, g) = red.s_gg;
     for (std::size_t i = 0; i < in.factors.size(); ++i) {
@@ -516,8 +515,10 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   RobotNoiseEstimate& noise = out.robot_noise;
   noise.stated = problem.robot;
   noise.used = problem.robot;
-  if (!with_correction) noise.not_estimated = "the robot was stated exact (0): the poses are taken as reported";
-  else if (!problem.estimate_robot_noise) noise.not_estimated = "asked not to: the stated noise is used as given";
+  if (!with_correction)
+    noise.not_estimated = "the robot was stated exact (0): the poses are taken as reported";
+  else if (!problem.estimate_robot_noise)
+    noise.not_estimated = "asked not to: the stated noise is used as given";
   if (with_correction && problem.estimate_robot_noise) {
     noise.ran = true;
     for (int round = 0; round < kMaxNoiseRounds; ++round) {
@@ -539,8 +540,9 @@ BundleResult solve_bundle(const BundleProblem& problem) {
         noise.estimated.rotation_deg = degrees(std::sqrt(rot_sq / red.rotation));
         next.rotation_deg = std::max(noise.estimated.rotation_deg, problem.robot.rotation_deg);
       }
-      const bool settled = std::abs(next.position_mm / noise.used.position_mm - 1.0) < kNoiseTolerance &&
-                           std::abs(next.rotation_deg / std::max(noise.used.rotation_deg, 1e-12) - 1.0) < kNoiseTolerance;
+      const bool settled =
+          std::abs(next.position_mm / noise.used.position_mm - 1.0) < kNoiseTolerance &&
+          std::abs(next.rotation_deg / std::max(noise.used.rotation_deg, 1e-12) - 1.0) < kNoiseTolerance;
       if (settled) break;
       noise.used = next;
       inv_prior = inverse_prior(noise.used);
@@ -561,8 +563,9 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       test.corrections = s.corrections;
       out.pose_structure = test_pose_structure(test);
     }
-    const StructureInput input{factors, factor_pose, pose_features(flanges), s.corrections, inv_prior,
-                               problem.fit_radius, s.q, out.variance_factor};
+    const StructureInput input{factors,       factor_pose,        pose_features(flanges),
+                               s.corrections, inv_prior,          problem.fit_radius,
+                               s.q,           out.variance_factor};
     const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
     out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
     out.structured.applied = out.structured.ran && out.structured.uncertainty.valid &&
@@ -597,7 +600,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     std::vector<double> r;
     double sum = 0.0;
     for (const auto& pt : problem.poses[i].points_mm) {
-      r.push_back((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - out.sphere_centre_base).norm() - out.sphere_radius_mm);
+      r.push_back((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - out.sphere_centre_base).norm() -
+                  out.sphere_radius_mm);
       sum += r.back() * r.back();
     }
     out.pose_rms_mm.push_back(r.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(r.size())));

@@ -33,7 +33,9 @@ double median(std::vector<double> v) {
   return *mid;
 }
 
-double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
+double max_of(const std::array<double, 3>& v) {
+  return std::max({v[0], v[1], v[2]});
+}
 
 // Why the centres method reports the stated robot noise only (docs/calibration.md, section 3).
 constexpr const char* kCentresNoiseNotEstimated =
@@ -42,10 +44,10 @@ constexpr const char* kCentresNoiseNotEstimated =
     "its own centre residuals, so its 1-sigma follows the noise the run shows without it";
 
 struct PoseInput {
-  std::optional<PoseFit> fit;                // fit_pose of the profiles (stored or new)
-  std::vector<Eigen::Vector2d> arc_points;   // the arc's inliers
-  std::optional<CentreObservation> centre;   // usable for the centres method
-  std::string centre_problem;                // why not, when not
+  std::optional<PoseFit> fit;               // fit_pose of the profiles (stored or new)
+  std::vector<Eigen::Vector2d> arc_points;  // the arc's inliers
+  std::optional<CentreObservation> centre;  // usable for the centres method
+  std::string centre_problem;               // why not, when not
 };
 
 int given_sign(const DatasetPose& pose) {
@@ -111,8 +113,10 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
   auto refusal_detail = [&] {
     std::string s;
     for (std::size_t i = 0; i < n; ++i) {
-      if (!result.poses[i].excluded_reason.empty()) s += "; pose " + std::to_string(i) + ": " + result.poses[i].excluded_reason;
-      else if (!inputs[i].centre && enabled[i]) s += "; pose " + std::to_string(i) + ": " + inputs[i].centre_problem;
+      if (!result.poses[i].excluded_reason.empty())
+        s += "; pose " + std::to_string(i) + ": " + result.poses[i].excluded_reason;
+      else if (!inputs[i].centre && enabled[i])
+        s += "; pose " + std::to_string(i) + ": " + inputs[i].centre_problem;
     }
     return s;
   };
@@ -153,7 +157,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
   result.observability = analyse_observability(obs_problem);
   if (result.observability.level == ObservabilityLevel::degenerate) {
     result.status = CalibrationStatus::degenerate;
-    result.reason = "the pose set does not determine X (condition number " + fixed_text(result.observability.condition_number, 0) +
+    result.reason = "the pose set does not determine X (condition number " +
+                    fixed_text(result.observability.condition_number, 0) +
                     "): " + result.observability.weakest_direction;
     return;
   }
@@ -186,8 +191,10 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     for (auto i : bundle_index) bp.poses.push_back(BundlePose{dataset.poses[i].flange, inputs[i].arc_points});
     const BundleResult bundle = solve_bundle(bp);
     if (bundle.ok && options.jackknife) {
-      if (bp.poses.size() <= options.jackknife_max_poses) result.jackknife = jackknife_bundle(bp, bundle);
-      else result.jackknife.skipped = "more than " + std::to_string(options.jackknife_max_poses) + " poses";
+      if (bp.poses.size() <= options.jackknife_max_poses)
+        result.jackknife = jackknife_bundle(bp, bundle);
+      else
+        result.jackknife.skipped = "more than " + std::to_string(options.jackknife_max_poses) + " poses";
     }
     if (!bundle.ok) {
       result.status = CalibrationStatus::failed;
@@ -233,11 +240,13 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
       const auto& o = *inputs[i].centre;
       int sign = predicted.y() >= 0 ? 1 : -1;
       if (options.method == Method::centres) {
-        const auto k = static_cast<std::size_t>(std::find(centre_index.begin(), centre_index.end(), i) - centre_index.begin());
+        const auto k =
+            static_cast<std::size_t>(std::find(centre_index.begin(), centre_index.end(), i) - centre_index.begin());
         sign = centres.signs.signs[k];
       }
       double d = o.offset_mm;
-      if (o.circle_radius_mm > 0.0) d = std::sqrt(std::max(big_r * big_r - o.circle_radius_mm * o.circle_radius_mm, 0.0));
+      if (o.circle_radius_mm > 0.0)
+        d = std::sqrt(std::max(big_r * big_r - o.circle_radius_mm * o.circle_radius_mm, 0.0));
       report.centre_sensor = Eigen::Vector3d(o.circle_centre.x(), sign * d, o.circle_centre.y());
       report.y_sign = sign;
       report.centre_distance_mm = (sensor * *report.centre_sensor - c).norm();
@@ -266,7 +275,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     centre_sq += d * d;
     result.centre_max_mm = std::max(result.centre_max_mm, d);
   }
-  result.centre_rms_mm = centre_distances.empty() ? 0.0 : std::sqrt(centre_sq / static_cast<double>(centre_distances.size()));
+  result.centre_rms_mm =
+      centre_distances.empty() ? 0.0 : std::sqrt(centre_sq / static_cast<double>(centre_distances.size()));
   result.residual_rms_mm = point_count > 0 ? std::sqrt(sum_sq / static_cast<double>(point_count)) : 0.0;
   result.residual_max_mm = max_res;
 
@@ -276,7 +286,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
   result.residual_outlier_above_mm =
       pose_rms.empty() ? 0.0 : std::max(options.outlier_ratio * rms_median, rms_median + 0.005);
   result.centre_outlier_above_mm =
-      centre_distances.empty() ? 0.0 : std::max(4.0 * options.outlier_ratio / 3.0 * centre_median, centre_median + 0.05);
+      centre_distances.empty() ? 0.0
+                               : std::max(4.0 * options.outlier_ratio / 3.0 * centre_median, centre_median + 0.05);
   for (std::size_t i = 0; i < n; ++i) {
     auto& report = result.poses[i];
     report.outlier = false;
@@ -289,13 +300,15 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
   }
   // Both methods start from the sign search; a near-tie means a mirror solution is plausible.
   const auto& signs = result.sign_search;
-  if (std::isfinite(signs.next_best_cost_mm2) && signs.next_best_cost_mm2 < options.mirror_warning_ratio * signs.best_cost_mm2) {
+  if (std::isfinite(signs.next_best_cost_mm2) &&
+      signs.next_best_cost_mm2 < options.mirror_warning_ratio * signs.best_cost_mm2) {
     result.warnings.push_back("the sign assignment is ambiguous: the next-best assignment costs only " +
                               fixed_text(signs.next_best_cost_mm2 / std::max(signs.best_cost_mm2, 1e-300), 2) +
                               " x the best; add poses with larger cut offsets or a known sign");
   }
   if (!signs.exhaustive) {
-    result.warnings.push_back("the sign search stopped at its budget of " + std::to_string(signs.assignments_evaluated) +
+    result.warnings.push_back("the sign search stopped at its budget of " +
+                              std::to_string(signs.assignments_evaluated) +
                               " rigid fits: the assignment is the best found, not proven the best");
   }
   if (!result.converged) result.warnings.push_back("the solver stopped before converging");
@@ -304,17 +317,26 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
 
 }  // namespace
 
-const char* to_string(Method method) { return method == Method::bundle ? "bundle" : "centres"; }
+const char* to_string(Method method) {
+  return method == Method::bundle ? "bundle" : "centres";
+}
 
 const char* to_string(CalibrationStatus status) {
   switch (status) {
-    case CalibrationStatus::ok: return "ok";
-    case CalibrationStatus::too_few_poses: return "too few poses";
-    case CalibrationStatus::degenerate: return "degenerate";
-    case CalibrationStatus::failed: return "failed";
-    case CalibrationStatus::implausible: return "implausible";
-    case CalibrationStatus::ambiguous: return "ambiguous";
-    case CalibrationStatus::beyond_tolerance: return "beyond tolerance";
+    case CalibrationStatus::ok:
+      return "ok";
+    case CalibrationStatus::too_few_poses:
+      return "too few poses";
+    case CalibrationStatus::degenerate:
+      return "degenerate";
+    case CalibrationStatus::failed:
+      return "failed";
+    case CalibrationStatus::implausible:
+      return "implausible";
+    case CalibrationStatus::ambiguous:
+      return "ambiguous";
+    case CalibrationStatus::beyond_tolerance:
+      return "beyond tolerance";
   }
   return "unknown";
 }
@@ -326,8 +348,10 @@ PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput
   PlausibilityProblem p;
   p.hand_eye = r.hand_eye;
   // The pose noise the run showed, up to the limit of what is still a robot.
-  p.robot.position_mm = std::min(r.robot_noise.used.position_mm, std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
-  p.robot.rotation_deg = std::min(r.robot_noise.used.rotation_deg, std::max(options.robot_noise_limit.rotation_deg, options.robot.rotation_deg));
+  p.robot.position_mm = std::min(r.robot_noise.used.position_mm,
+                                 std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
+  p.robot.rotation_deg = std::min(r.robot_noise.used.rotation_deg,
+                                  std::max(options.robot_noise_limit.rotation_deg, options.robot.rotation_deg));
   p.ratio_limit = options.plausibility_ratio;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     const auto& report = r.poses[i];
@@ -357,8 +381,9 @@ CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationO
     for (std::size_t i = 0; i < without.poses.size(); ++i) {
       const auto& p = without.poses[i];
       if (!p.outlier) continue;
-      const double score = p.residual_rms_mm ? *p.residual_rms_mm / std::max(without.residual_rms_mm, 1e-9)
-                                             : p.centre_distance_mm.value_or(0.0) / std::max(without.centre_rms_mm, 1e-9);
+      const double score = p.residual_rms_mm
+                               ? *p.residual_rms_mm / std::max(without.residual_rms_mm, 1e-9)
+                               : p.centre_distance_mm.value_or(0.0) / std::max(without.centre_rms_mm, 1e-9);
       if (score > worst_score) {
         worst_score = score;
         worst = i;
@@ -387,10 +412,11 @@ CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationO
     for (auto i : outliers) {
       auto& p = result.poses[i];
       p.outlier = true;
-      result.warnings.push_back("pose " + std::to_string(i) + " looks like an outlier (" +
-                                (p.residual_rms_mm ? "residual rms " + fixed_text(*p.residual_rms_mm) + " mm"
-                                                   : "centre off by " + fixed_text(p.centre_distance_mm.value_or(0.0)) + " mm") +
-                                " against " + fixed_text(result.residual_rms_mm) + " mm overall); --drop-outliers would drop it");
+      result.warnings.push_back(
+          "pose " + std::to_string(i) + " looks like an outlier (" +
+          (p.residual_rms_mm ? "residual rms " + fixed_text(*p.residual_rms_mm) + " mm"
+                             : "centre off by " + fixed_text(p.centre_distance_mm.value_or(0.0)) + " mm") +
+          " against " + fixed_text(result.residual_rms_mm) + " mm overall); --drop-outliers would drop it");
     }
     return result;
   }
@@ -401,7 +427,6 @@ CalibrationResult solve_with_outliers(const Dataset& dataset, const CalibrationO
   }
   return without;
 }
-
 
 struct Mistake {
   const char* mistake;
@@ -462,7 +487,8 @@ std::optional<double> centre_ratio_undone(const Dataset& dataset, const std::vec
     for (std::size_t k = 0; k < problem.observations.size(); ++k) {
       const CentreObservation& o = problem.observations[k];
       const Eigen::Vector3d centre(o.circle_centre.x(), best.signs[k] * o.offset_mm, o.circle_centre.y());
-      p.poses.push_back({o.flange, fits[k], std::nullopt, (o.flange * (best.hand_eye * centre) - best.sphere_centre_base).norm()});
+      p.poses.push_back(
+          {o.flange, fits[k], std::nullopt, (o.flange * (best.hand_eye * centre) - best.sphere_centre_base).norm()});
     }
   }
   return check_plausibility(p).centre_ratio;
@@ -505,8 +531,7 @@ std::vector<MistakeHypothesis> diagnose(const Dataset& dataset, const std::vecto
        }},
       {"the sphere radius looks wrong", "check the certificate, or fit the radius (--fit-radius)", as_given, 1.0, true},
   };
-  const std::optional<double> baseline =
-      centre_ratio_undone(dataset, inputs, options, Mistake{"", "", as_given});
+  const std::optional<double> baseline = centre_ratio_undone(dataset, inputs, options, Mistake{"", "", as_given});
   std::vector<MistakeHypothesis> out;
   for (const auto& m : mistakes) {
     MistakeHypothesis h;
@@ -524,7 +549,9 @@ std::vector<MistakeHypothesis> diagnose(const Dataset& dataset, const std::vecto
   return out;
 }
 
-double norm_of(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+double norm_of(const std::array<double, 3>& v) {
+  return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+}
 
 // What to change in the pose set, in words, when X is not determined well enough.
 std::string remedy(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
@@ -545,7 +572,8 @@ std::string remedy(const Dataset& dataset, const std::vector<PoseInput>& inputs,
   for (std::size_t i = 0; i < r.poses.size(); ++i) {
     if (r.poses[i].outlier && !r.poses[i].dropped) outliers += (outliers.empty() ? "" : ", ") + std::to_string(i);
   }
-  if (!outliers.empty()) return "pose(s) " + outliers + " look like outliers and widen the 1-sigma: drop them (--drop-outliers)";
+  if (!outliers.empty())
+    return "pose(s) " + outliers + " look like outliers and widen the 1-sigma: drop them (--drop-outliers)";
   if (spread.max_angle_deg < 15.0) {
     return "the orientations span only " + fixed_text(spread.max_angle_deg, 1) +
            " deg: add tilts of 15-30 deg about two axes";
@@ -584,8 +612,9 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
       r.reason += "; " + d.mistake + " (undone, the centres agree to " + fixed_text(d.centre_ratio, 1) +
                   "x the noise model): " + d.advice;
     } else {
-      r.reason += "; none of the usual mistakes (quaternion order, metres, diameter for radius, inverted poses) "
-                  "explains it: check that the sphere did not move and that the poses are tool0 in base";
+      r.reason +=
+          "; none of the usual mistakes (quaternion order, metres, diameter for radius, inverted poses) "
+          "explains it: check that the sphere did not move and that the poses are tool0 in base";
     }
     return;
   }
@@ -610,8 +639,9 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
         r.status = CalibrationStatus::ambiguous;
         r.reason = "two sign assignments fit about equally well (refined costs " + fixed_text(cands[0].cost_mm2, 4) +
                    " and " + fixed_text(cands[k].cost_mm2, 4) + " mm^2) and their X differ by " + fixed_text(dt) +
-                   " mm, " + fixed_text(dr) + " deg, more than the claimed 1-sigma (" + fixed_text(pos_sigma) + " mm, " +
-                   fixed_text(rot_sigma) + " deg): add poses with larger tilts and cut offsets, or known signs";
+                   " mm, " + fixed_text(dr) + " deg, more than the claimed 1-sigma (" + fixed_text(pos_sigma) +
+                   " mm, " + fixed_text(rot_sigma) +
+                   " deg): add poses with larger tilts and cut offsets, or known signs";
         return;
       }
     }
@@ -622,11 +652,12 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
   if (v.within) return;
   v.remedy = remedy(dataset, inputs, r, v.orientation_span_deg);
   if (r.observability.level == ObservabilityLevel::good) r.observability.level = ObservabilityLevel::weak;
-  const std::string what = r.claimed.valid
-                               ? "the claimed 1-sigma of X (" + fixed_text(v.position_std_mm) + " mm, " +
-                                     fixed_text(v.rotation_std_deg) + " deg, largest per axis) exceeds the tolerance (" +
-                                     fixed_text(v.tolerance.position_mm) + " mm, " + fixed_text(v.tolerance.rotation_deg) + " deg)"
-                               : "the 1-sigma of X could not be computed";
+  const std::string what =
+      r.claimed.valid
+          ? "the claimed 1-sigma of X (" + fixed_text(v.position_std_mm) + " mm, " + fixed_text(v.rotation_std_deg) +
+                " deg, largest per axis) exceeds the tolerance (" + fixed_text(v.tolerance.position_mm) + " mm, " +
+                fixed_text(v.tolerance.rotation_deg) + " deg)"
+          : "the 1-sigma of X could not be computed";
   if (options.accept_beyond_tolerance) {
     r.warnings.push_back(what + ", accepted as asked: " + v.remedy);
     return;

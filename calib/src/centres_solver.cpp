@@ -192,7 +192,8 @@ RigidFit rigid_fit_multistart(const std::vector<CentreObservation>& obs, const s
                               const std::vector<std::size_t>& members, const std::vector<Eigen::Matrix3d>& starts) {
   std::vector<RigidFit> fits;
   fits.reserve(starts.size());
-  for (const auto& start : starts) fits.push_back(refine_rigid(obs, signs, members, start_at(obs, signs, members, start), 4));
+  for (const auto& start : starts)
+    fits.push_back(refine_rigid(obs, signs, members, start_at(obs, signs, members, start), 4));
   const std::size_t keep = std::min<std::size_t>(3, fits.size());
   std::partial_sort(fits.begin(), fits.begin() + static_cast<std::ptrdiff_t>(keep), fits.end(),
                     [](const RigidFit& a, const RigidFit& b) { return a.cost < b.cost; });
@@ -226,8 +227,8 @@ double rotation_distance(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b)
 }
 
 // Up to `limit` of the unknown-sign poses, spread in orientation (farthest-point order).
-std::vector<std::size_t> spread_subset(const std::vector<CentreObservation>& obs, const std::vector<std::size_t>& unknown,
-                                       std::size_t limit) {
+std::vector<std::size_t> spread_subset(const std::vector<CentreObservation>& obs,
+                                       const std::vector<std::size_t>& unknown, std::size_t limit) {
   std::vector<std::size_t> chosen{unknown.front()};
   std::vector<double> nearest(unknown.size(), std::numeric_limits<double>::infinity());
   while (chosen.size() < limit) {
@@ -254,16 +255,20 @@ int better_sign(const CentreObservation& o, const RigidFit& fit) {
 }
 
 // Branch and bound over the signs: `order` first (known signs, then unknown ones spread in
-// orientation), then at each node the pose whose sign matters most. A node is an assignment of the first k poses; its rigid cost is a lower bound of
-// the cost of every completion (dropping poses cannot raise the minimum of a sum of squares), so
-// a node whose cost is not below the keep-th best complete cost found so far holds none of the
-// keep lowest assignments and is pruned. Nodes are fitted from the parent's solution and the
-// linear seed; the first fitted depth from the linear seed and the 24 cube rotations.
+// orientation), then at each node the pose whose sign matters most. A node is an assignment of the first k poses; its
+// rigid cost is a lower bound of the cost of every completion (dropping poses cannot raise the minimum of a sum of
+// squares), so a node whose cost is not below the keep-th best complete cost found so far holds none of the keep lowest
+// assignments and is pruned. Nodes are fitted from the parent's solution and the linear seed; the first fitted depth
+// from the linear seed and the 24 cube rotations.
 class SignBranchAndBound {
  public:
   SignBranchAndBound(const CentresProblem& problem, std::vector<std::size_t> order, std::vector<int> signs)
-      : obs_(problem.observations), ev_(obs_), order_(std::move(order)), signs_(std::move(signs)),
-        keep_(std::max<std::size_t>(problem.keep_candidates, 1)), budget_(problem.node_budget),
+      : obs_(problem.observations),
+        ev_(obs_),
+        order_(std::move(order)),
+        signs_(std::move(signs)),
+        keep_(std::max<std::size_t>(problem.keep_candidates, 1)),
+        budget_(problem.node_budget),
         assigned_(obs_.size(), false) {}
 
   SignSearchResult run() {
@@ -290,7 +295,8 @@ class SignBranchAndBound {
       start.fit = fit_node(start.normal, start.rhs, nullptr);
       starts.push_back(std::move(start));
     }
-    std::stable_sort(starts.begin(), starts.end(), [](const Start& a, const Start& b) { return a.fit.cost < b.fit.cost; });
+    std::stable_sort(starts.begin(), starts.end(),
+                     [](const Start& a, const Start& b) { return a.fit.cost < b.fit.cost; });
     for (auto i : order_) assigned_[i] = true;
     for (const auto& start : starts) {
       if (!(start.fit.cost < bound()) || (aborted_ && !best_.empty())) continue;
@@ -305,7 +311,9 @@ class SignBranchAndBound {
   }
 
  private:
-  double bound() const { return best_.size() < keep_ ? std::numeric_limits<double>::infinity() : best_.back().cost_mm2; }
+  double bound() const {
+    return best_.size() < keep_ ? std::numeric_limits<double>::infinity() : best_.back().cost_mm2;
+  }
 
   void offer(const RigidFit& fit) {
     if (!std::isfinite(fit.cost) || fit.cost >= bound()) return;
@@ -562,8 +570,8 @@ CentresResult solve_from_centres(const CentresProblem& problem) {
     ceres_problem.AddResidualBlock(cost, new ceres::HuberLoss(huber), q, t, c, radius);
   }
   ceres_problem.SetManifold(q, new ceres::QuaternionManifold);
-  const bool radius_free = problem.fit_radius &&
-                           std::any_of(obs.begin(), obs.end(), [](const auto& o) { return o.circle_radius_mm > 0.0; });
+  const bool radius_free =
+      problem.fit_radius && std::any_of(obs.begin(), obs.end(), [](const auto& o) { return o.circle_radius_mm > 0.0; });
   if (!radius_free) ceres_problem.SetParameterBlockConstant(radius);
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_QR;

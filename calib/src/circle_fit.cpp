@@ -88,8 +88,7 @@ std::optional<Circle> kasa_circle_fit(std::span<const Eigen::Vector2d> points) {
   return Circle{c + m.mean, std::sqrt(r2)};
 }
 
-std::optional<GeometricCircleFit> geometric_circle_fit(std::span<const Eigen::Vector2d> points,
-                                                       const Circle& start) {
+std::optional<GeometricCircleFit> geometric_circle_fit(std::span<const Eigen::Vector2d> points, const Circle& start) {
   if (points.size() < 4) return std::nullopt;
   Eigen::Vector3d theta(start.centre.x(), start.centre.y(), start.radius);
   auto cost_at = [&](const Eigen::Vector3d& t) {

@@ -14,7 +14,9 @@ namespace {
 // handful of solutions says little.
 constexpr std::size_t kMinPoses = 6;
 
-double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
+double max_of(const std::array<double, 3>& v) {
+  return std::max({v[0], v[1], v[2]});
+}
 
 std::string noise_text(const RobotRepeatability& r) {
   return fixed_text(r.position_mm, 3) + " mm, " + fixed_text(r.rotation_deg, 3) + " deg";
@@ -44,7 +46,6 @@ std::optional<std::string> disagreement_sentence(const HandEyeUncertainty& cov, 
          " deg): the poses disagree more than the noise model says (robot errors that depend on the pose, "
          "or a sphere that moved); the claimed 1-sigma is scaled up to the jackknife's";
 }
-
 
 JackknifeResult jackknife_spread(const Eigen::Isometry3d& full, const std::vector<Eigen::Isometry3d>& left_out,
                                  std::size_t failed) {
@@ -107,11 +108,14 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
     for (std::size_t i = 0; i < problem.poses.size(); ++i) {
       if (i == left) continue;
       loo.poses.push_back(problem.poses[i]);
-      if (full.pose_corrections.size() == problem.poses.size()) loo.initial_corrections.push_back(full.pose_corrections[i]);
+      if (full.pose_corrections.size() == problem.poses.size())
+        loo.initial_corrections.push_back(full.pose_corrections[i]);
     }
     const BundleResult r = solve_bundle(loo);
-    if (r.ok) solutions.push_back(r.hand_eye);
-    else ++failed;
+    if (r.ok)
+      solutions.push_back(r.hand_eye);
+    else
+      ++failed;
   }
   return jackknife_spread(full.hand_eye, solutions, failed);
 }
@@ -134,8 +138,10 @@ JackknifeResult jackknife_centres(const CentresProblem& problem, const CentresRe
       loo.observations.push_back(o);
     }
     const CentresResult r = solve_from_centres(loo);
-    if (r.ok) solutions.push_back(r.hand_eye);
-    else ++failed;
+    if (r.ok)
+      solutions.push_back(r.hand_eye);
+    else
+      ++failed;
   }
   return jackknife_spread(full.hand_eye, solutions, failed);
 }

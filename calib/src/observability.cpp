@@ -13,7 +13,6 @@
 namespace handeye::calib {
 namespace {
 
-
 std::string axis_words(const Eigen::Vector3d& v, const char* frame) {
   static const char* const kAxes[3] = {"x", "y", "z"};
   Eigen::Index k = 0;
@@ -40,7 +39,8 @@ std::string describe(const Eigen::Matrix<double, 9, 1>& v) {
       << ": vary the orientations more (larger tilts, more yaw)";
   } else if (t >= 0.3 * r) {
     s << "rotation of X about " << axis_words(rot, "flange") << " trades against its translation along "
-      << axis_words(trans, "flange") << ": place the arc at different x across the field of view and vary the cut offset";
+      << axis_words(trans, "flange")
+      << ": place the arc at different x across the field of view and vary the cut offset";
   } else {
     s << "rotation of X about " << axis_words(rot, "flange")
       << ": vary the cut offset and the arc position across the field of view, and add yaw";
@@ -52,9 +52,12 @@ std::string describe(const Eigen::Matrix<double, 9, 1>& v) {
 
 const char* to_string(ObservabilityLevel level) {
   switch (level) {
-    case ObservabilityLevel::good: return "good";
-    case ObservabilityLevel::weak: return "weak";
-    case ObservabilityLevel::degenerate: return "degenerate";
+    case ObservabilityLevel::good:
+      return "good";
+    case ObservabilityLevel::weak:
+      return "weak";
+    case ObservabilityLevel::degenerate:
+      return "degenerate";
   }
   return "unknown";
 }
@@ -125,7 +128,8 @@ std::optional<std::string> check_rotation_diversity(const std::vector<Eigen::Iso
     const Eigen::Vector3d axis_flange = flanges.front().rotation().transpose() * axis;
     return "all rotations share one axis (base direction " + fixed_text(axis.x(), 2) + ", " + fixed_text(axis.y(), 2) +
            ", " + fixed_text(axis.z(), 2) + "; " + axis_words(axis_flange, "flange") +
-           "): the translation of X along that axis is confounded with the sphere centre; add tilts about a second axis";
+           "): the translation of X along that axis is confounded with the sphere centre; add tilts about a second "
+           "axis";
   }
   return std::nullopt;
 }

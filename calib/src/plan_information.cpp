@@ -127,7 +127,9 @@ PoseSelection select_poses(const PoseSelectionProblem& problem) {
     }
   };
   for (std::size_t k : problem.first) {
-    if (k >= n) throw std::invalid_argument("pose selection: first pose " + std::to_string(k) + " of " + std::to_string(n) + " candidates");
+    if (k >= n)
+      throw std::invalid_argument("pose selection: first pose " + std::to_string(k) + " of " + std::to_string(n) +
+                                  " candidates");
     if (taken[k] || out.chosen.size() >= problem.max_poses) continue;
     take(k);
   }
@@ -159,7 +161,9 @@ std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& 
                                           double speed_mm_s, double orientation_speed_deg_s) {
   std::vector<std::size_t> order;
   if (flanges.empty()) return order;
-  if (start >= flanges.size()) throw std::invalid_argument("travel order: start " + std::to_string(start) + " of " + std::to_string(flanges.size()) + " poses");
+  if (start >= flanges.size())
+    throw std::invalid_argument("travel order: start " + std::to_string(start) + " of " +
+                                std::to_string(flanges.size()) + " poses");
   std::vector<bool> visited(flanges.size(), false);
   std::size_t at = start;
   visited[at] = true;
@@ -191,7 +195,8 @@ std::vector<std::size_t> order_for_travel(const std::vector<Eigen::Isometry3d>& 
         const double before = cost(i - 1, i) + (j + 1 < n ? cost(j, j + 1) : 0.0);
         const double after = cost(i - 1, j) + (j + 1 < n ? cost(i, j + 1) : 0.0);
         if (after < before - 1e-9) {
-          std::reverse(order.begin() + static_cast<std::ptrdiff_t>(i), order.begin() + static_cast<std::ptrdiff_t>(j) + 1);
+          std::reverse(order.begin() + static_cast<std::ptrdiff_t>(i),
+                       order.begin() + static_cast<std::ptrdiff_t>(j) + 1);
           improved = true;
         }
       }

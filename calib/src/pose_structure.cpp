@@ -84,11 +84,13 @@ std::string pose_structure_sentence(const PoseStructureResult& s, bool modelled)
                            ", about 1 for independent errors): the robot's pose errors have structure (joint "
                            "offsets, sag under the sensor's load)";
   if (modelled) {
-    return seen + "; X was solved with that structure in the model (a pose error linear in the flange's tilt and "
-                  "position, its size estimated from the run) and the claimed 1-sigma includes it";
+    return seen +
+           "; X was solved with that structure in the model (a pose error linear in the flange's tilt and "
+           "position, its size estimated from the run) and the claimed 1-sigma includes it";
   }
-  return seen + " that neither the covariance nor the jackknife sees in full, and it could not be modelled: allow "
-                "for up to 2x the claimed translation 1-sigma";
+  return seen +
+         " that neither the covariance nor the jackknife sees in full, and it could not be modelled: allow "
+         "for up to 2x the claimed translation 1-sigma";
 }
 
 }  // namespace handeye::calib

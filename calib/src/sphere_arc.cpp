@@ -13,7 +13,6 @@
 namespace handeye::calib {
 namespace {
 
-
 std::optional<Circle> circle_through(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
   const Eigen::Vector2d ab = b - a;
   const Eigen::Vector2d ac = c - a;
@@ -21,12 +20,15 @@ std::optional<Circle> circle_through(const Eigen::Vector2d& a, const Eigen::Vect
   if (std::abs(det) < 1e-12) return std::nullopt;
   const double ab2 = ab.squaredNorm();
   const double ac2 = ac.squaredNorm();
-  const Eigen::Vector2d centre(a.x() + (ac.y() * ab2 - ab.y() * ac2) / det, a.y() + (ab.x() * ac2 - ac.x() * ab2) / det);
+  const Eigen::Vector2d centre(a.x() + (ac.y() * ab2 - ab.y() * ac2) / det,
+                               a.y() + (ab.x() * ac2 - ac.x() * ab2) / det);
   return Circle{centre, (a - centre).norm()};
 }
 
 // Visible sphere points face the sensor: above the circle centre in z.
-bool on_visible_side(const Eigen::Vector2d& p, const Circle& c) { return p.y() > c.centre.y(); }
+bool on_visible_side(const Eigen::Vector2d& p, const Circle& c) {
+  return p.y() > c.centre.y();
+}
 
 std::vector<std::size_t> points_near(const std::vector<Eigen::Vector2d>& pts, const Circle& c, double band,
                                      double min_height) {
@@ -65,13 +67,20 @@ ArcFitResult refuse(ArcFitResult r, ArcFitStatus status, std::string reason) {
 
 const char* to_string(ArcFitStatus status) {
   switch (status) {
-    case ArcFitStatus::ok: return "ok";
-    case ArcFitStatus::too_few_points: return "too few points";
-    case ArcFitStatus::no_arc_found: return "no arc found";
-    case ArcFitStatus::too_few_inliers: return "too few inliers";
-    case ArcFitStatus::arc_too_short: return "arc too short";
-    case ArcFitStatus::radius_too_large: return "circle radius larger than the sphere";
-    case ArcFitStatus::offset_ill_conditioned: return "centre offset badly conditioned";
+    case ArcFitStatus::ok:
+      return "ok";
+    case ArcFitStatus::too_few_points:
+      return "too few points";
+    case ArcFitStatus::no_arc_found:
+      return "no arc found";
+    case ArcFitStatus::too_few_inliers:
+      return "too few inliers";
+    case ArcFitStatus::arc_too_short:
+      return "arc too short";
+    case ArcFitStatus::radius_too_large:
+      return "circle radius larger than the sphere";
+    case ArcFitStatus::offset_ill_conditioned:
+      return "centre offset badly conditioned";
   }
   return "unknown";
 }
@@ -146,8 +155,9 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
   }
   if (!fit || inliers.size() < opt.min_inliers) {
     result.inliers = inliers;
-    return refuse(result, ArcFitStatus::too_few_inliers,
-                  std::to_string(inliers.size()) + " points on the arc, need at least " + std::to_string(opt.min_inliers));
+    return refuse(
+        result, ArcFitStatus::too_few_inliers,
+        std::to_string(inliers.size()) + " points on the arc, need at least " + std::to_string(opt.min_inliers));
   }
   result.circle = fit->circle;
   result.covariance = fit->covariance;
@@ -172,8 +182,9 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
   }
 
   if (result.arc_angle_deg < opt.min_arc_deg) {
-    return refuse(result, ArcFitStatus::arc_too_short,
-                  "arc of " + fixed_text(result.arc_angle_deg, 1) + " deg, need at least " + fixed_text(opt.min_arc_deg, 1));
+    return refuse(
+        result, ArcFitStatus::arc_too_short,
+        "arc of " + fixed_text(result.arc_angle_deg, 1) + " deg, need at least " + fixed_text(opt.min_arc_deg, 1));
   }
   if (r > max_r) {
     return refuse(result, ArcFitStatus::radius_too_large,
@@ -182,9 +193,9 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
   const double fraction = result.offset_mm / big_r;
   if (fraction < opt.min_offset_fraction || fraction > opt.max_offset_fraction) {
     return refuse(result, ArcFitStatus::offset_ill_conditioned,
-                  "centre offset d = " + fixed_text(result.offset_mm) + " mm (d/R = " + fixed_text(fraction, 2) + ", +-" +
-                      fixed_text(result.offset_std_mm) + " mm) outside [" + fixed_text(opt.min_offset_fraction, 2) + ", " +
-                      fixed_text(opt.max_offset_fraction, 2) + "] R");
+                  "centre offset d = " + fixed_text(result.offset_mm) + " mm (d/R = " + fixed_text(fraction, 2) +
+                      ", +-" + fixed_text(result.offset_std_mm) + " mm) outside [" +
+                      fixed_text(opt.min_offset_fraction, 2) + ", " + fixed_text(opt.max_offset_fraction, 2) + "] R");
   }
   result.status = ArcFitStatus::ok;
   return result;

@@ -7,7 +7,7 @@
 namespace handeye::calib {
 
 HandEyeUncertainty describe_uncertainty(const Eigen::Matrix<double, 6, 6>& covariance) {
-  static const char* const kNames[6] = {"rotation x", "rotation y", "rotation z",
+  static const char* const kNames[6] = {"rotation x",    "rotation y",    "rotation z",
                                         "translation x", "translation y", "translation z"};
   HandEyeUncertainty u;
   u.covariance = covariance;

@@ -12,11 +12,16 @@ namespace handeye::calib {
 
 const char* to_string(VerifyStatus status) {
   switch (status) {
-    case VerifyStatus::pass: return "pass";
-    case VerifyStatus::fail: return "fail";
-    case VerifyStatus::inconclusive: return "inconclusive";
-    case VerifyStatus::implausible: return "implausible";
-    case VerifyStatus::unsolvable: return "unsolvable";
+    case VerifyStatus::pass:
+      return "pass";
+    case VerifyStatus::fail:
+      return "fail";
+    case VerifyStatus::inconclusive:
+      return "inconclusive";
+    case VerifyStatus::implausible:
+      return "implausible";
+    case VerifyStatus::unsolvable:
+      return "unsolvable";
   }
   return "unknown";
 }
@@ -72,7 +77,8 @@ VerifyResult verify(const VerifyProblem& problem) {
   if (problem.jackknife) out.jackknife = jackknife_bundle(bp, solved);
   out.claimed = claim_of(out.uncertainty, out.jackknife);
   if (const auto sentence = robot_noise_sentence(out.robot_noise)) out.warnings.push_back(*sentence);
-  if (out.pose_structure.structured) out.warnings.push_back(pose_structure_sentence(out.pose_structure, solved.structured.applied));
+  if (out.pose_structure.structured)
+    out.warnings.push_back(pose_structure_sentence(out.pose_structure, solved.structured.applied));
   if (const auto sentence = disagreement_sentence(out.uncertainty, out.jackknife, out.claimed)) {
     out.warnings.push_back(*sentence);
   }
@@ -96,7 +102,9 @@ VerifyResult verify(const VerifyProblem& problem) {
     if (fit.centre_usable()) {
       const Eigen::Isometry3d sensor = problem.poses[i].flange * solved.hand_eye;
       const double y = (sensor.inverse() * solved.sphere_centre_base).y() >= 0 ? fit.arc.offset_mm : -fit.arc.offset_mm;
-      centre = (sensor * Eigen::Vector3d(fit.arc.circle.centre.x(), y, fit.arc.circle.centre.y()) - solved.sphere_centre_base).norm();
+      centre = (sensor * Eigen::Vector3d(fit.arc.circle.centre.x(), y, fit.arc.circle.centre.y()) -
+                solved.sphere_centre_base)
+                   .norm();
     }
     pp.poses.push_back({problem.poses[i].flange, fit, solved.pose_rms_mm[k], centre});
   }
@@ -117,11 +125,12 @@ VerifyResult verify(const VerifyProblem& problem) {
   out.drift_std_mm = std::hypot(pos_std, problem.stored_position_std_mm);
   out.drift_std_deg = std::hypot(rot_std, problem.stored_rotation_std_deg);
   const std::string drift = "X drifted " + fixed_text(out.drift_translation_mm.norm()) + " mm, " +
-                            fixed_text(out.drift_rotation_deg) + " deg (tolerance " + fixed_text(tol.position_mm) + " mm, " +
-                            fixed_text(tol.rotation_deg) + " deg)";
+                            fixed_text(out.drift_rotation_deg) + " deg (tolerance " + fixed_text(tol.position_mm) +
+                            " mm, " + fixed_text(tol.rotation_deg) + " deg)";
   if (!u.valid || pos_std > tol.position_mm || rot_std > tol.rotation_deg) {
     out.status = VerifyStatus::inconclusive;
-    out.reason = drift + ", but the new poses determine X only to " + fixed_text(pos_std) + " mm, " + fixed_text(rot_std) +
+    out.reason = drift + ", but the new poses determine X only to " + fixed_text(pos_std) + " mm, " +
+                 fixed_text(rot_std) +
                  " deg (claimed 1-sigma, largest per axis): verify with more or better spread poses";
     return out;
   }
@@ -135,7 +144,8 @@ VerifyResult verify(const VerifyProblem& problem) {
   if (pos_over > 0.0 || rot_over > 0.0) {
     out.status = VerifyStatus::inconclusive;
     out.reason = drift + ", beyond the tolerance by less than " + fixed_text(kVerifyFailSigmas, 0) +
-                 " sigma of the drift's own noise (" + fixed_text(out.drift_std_mm) + " mm, " + fixed_text(out.drift_std_deg) +
+                 " sigma of the drift's own noise (" + fixed_text(out.drift_std_mm) + " mm, " +
+                 fixed_text(out.drift_std_deg) +
                  " deg, the new and the accepted X's claimed 1-sigma combined): verify again, or with more poses";
     return out;
   }

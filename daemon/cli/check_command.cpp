@@ -47,7 +47,9 @@ int print(const check::CheckReport& report, bool json) {
   return report.passed() ? kOk : kFailed;
 }
 
-Config config_from(const std::string& file) { return file.empty() ? Config{} : load_config_file(file); }
+Config config_from(const std::string& file) {
+  return file.empty() ? Config{} : load_config_file(file);
+}
 
 int run_sensor_check(const SensorCheckArgs& args) {
   const Config config = config_from(args.config_file);
@@ -57,7 +59,8 @@ int run_sensor_check(const SensorCheckArgs& args) {
   if (args.control_port) o.client.control_port = *args.control_port;
   if (args.data_port) o.client.data_port = *args.data_port;
   if (args.health_port) o.client.health_port = *args.health_port;
-  if (args.timeout_ms) o.client.connect_timeout = o.client.command_timeout = std::chrono::milliseconds(*args.timeout_ms);
+  if (args.timeout_ms)
+    o.client.connect_timeout = o.client.command_timeout = std::chrono::milliseconds(*args.timeout_ms);
   o.profiles = args.profiles;
   boost::asio::io_context io;
   return print(run_blocking(io, check::check_sensor(io.get_executor(), o)), args.json);
@@ -78,10 +81,13 @@ int run_robot_check(CLI::App& robot, const RobotCheckArgs& args) {
   o.client = devices::abb_client_options(config.robot);
   o.client.host = robot.get_option("--host")->as<std::string>();
   if (const auto port = option_of<std::uint16_t>(robot, "--port")) o.client.port = *port;
-  if (const auto t = option_of<int>(robot, "--timeout-ms")) o.client.request_timeout = o.client.connect_timeout = std::chrono::milliseconds(*t);
+  if (const auto t = option_of<int>(robot, "--timeout-ms"))
+    o.client.request_timeout = o.client.connect_timeout = std::chrono::milliseconds(*t);
   if (const auto v = option_of<double>(robot, "--max-speed")) o.client.limits.max_speed_mm_s = *v;
-  if (const auto v = option_of<std::vector<double>>(robot, "--workspace-min")) std::copy_n(v->begin(), 3, o.client.limits.workspace.min_mm.begin());
-  if (const auto v = option_of<std::vector<double>>(robot, "--workspace-max")) std::copy_n(v->begin(), 3, o.client.limits.workspace.max_mm.begin());
+  if (const auto v = option_of<std::vector<double>>(robot, "--workspace-min"))
+    std::copy_n(v->begin(), 3, o.client.limits.workspace.min_mm.begin());
+  if (const auto v = option_of<std::vector<double>>(robot, "--workspace-max"))
+    std::copy_n(v->begin(), 3, o.client.limits.workspace.max_mm.begin());
   // The plan: a plan file, else the configuration's (only with --config: the built-in defaults
   // describe no real cell).
   std::optional<PosePlan> plan;
@@ -115,7 +121,9 @@ void add_check_commands(CLI::App& root, Runner& selected) {
   sc->add_option("--health-port", sensor_args->health_port, "Health channel port (default 3194)");
   sc->add_option("--config", sensor_args->config_file, "handeyed configuration (sensor login, timeouts)")
       ->check(CLI::ExistingFile);
-  sc->add_option("--profiles", sensor_args->profiles, "Profiles to capture")->capture_default_str()->check(CLI::Range(2, 100000));
+  sc->add_option("--profiles", sensor_args->profiles, "Profiles to capture")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 100000));
   sc->add_option("--timeout-ms", sensor_args->timeout_ms, "Timeout of each command")->check(CLI::Range(100, 600000));
   sc->add_flag("--json", sensor_args->json, "Print the report as JSON");
   sc->callback([&selected, sensor_args] { selected = [sensor_args] { return run_sensor_check(*sensor_args); }; });
@@ -130,13 +138,19 @@ void add_check_commands(CLI::App& root, Runner& selected) {
                "Also move: a short slow move and back, STOP during a move, an over-long line, the heartbeat stop");
   rc->add_option("--plan", robot_args->plan_file, "Pose plan file to check the reach of (default: the --config's plan)")
       ->check(CLI::ExistingFile);
-  rc->add_option("--move-mm", robot_args->move_mm, "Length of the check's moves")->capture_default_str()->check(CLI::Range(1.0, 50.0));
+  rc->add_option("--move-mm", robot_args->move_mm, "Length of the check's moves")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 50.0));
   rc->add_option("--move-speed", robot_args->move_speed, "Speed of the check's moves, mm/s")
       ->capture_default_str()
       ->check(CLI::Range(1.0, 50.0));
-  rc->add_option("--heartbeat-ms", robot_args->heartbeat_ms, "The module's HEARTBEAT")->capture_default_str()->check(CLI::Range(100, 60000));
+  rc->add_option("--heartbeat-ms", robot_args->heartbeat_ms, "The module's HEARTBEAT")
+      ->capture_default_str()
+      ->check(CLI::Range(100, 60000));
   rc->add_flag("--json", robot_args->json, "Print the report as JSON");
-  rc->callback([&selected, robot, robot_args] { selected = [robot, robot_args] { return run_robot_check(*robot, *robot_args); }; });
+  rc->callback([&selected, robot, robot_args] {
+    selected = [robot, robot_args] { return run_robot_check(*robot, *robot_args); };
+  });
 }
 
 }  // namespace handeye::cli

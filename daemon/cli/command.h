@@ -8,18 +8,18 @@
 
 #include <cmath>
 #include <exception>
-#include <string>
 #include <functional>
 #include <iostream>
+#include <string>
 
 namespace handeye::cli {
 
 // Exit codes shared by every subcommand.
 enum ExitCode : int {
   kOk = 0,
-  kFailed = 1,    // the job could not be done (device refused, degenerate data, failed run)
-  kUsage = 2,     // bad command line or unreadable input
-  kNoDaemon = 3,  // handeyed is not reachable on its socket
+  kFailed = 1,        // the job could not be done (device refused, degenerate data, failed run)
+  kUsage = 2,         // bad command line or unreadable input
+  kNoDaemon = 3,      // handeyed is not reachable on its socket
   kNoPermission = 4,  // the socket is there but not ours: not in its group (handeye)
 };
 

@@ -1,13 +1,13 @@
 // The client side of handeyed: status, calibrate, cancel, stop, result, verify, runs, watch, call.
 // Each talks JSON-RPC over the control socket (handeye/rpc/client.h).
 #include "command.h"
-#include "result_format.h"
 #include "handeye/calib/abb_pose.h"
+#include "handeye/io/bounded_file.h"
 #include "handeye/io/config.h"
 #include "handeye/io/dataset_json.h"
-#include "handeye/io/bounded_file.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/rpc/client.h"
+#include "result_format.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -41,7 +41,8 @@ struct Common {
 };
 
 void add_common(CLI::App* sub, Common& common, bool with_json = true) {
-  sub->add_option("--socket", common.socket, "handeyed's control socket (default $HANDEYED_SOCKET or /run/handeyed/handeyed.sock)")
+  sub->add_option("--socket", common.socket,
+                  "handeyed's control socket (default $HANDEYED_SOCKET or /run/handeyed/handeyed.sock)")
       ->capture_default_str();
   if (with_json) sub->add_flag("--json", common.json_output, "print the daemon's JSON instead of a summary");
 }
@@ -52,7 +53,8 @@ int guarded(const std::function<int()>& body) {
     return body();
   } catch (const rpc::NoDaemonError& e) {
     if (e.permission_denied()) {
-      std::cerr << "handeye: " << e.what() << ": the socket is for the members of the group 'handeye' (sudo usermod -aG "
+      std::cerr << "handeye: " << e.what()
+                << ": the socket is for the members of the group 'handeye' (sudo usermod -aG "
                 << "handeye $USER, then log in again)\n";
       return kNoPermission;
     }
@@ -75,7 +77,8 @@ std::string fixed(double v, int digits) {
 std::string vec(const json& a, int digits) {
   if (!a.is_array()) return "-";
   std::string s = "[";
-  for (std::size_t i = 0; i < a.size(); ++i) s += (i ? ", " : "") + (a[i].is_number() ? fixed(a[i].get<double>(), digits) : a[i].dump());
+  for (std::size_t i = 0; i < a.size(); ++i)
+    s += (i ? ", " : "") + (a[i].is_number() ? fixed(a[i].get<double>(), digits) : a[i].dump());
   return s + "]";
 }
 
@@ -92,8 +95,8 @@ void print_status(const json& s) {
   const auto& sensor = s["sensor"];
   print_device("sensor", sensor);
   if (sensor.contains("model")) {
-    std::cout << "  Gocator " << sensor["model"].get<std::string>() << " serial " << sensor["serial"].dump() << " firmware "
-              << sensor["firmware"].get<std::string>() << " at " << sensor.value("host", "") << "\n";
+    std::cout << "  Gocator " << sensor["model"].get<std::string>() << " serial " << sensor["serial"].dump()
+              << " firmware " << sensor["firmware"].get<std::string>() << " at " << sensor.value("host", "") << "\n";
   }
   const auto& robot = s["robot"];
   print_device("robot", robot);
@@ -101,7 +104,8 @@ void print_status(const json& s) {
     std::cout << "  " << robot["server"].value("name", "") << " v" << robot["server"].value("version", 0) << "\n";
   }
   if (robot.contains("pose")) {
-    std::cout << "  flange " << vec(robot["pose"]["position_mm"], 3) << " mm  q " << vec(robot["pose"]["quaternion"], 6) << "\n";
+    std::cout << "  flange " << vec(robot["pose"]["position_mm"], 3) << " mm  q " << vec(robot["pose"]["quaternion"], 6)
+              << "\n";
   }
   if (!s["run"].is_null()) {
     const auto& r = s["run"];
@@ -137,10 +141,13 @@ void print_calibration_result(const json& r, const ToolText* tool = nullptr) {
     std::cout << "  centre consistency rms " << fixed(r["center_consistency"].value("rms_mm", 0.0), 4) << " mm, max "
               << fixed(r["center_consistency"].value("max_mm", 0.0), 4) << " mm\n";
   }
-  if (r.contains("residuals")) std::cout << "  residual rms " << fixed(r["residuals"].value("rms_mm", 0.0), 4) << " mm\n";
+  if (r.contains("residuals"))
+    std::cout << "  residual rms " << fixed(r["residuals"].value("rms_mm", 0.0), 4) << " mm\n";
   for (const auto& w : r.value("warnings", json::array())) std::cout << "  warning: " << w.get<std::string>() << "\n";
-  if (tool != nullptr) std::cout << human_tool_text(*tool);
-  else if (r.contains("rapid_tooldata")) std::cout << "  " << r["rapid_tooldata"].get<std::string>() << "\n";
+  if (tool != nullptr)
+    std::cout << human_tool_text(*tool);
+  else if (r.contains("rapid_tooldata"))
+    std::cout << "  " << r["rapid_tooldata"].get<std::string>() << "\n";
 }
 
 void print_verify_result(const json& r) {
@@ -174,7 +181,8 @@ class ProgressView {
   void update(const json& p) {
     const int total = p.value("total", 0), pose = p.value("pose", 0);
     const std::string stage = p.value("stage", "");
-    std::string eta = p.contains("eta_s") && p["eta_s"].is_number() ? ", ETA " + fixed(p["eta_s"].get<double>(), 0) + " s" : "";
+    std::string eta =
+        p.contains("eta_s") && p["eta_s"].is_number() ? ", ETA " + fixed(p["eta_s"].get<double>(), 0) + " s" : "";
     if (tty_) {
       const int width = 30;
       const int filled = total > 0 ? width * std::max(0, pose - 1) / total : 0;
@@ -188,8 +196,10 @@ class ProgressView {
                                         stage == "waiting for devices" || stage == "comparing")) {
       // Plain lines for logs: one per pose and per phase, not one per step.
       const std::string message = p.contains("message") ? ": " + p["message"].get<std::string>() : "";
-      if (stage == "pose done") std::fprintf(stderr, "pose %d/%d done%s%s\n", pose, total, message.c_str(), eta.c_str());
-      else std::fprintf(stderr, "pose %d/%d: %s%s%s\n", pose, total, stage.c_str(), message.c_str(), eta.c_str());
+      if (stage == "pose done")
+        std::fprintf(stderr, "pose %d/%d done%s%s\n", pose, total, message.c_str(), eta.c_str());
+      else
+        std::fprintf(stderr, "pose %d/%d: %s%s%s\n", pose, total, stage.c_str(), message.c_str(), eta.c_str());
     }
     last_stage_ = stage;
   }
@@ -247,10 +257,10 @@ void print_run_figures(const json& result) {
   if (!run.contains("target")) return;
   const json& t = run["target"];
   const json& a = t["achieved"];
-  std::cout << fmt::format("target {:g} mm, {:g} deg: {} (claimed {:.4f} mm, {:.4f} deg{})\n", t.value("position_mm", 0.0),
-                           t.value("rotation_deg", 0.0), t.value("reached", false) ? "reached" : "NOT reached",
-                           a.value("position_mm", 0.0), a.value("rotation_deg", 0.0),
-                           t.value("stopped_early", false) ? ", stopped before the end of the plan" : "");
+  std::cout << fmt::format(
+      "target {:g} mm, {:g} deg: {} (claimed {:.4f} mm, {:.4f} deg{})\n", t.value("position_mm", 0.0),
+      t.value("rotation_deg", 0.0), t.value("reached", false) ? "reached" : "NOT reached", a.value("position_mm", 0.0),
+      a.value("rotation_deg", 0.0), t.value("stopped_early", false) ? ", stopped before the end of the plan" : "");
 }
 
 int finish_run(rpc::Client& client, const std::string& id, const Common& common) {
@@ -259,17 +269,21 @@ int finish_run(rpc::Client& client, const std::string& id, const Common& common)
   if (common.json_output) {
     std::cout << result.dump(2) << "\n";
   } else {
-    std::cout << "run " << id << " " << finished.value("state", "") << " (" << finished.value("recorded_poses", 0) << " of "
-              << finished.value("planned_poses", 0) << " poses recorded)";
+    std::cout << "run " << id << " " << finished.value("state", "") << " (" << finished.value("recorded_poses", 0)
+              << " of " << finished.value("planned_poses", 0) << " poses recorded)";
     if (!finished.value("reason", std::string()).empty()) std::cout << ": " << finished["reason"].get<std::string>();
     std::cout << "\n";
-    for (const auto& w : finished.value("warnings", json::array())) std::cout << "  warning: " << w.get<std::string>() << "\n";
+    for (const auto& w : finished.value("warnings", json::array()))
+      std::cout << "  warning: " << w.get<std::string>() << "\n";
     if (finished.value("state", "") == "succeeded" && !result["result"].is_null()) {
-      if (finished.value("kind", "") == "verify") print_verify_result(result["result"]);
-      else if (!result["result"].contains("hand_eye")) print_calibration_result(result["result"]);
+      if (finished.value("kind", "") == "verify")
+        print_verify_result(result["result"]);
+      else if (!result["result"].contains("hand_eye"))
+        print_calibration_result(result["result"]);
       else {
         // The tooldata with the configured load, as `handeye result` prints it.
-        const ToolText tool = FormatArgs{}.tool_text(hand_eye_from_result(result["result"]), tool_load_of(client.call("config.get")));
+        const ToolText tool =
+            FormatArgs{}.tool_text(hand_eye_from_result(result["result"]), tool_load_of(client.call("config.get")));
         print_calibration_result(result["result"], &tool);
       }
     }
@@ -295,8 +309,10 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       return guarded([] {
         rpc::Client c(common.socket);
         const auto s = c.call("status");
-        if (common.json_output) std::cout << s.dump(2) << "\n";
-        else print_status(s);
+        if (common.json_output)
+          std::cout << s.dump(2) << "\n";
+        else
+          print_status(s);
         // A device in fault is a cell that cannot calibrate: scripts and monitoring see it here.
         const auto in_fault = [&s](const char* device) {
           return s.contains(device) && s[device].is_object() && s[device].value("state", "") == "fault";
@@ -354,7 +370,8 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
           std::cout << id << "\n";
           return static_cast<int>(kOk);
         }
-        std::cerr << "run " << id << ": " << started.value("poses", 0) << " poses (" << started.value("plan_source", "") << ")\n";
+        std::cerr << "run " << id << ": " << started.value("poses", 0) << " poses (" << started.value("plan_source", "")
+                  << ")\n";
         return finish_run(c, id, common);
       });
     };
@@ -385,8 +402,10 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
         } else {
           if (!r["run"].is_null()) std::cout << "run " << r["run"].get<std::string>() << " cancelling\n";
           if (r.value("manual_move", false)) std::cout << "manual move stopped\n";
-          if (r.value("stop_sent", false)) std::cout << "STOP sent to the robot\n";
-          else std::cout << "STOP not sent: " << r.value("stop_error", "") << "\n";
+          if (r.value("stop_sent", false))
+            std::cout << "STOP sent to the robot\n";
+          else
+            std::cout << "STOP not sent: " << r.value("stop_error", "") << "\n";
         }
         // Not sent is a failure to report even though the controller stops a robot whose client went.
         return r.value("stop_sent", false) ? kOk : kFailed;
@@ -401,7 +420,9 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
   add_common(result, common, false);
   result->add_option("RUN", result_run, "run id");
   auto* result_format_option = add_format_options(result, result_format, "human");
-  result->add_flag_callback("--json", [] { result_json = true; }, "print the daemon's JSON (the same as --format json)")
+  result
+      ->add_flag_callback(
+          "--json", [] { result_json = true; }, "print the daemon's JSON (the same as --format json)")
       ->excludes(result_format_option);
   result->callback([&selected] {
     selected = [] {
@@ -419,13 +440,14 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
           std::cout << r.dump(2) << "\n";
           return succeeded ? kOk : kFailed;
         }
-        const bool calibration = r["run"].value("kind", "") != "verify" && r["result"].is_object() &&
-                                 r["result"].contains("hand_eye");
+        const bool calibration =
+            r["run"].value("kind", "") != "verify" && r["result"].is_object() && r["result"].contains("hand_eye");
         if (format != TransformFormat::human) {
           // Only an X that a run produced and accepted is printed ready to paste.
           if (!succeeded || !calibration) {
-            std::cerr << "handeye result: run " << r["run"].value("id", "") << " (" << r["run"].value("kind", "") << ", "
-                      << r["run"].value("state", "") << ") has no calibrated X to print as " << result_format.format << "\n";
+            std::cerr << "handeye result: run " << r["run"].value("id", "") << " (" << r["run"].value("kind", "")
+                      << ", " << r["run"].value("state", "") << ") has no calibrated X to print as "
+                      << result_format.format << "\n";
             return kFailed;
           }
           const ToolLoad load = tool_load_of(c.call("config.get"));
@@ -437,7 +459,8 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
           if (r["run"].value("kind", "") == "verify") {
             print_verify_result(r["result"]);
           } else if (calibration) {
-            const ToolText tool = result_format.tool_text(hand_eye_from_result(r["result"]), tool_load_of(c.call("config.get")));
+            const ToolText tool =
+                result_format.tool_text(hand_eye_from_result(r["result"]), tool_load_of(c.call("config.get")));
             print_calibration_result(r["result"], &tool);
           } else {
             print_calibration_result(r["result"]);
@@ -476,9 +499,10 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       "apply", "write a calibration run's X to the controller as the RAPID module's tooldata tGocator (needs --yes)");
   add_common(apply, common);
   apply->add_option("RUN", apply_run, "the succeeded calibration run (default: the accepted X)");
-  apply->add_option("--frame", apply_frame,
-                    "the tool frame: sensor (z the range axis, back at the flange) or beam (z along the laser, away "
-                    "from the sensor)")
+  apply
+      ->add_option("--frame", apply_frame,
+                   "the tool frame: sensor (z the range axis, back at the flange) or beam (z along the laser, away "
+                   "from the sensor)")
       ->check(CLI::IsMember({"sensor", "beam"}))
       ->capture_default_str();
   apply->add_flag("--yes", apply_yes, "write it: the robot's programs move with this tool from then on");
@@ -530,16 +554,16 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
         if (!verify_tolerance.empty()) {
           double mm = 0.0, deg = 0.0;
           if (!parse_mm_deg(verify_tolerance, mm, deg) || mm <= 0.0 || deg <= 0.0) {
-            std::cerr << "handeye verify: --tolerance: expected MM,DEG (two positive numbers), got \"" << verify_tolerance
-                      << "\"\n";
+            std::cerr << "handeye verify: --tolerance: expected MM,DEG (two positive numbers), got \""
+                      << verify_tolerance << "\"\n";
             return static_cast<int>(kUsage);
           }
           params["tolerance_mm"] = mm;
           params["tolerance_deg"] = deg;
         }
         const auto started = c.call("calibration.verify", params);
-        std::cerr << "verify run " << started["run"].get<std::string>() << " against run " << started.value("against_run", "")
-                  << " (" << started.value("against", "") << ")\n";
+        std::cerr << "verify run " << started["run"].get<std::string>() << " against run "
+                  << started.value("against_run", "") << " (" << started.value("against", "") << ")\n";
         return finish_run(c, started["run"], common);
       });
     };
@@ -554,9 +578,12 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       return guarded([] {
         rpc::Client c(common.socket);
         const auto r = c.call("runs.list", {{"limit", runs_limit}});
-        if (common.json_output) std::cout << r.dump(2) << "\n";
-        else if (r["runs"].empty()) std::cout << "no runs stored yet (handeye calibrate starts one)\n";
-        else for (const auto& run : r["runs"]) print_run_line(run);
+        if (common.json_output)
+          std::cout << r.dump(2) << "\n";
+        else if (r["runs"].empty())
+          std::cout << "no runs stored yet (handeye calibrate starts one)\n";
+        else
+          for (const auto& run : r["runs"]) print_run_line(run);
         return kOk;
       });
     };

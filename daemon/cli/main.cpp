@@ -8,9 +8,10 @@
 int main(int argc, char** argv) {
   CLI::App app{"handeye: hand-eye calibration of a line-laser sensor on a robot", "handeye"};
   app.require_subcommand(1);
-  app.footer("Exit codes: 0 success, 1 failed or refused (a failed run, a refused solve, a device in fault for\n"
-             "status), 2 usage or unreadable input, 3 no daemon on the socket, 4 permission denied on the socket\n"
-             "(not a member of the group handeye).");
+  app.footer(
+      "Exit codes: 0 success, 1 failed or refused (a failed run, a refused solve, a device in fault for\n"
+      "status), 2 usage or unreadable input, 3 no daemon on the socket, 4 permission denied on the socket\n"
+      "(not a member of the group handeye).");
   app.set_version_flag("--version", std::string("handeye ") + HANDEYE_VERSION);
   std::string log_level = "warn";
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off")

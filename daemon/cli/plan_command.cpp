@@ -45,15 +45,17 @@ std::string prediction_text(const PlanPrediction& p, const CalibrationConfig& c)
                      u.rotation_std_deg[1], u.rotation_std_deg[2]);
     const double pos = *std::max_element(u.position_std_mm.begin(), u.position_std_mm.end());
     const double rot = *std::max_element(u.rotation_std_deg.begin(), u.rotation_std_deg.end());
-    s += fmt::format("tolerance {:g} mm, {:g} deg: {}\n", c.tolerance_mm, c.tolerance_deg,
-                     pos <= c.tolerance_mm && rot <= c.tolerance_deg ? "within" : "NOT within: add poses or larger tilts");
+    s += fmt::format(
+        "tolerance {:g} mm, {:g} deg: {}\n", c.tolerance_mm, c.tolerance_deg,
+        pos <= c.tolerance_mm && rot <= c.tolerance_deg ? "within" : "NOT within: add poses or larger tilts");
   } else {
     s += "predicted 1-sigma of X: not determined: these poses leave X free (vary the orientations)\n";
   }
   if (p.observability) {
     s += fmt::format("observability: {} (condition {:.1f})", calib::to_string(p.observability->level),
                      p.observability->condition_number);
-    s += p.observability->level == calib::ObservabilityLevel::good ? "\n" : ": " + p.observability->weakest_direction + "\n";
+    s += p.observability->level == calib::ObservabilityLevel::good ? "\n"
+                                                                   : ": " + p.observability->weakest_direction + "\n";
   }
   s += fmt::format("cell time: {:.0f} s (moves {:.0f} s, settle {:.0f} s, capture {:.0f} s)\n", p.time.total_s,
                    p.time.moves_s, p.time.settle_s, p.time.capture_s);
@@ -104,8 +106,9 @@ int run_plan(const PlanArgs& args) {
       out["target"] = {{"position_mm", target->position_mm}, {"rotation_deg", target->rotation_deg}};
       out["target_reached"] = chosen.target_reached;
     }
-    text += fmt::format("{} ({} designs: {} outside the workspace, {} without a usable arc)\n", plan.source,
-                        chosen.candidates.designs, chosen.candidates.outside_workspace, chosen.candidates.no_usable_arc);
+    text +=
+        fmt::format("{} ({} designs: {} outside the workspace, {} without a usable arc)\n", plan.source,
+                    chosen.candidates.designs, chosen.candidates.outside_workspace, chosen.candidates.no_usable_arc);
     if (target) {
       text += chosen.target_reached
                   ? fmt::format("target {:g} mm, {:g} deg: reached with {} poses\n", target->position_mm,
@@ -150,8 +153,10 @@ void add_plan_command(CLI::App& root, Runner& selected) {
   cmd->add_option("--config", args->config, "handeyed's configuration (default: the built-in defaults)");
   cmd->add_option("--plan", args->plan, "a pose plan file (default: the configuration's plan)");
   cmd->add_flag("--choose", args->choose, "choose the poses that most lower the predicted 1-sigma, from candidates");
-  cmd->add_option("--target", args->target, "with --choose: stop at this 1-sigma per axis, MM,DEG (exit 1 if not reached)");
-  cmd->add_option("--max-poses", args->max_poses, "with --choose: the most poses (default: calibration.pose_count, x4 with --target)")
+  cmd->add_option("--target", args->target,
+                  "with --choose: stop at this 1-sigma per axis, MM,DEG (exit 1 if not reached)");
+  cmd->add_option("--max-poses", args->max_poses,
+                  "with --choose: the most poses (default: calibration.pose_count, x4 with --target)")
       ->check(CLI::Range(5, 1000));
   cmd->add_option("-o,--output", args->output, "write the plan as a plan file (atomically)");
   cmd->add_flag("--json", args->json, "print the plan and the prediction as JSON (the text goes to stderr)");

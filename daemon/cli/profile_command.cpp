@@ -30,9 +30,9 @@ struct ProfileOptions {
 
 // 0.1 um resolution is finer than the sensor's; %.4f keeps lines short and exact enough.
 void print_jsonl(const gocator::Profile& p) {
-  std::string line = "{\"frame\": " + std::to_string(p.frame_index) + ", \"timestamp_us\": " +
-                     std::to_string(p.timestamp_us) + ", \"source\": " + std::to_string(p.source) +
-                     ", \"points_mm\": [";
+  std::string line = "{\"frame\": " + std::to_string(p.frame_index) +
+                     ", \"timestamp_us\": " + std::to_string(p.timestamp_us) +
+                     ", \"source\": " + std::to_string(p.source) + ", \"points_mm\": [";
   char buffer[64];
   for (std::size_t i = 0; i < p.points_mm.size(); ++i) {
     std::snprintf(buffer, sizeof buffer, "%s[%.4f, %.4f]", i == 0 ? "" : ", ", p.points_mm[i][0], p.points_mm[i][1]);
@@ -59,7 +59,8 @@ boost::asio::awaitable<void> print_profiles(gocator::Client& sensor, const Profi
   if (!was_running) co_await sensor.start();
   const auto mode = o.trigger == "software" ? gocator::TriggerMode::software : gocator::TriggerMode::free;
   // The capture needs time for every profile; the timeout bounds the wait for each of them.
-  const auto budget = std::chrono::milliseconds(o.timeout_ms) * static_cast<long>(std::max<std::size_t>(1, o.count / 1000 + 1));
+  const auto budget =
+      std::chrono::milliseconds(o.timeout_ms) * static_cast<long>(std::max<std::size_t>(1, o.count / 1000 + 1));
   std::vector<gocator::Profile> profiles;
   std::exception_ptr failure;
   try {
@@ -99,8 +100,11 @@ void add_profile_command(CLI::App& root, Runner& selected) {
   cmd->add_option("--control-port", options->control_port, "Control channel port")->capture_default_str();
   cmd->add_option("--data-port", options->data_port, "Data channel port")->capture_default_str();
   cmd->add_option("--health-port", options->health_port, "Health channel port")->capture_default_str();
-  cmd->add_option("--count", options->count, "Number of profiles")->capture_default_str()->check(CLI::Range(1, 1000000));
-  cmd->add_option("--trigger", options->trigger, "free (the sensor's own trigger) or software (one trigger per profile)")
+  cmd->add_option("--count", options->count, "Number of profiles")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--trigger", options->trigger,
+                  "free (the sensor's own trigger) or software (one trigger per profile)")
       ->capture_default_str()
       ->check(CLI::IsMember({"free", "software"}));
   cmd->add_option("--format", options->format, "jsonl (one object per profile) or csv (one row per point)")

@@ -77,8 +77,8 @@ void add_report_command(CLI::App& root, Runner& selected) {
       try {
         html = report::run_report_html(in);
       } catch (const nlohmann::json::exception& e) {  // a hand-edited file with a field of another type
-        std::cerr << "handeye report: " << args->source << ": a field of the result has an unexpected type: " << e.what()
-                  << "\n";
+        std::cerr << "handeye report: " << args->source
+                  << ": a field of the result has an unexpected type: " << e.what() << "\n";
         return static_cast<int>(kUsage);
       }
       write_file_atomically(args->output, html);

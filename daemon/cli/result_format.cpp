@@ -18,11 +18,12 @@ ToolText FormatArgs::tool_text(const Eigen::Isometry3d& flange_sensor, const Too
 
 CLI::Option* add_format_options(CLI::App* cmd, FormatArgs& args, const std::string& default_format) {
   args.format = default_format;
-  auto* format = cmd->add_option("--format", args.format,
-                                 "json, human, rapid (a RAPID module with a PERS tooldata), ros (static_transform_publisher "
-                                 "and tf2 YAML), urdf (<origin>) or matrix (4x4, mm)")
-                     ->check(CLI::IsMember({"json", "human", "rapid", "ros", "urdf", "matrix"}))
-                     ->capture_default_str();
+  auto* format =
+      cmd->add_option("--format", args.format,
+                      "json, human, rapid (a RAPID module with a PERS tooldata), ros (static_transform_publisher "
+                      "and tf2 YAML), urdf (<origin>) or matrix (4x4, mm)")
+          ->check(CLI::IsMember({"json", "human", "rapid", "ros", "urdf", "matrix"}))
+          ->capture_default_str();
   cmd->add_option("--frame", args.frame,
                   "the tool frame: sensor (z the range axis, back at the flange) or beam (z along the laser, away "
                   "from the sensor: sensor turned 180 deg about x)")
@@ -54,19 +55,25 @@ CLI::Option* add_format_options(CLI::App* cmd, FormatArgs& args, const std::stri
 std::string pasteable_text(const FormatArgs& args, const Eigen::Isometry3d& flange_sensor, const ToolLoad& load) {
   const ToolText tool = args.tool_text(flange_sensor, load);
   switch (args.transform_format()) {
-    case TransformFormat::rapid: return rapid_module_text(tool);
-    case TransformFormat::ros: return ros_text(tool);
-    case TransformFormat::urdf: return urdf_text(tool);
-    case TransformFormat::matrix: return matrix_text(tool);
+    case TransformFormat::rapid:
+      return rapid_module_text(tool);
+    case TransformFormat::ros:
+      return ros_text(tool);
+    case TransformFormat::urdf:
+      return urdf_text(tool);
+    case TransformFormat::matrix:
+      return matrix_text(tool);
     case TransformFormat::json:
-    case TransformFormat::human: break;
+    case TransformFormat::human:
+      break;
   }
   throw std::logic_error("pasteable_text: json and human are printed by the command");
 }
 
 std::string format_usage_error(const FormatArgs& args) {
   if (args.transform_format() == TransformFormat::json && args.frame != "sensor") {
-    return "--frame " + args.frame + ": the JSON result is always in the sensor frame (its frame_note); use --format "
+    return "--frame " + args.frame +
+           ": the JSON result is always in the sensor frame (its frame_note); use --format "
            "human, rapid, ros, urdf or matrix";
   }
   return {};

@@ -59,8 +59,9 @@ int run_cell(const SimOptions& o) {
   try {
     cell = std::make_unique<sim::SimulatedCell>(io.get_executor(), options);
   } catch (const boost::system::system_error& e) {
-    std::cerr << "handeye sim: cannot open the cell's ports (robot " << o.robot_port << ", sensor " << o.sensor_port_base
-              << ", +4, +6): " << e.what() << "\n  another `handeye sim` running? --robot-port 0 --sensor-port-base 0 "
+    std::cerr << "handeye sim: cannot open the cell's ports (robot " << o.robot_port << ", sensor "
+              << o.sensor_port_base << ", +4, +6): " << e.what()
+              << "\n  another `handeye sim` running? --robot-port 0 --sensor-port-base 0 "
               << "picks free ports\n";
     return kFailed;
   }
@@ -144,8 +145,9 @@ void add_sim_command(CLI::App& root, Runner& selected) {
       ->check(CLI::PositiveNumber);
 
   auto* compare = cmd->add_subcommand(
-      "compare", "Compare a calibration result (result.json) with the scene's ground truth; exit 1 if the error "
-                 "exceeds FACTOR times the claimed 1-sigma");
+      "compare",
+      "Compare a calibration result (result.json) with the scene's ground truth; exit 1 if the error "
+      "exceeds FACTOR times the claimed 1-sigma");
   compare->add_option("result", o->result_file, "result.json of a run, or `handeye solve` output")->required();
   compare->add_option("--factor", o->factor, "how many claimed sigmas the error may reach")
       ->capture_default_str()

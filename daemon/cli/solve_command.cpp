@@ -34,16 +34,20 @@ struct SolveArgs {
   bool accept_tolerance = false;
 };
 
-std::string f(double v, int precision = 3) { return calib::fixed_text(v, precision); }  // short: the summary is dense
+std::string f(double v, int precision = 3) {
+  return calib::fixed_text(v, precision);
+}  // short: the summary is dense
 
 std::string triple(const std::array<double, 3>& v, int precision) {
   return "[" + f(v[0], precision) + ", " + f(v[1], precision) + ", " + f(v[2], precision) + "]";
 }
 
-std::string robot_text(const calib::RobotRepeatability& r) { return f(r.position_mm, 4) + " mm, " + f(r.rotation_deg, 4) + " deg"; }
+std::string robot_text(const calib::RobotRepeatability& r) {
+  return f(r.position_mm, 4) + " mm, " + f(r.rotation_deg, 4) + " deg";
+}
 
-
-std::string summary(const calib::CalibrationResult& r, const std::string& file, double ratio_limit, const ToolText& tool) {
+std::string summary(const calib::CalibrationResult& r, const std::string& file, double ratio_limit,
+                    const ToolText& tool) {
   std::ostringstream s;
   const auto t = calib::abb_position(r.hand_eye);
   const auto q = calib::abb_quaternion(r.hand_eye);
@@ -54,19 +58,24 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
   s << "handeye solve " << file << "  (method " << calib::to_string(r.method) << ", " << used << "/" << r.poses.size()
     << " poses used)\n";
   s << "  X (flange <- sensor) position mm  [" << f(t[0]) << ", " << f(t[1]) << ", " << f(t[2]) << "]";
-  if (u.valid) s << "  +- [" << f(u.position_std_mm[0]) << ", " << f(u.position_std_mm[1]) << ", " << f(u.position_std_mm[2]) << "]";
-  s << "\n  X quaternion [q1 q2 q3 q4]        [" << f(q[0], 6) << ", " << f(q[1], 6) << ", " << f(q[2], 6) << ", " << f(q[3], 6) << "]\n";
+  if (u.valid)
+    s << "  +- [" << f(u.position_std_mm[0]) << ", " << f(u.position_std_mm[1]) << ", " << f(u.position_std_mm[2])
+      << "]";
+  s << "\n  X quaternion [q1 q2 q3 q4]        [" << f(q[0], 6) << ", " << f(q[1], 6) << ", " << f(q[2], 6) << ", "
+    << f(q[3], 6) << "]\n";
   if (u.valid) {
-    s << "  rotation 1-sigma deg (flange x y z) [" << f(u.rotation_std_deg[0], 4) << ", " << f(u.rotation_std_deg[1], 4) << ", "
-      << f(u.rotation_std_deg[2], 4) << "]";
-    if (!cov.max_correlation_between.empty()) s << "  max correlation " << f(cov.max_correlation, 2) << " (" << cov.max_correlation_between << ")";
+    s << "  rotation 1-sigma deg (flange x y z) [" << f(u.rotation_std_deg[0], 4) << ", " << f(u.rotation_std_deg[1], 4)
+      << ", " << f(u.rotation_std_deg[2], 4) << "]";
+    if (!cov.max_correlation_between.empty())
+      s << "  max correlation " << f(cov.max_correlation, 2) << " (" << cov.max_correlation_between << ")";
     s << "\n";
   }
-  s << "  1-sigma claimed per axis: the larger of covariance " << (cov.valid ? triple(cov.position_std_mm, 4) + " mm " + triple(cov.rotation_std_deg, 4) + " deg" : "(none)")
+  s << "  1-sigma claimed per axis: the larger of covariance "
+    << (cov.valid ? triple(cov.position_std_mm, 4) + " mm " + triple(cov.rotation_std_deg, 4) + " deg" : "(none)")
     << " and jackknife ";
   if (r.jackknife.valid) {
-    s << triple(r.jackknife.position_std_mm, 4) << " mm " << triple(r.jackknife.rotation_std_deg, 4) << " deg (" << r.jackknife.solves
-      << " leave-one-out solves)\n";
+    s << triple(r.jackknife.position_std_mm, 4) << " mm " << triple(r.jackknife.rotation_std_deg, 4) << " deg ("
+      << r.jackknife.solves << " leave-one-out solves)\n";
   } else {
     s << "(none" << (r.jackknife.skipped.empty() ? "" : ": " + r.jackknife.skipped) << ")\n";
   }
@@ -76,39 +85,44 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
   s << "\n";
   if (r.structured_error.applied) {
     const auto& m = r.structured_error;
-    s << "  pose errors that follow the pose, modelled: slopes " << f(m.position_mm, 4) << " mm, " << f(m.rotation_deg, 4)
-      << " deg per unit of tilt or 100 mm, white part " << robot_text(m.white) << "; the white model alone claimed "
-      << (m.white_uncertainty.valid ? triple(m.white_uncertainty.position_std_mm, 4) + " mm " + triple(m.white_uncertainty.rotation_std_deg, 4) + " deg"
+    s << "  pose errors that follow the pose, modelled: slopes " << f(m.position_mm, 4) << " mm, "
+      << f(m.rotation_deg, 4) << " deg per unit of tilt or 100 mm, white part " << robot_text(m.white)
+      << "; the white model alone claimed "
+      << (m.white_uncertainty.valid ? triple(m.white_uncertainty.position_std_mm, 4) + " mm " +
+                                          triple(m.white_uncertainty.rotation_std_deg, 4) + " deg"
                                     : std::string("(none)"))
       << "\n";
   }
   s << "  sphere centre base mm [" << f(r.sphere_centre_base.x()) << ", " << f(r.sphere_centre_base.y()) << ", "
     << f(r.sphere_centre_base.z()) << "]  radius " << f(r.sphere_radius_mm, 4) << " mm"
     << (r.radius_fitted ? " (fitted +- " + f(r.sphere_radius_std_mm, 4) + ")" : " (given)") << "\n";
-  s << "  centre consistency rms " << f(r.centre_rms_mm) << " mm, max " << f(r.centre_max_mm) << " mm;  point residuals rms "
-    << f(r.residual_rms_mm, 4) << " mm, max " << f(r.residual_max_mm) << " mm\n";
+  s << "  centre consistency rms " << f(r.centre_rms_mm) << " mm, max " << f(r.centre_max_mm)
+    << " mm;  point residuals rms " << f(r.residual_rms_mm, 4) << " mm, max " << f(r.residual_max_mm) << " mm\n";
   s << "  observability: condition number " << f(r.observability.condition_number, 1) << " ("
     << calib::to_string(r.observability.level) << "); weakest: " << r.observability.weakest_direction << "\n";
   const auto& v = r.verdict;
-  s << "  claimed 1-sigma of X (largest per axis) " << f(v.position_std_mm) << " mm, " << f(v.rotation_std_deg) << " deg against the tolerance "
-    << f(v.tolerance.position_mm) << " mm, " << f(v.tolerance.rotation_deg) << " deg: " << (v.within ? "within" : "BEYOND")
-    << (v.remedy.empty() ? "" : " (" + v.remedy + ")") << "\n";
+  s << "  claimed 1-sigma of X (largest per axis) " << f(v.position_std_mm) << " mm, " << f(v.rotation_std_deg)
+    << " deg against the tolerance " << f(v.tolerance.position_mm) << " mm, " << f(v.tolerance.rotation_deg)
+    << " deg: " << (v.within ? "within" : "BEYOND") << (v.remedy.empty() ? "" : " (" + v.remedy + ")") << "\n";
   const auto& g = r.plausibility;
   s << "  noise model: point residuals " << f(g.residual_ratio, 2) << "x, centre consistency " << f(g.centre_ratio, 2)
     << "x what it predicts (refused above " << f(ratio_limit, 1) << "x)\n";
   s << "  y signs:";
   for (const auto& p : r.poses) s << (p.y_sign > 0 ? " +" : (p.y_sign < 0 ? " -" : " ."));
   if (std::isfinite(r.sign_search.next_best_cost_mm2)) {
-    s << "   (next-best assignment costs " << f(r.sign_search.next_best_cost_mm2 / std::max(r.sign_search.best_cost_mm2, 1e-300), 1)
-      << " x the best)";
+    s << "   (next-best assignment costs "
+      << f(r.sign_search.next_best_cost_mm2 / std::max(r.sign_search.best_cost_mm2, 1e-300), 1) << " x the best)";
   }
   s << "\n  pose  points  centre mm  resid rms mm\n";
   for (std::size_t i = 0; i < r.poses.size(); ++i) {
     const auto& p = r.poses[i];
-    s << "  " << (i < 10 ? " " : "") << i << "    " << p.points << "\t" << (p.centre_distance_mm ? f(*p.centre_distance_mm) : "  -  ")
-      << "\t" << (p.residual_rms_mm ? f(*p.residual_rms_mm, 4) : "  -  ");
-    if (p.dropped) s << "  dropped (outlier)";
-    else if (p.outlier) s << "  OUTLIER";
+    s << "  " << (i < 10 ? " " : "") << i << "    " << p.points << "\t"
+      << (p.centre_distance_mm ? f(*p.centre_distance_mm) : "  -  ") << "\t"
+      << (p.residual_rms_mm ? f(*p.residual_rms_mm, 4) : "  -  ");
+    if (p.dropped)
+      s << "  dropped (outlier)";
+    else if (p.outlier)
+      s << "  OUTLIER";
     if (!p.excluded_reason.empty() && !p.dropped) s << "  not used: " << p.excluded_reason;
     s << "\n";
   }
@@ -128,13 +142,15 @@ int run_solve(const SolveArgs& args) {
   options.drop_outliers = args.drop_outliers;
   options.accept_beyond_tolerance = args.accept_tolerance;
   if (!parse_mm_deg(args.robot_sigma, options.robot.position_mm, options.robot.rotation_deg)) {
-    std::cerr << "handeye solve: --robot-sigma: expected MM,DEG (two non-negative numbers), got \"" << args.robot_sigma << "\"\n";
+    std::cerr << "handeye solve: --robot-sigma: expected MM,DEG (two non-negative numbers), got \"" << args.robot_sigma
+              << "\"\n";
     return kUsage;
   }
   if (!args.tolerance.empty() &&
       (!parse_mm_deg(args.tolerance, options.tolerance.position_mm, options.tolerance.rotation_deg) ||
        options.tolerance.position_mm <= 0.0 || options.tolerance.rotation_deg <= 0.0)) {
-    std::cerr << "handeye solve: --tolerance: expected MM,DEG (two positive numbers), got \"" << args.tolerance << "\"\n";
+    std::cerr << "handeye solve: --tolerance: expected MM,DEG (two positive numbers), got \"" << args.tolerance
+              << "\"\n";
     return kUsage;
   }
   if (const auto error = format_usage_error(args.output); !error.empty()) {
@@ -160,11 +176,20 @@ int run_solve(const SolveArgs& args) {
     if (args.output.transform_format() == TransformFormat::json) std::cout << failure_to_json(result).dump(2) << "\n";
     return kFailed;
   }
-  const std::string text = summary(result, args.dataset, options.plausibility_ratio, args.output.tool_text(result.hand_eye, load));
+  const std::string text =
+      summary(result, args.dataset, options.plausibility_ratio, args.output.tool_text(result.hand_eye, load));
   switch (args.output.transform_format()) {
-    case TransformFormat::human: std::cout << text; break;
-    case TransformFormat::json: std::cout << result_to_json(result, load).dump(2) << "\n"; std::cerr << text; break;
-    default: std::cout << pasteable_text(args.output, result.hand_eye, load); std::cerr << text; break;
+    case TransformFormat::human:
+      std::cout << text;
+      break;
+    case TransformFormat::json:
+      std::cout << result_to_json(result, load).dump(2) << "\n";
+      std::cerr << text;
+      break;
+    default:
+      std::cout << pasteable_text(args.output, result.hand_eye, load);
+      std::cerr << text;
+      break;
   }
   return kOk;
 }
@@ -181,12 +206,16 @@ void add_solve_command(CLI::App& root, Runner& selected) {
       ->check(CLI::IsMember({"bundle", "centres"}));
   cmd->add_flag("--fit-radius", args->fit_radius, "estimate the sphere's optical radius too");
   cmd->add_flag("--drop-outliers", args->drop_outliers, "drop poses flagged as outliers and solve again");
-  cmd->add_option("--robot-sigma", args->robot_sigma, "robot repeatability 1-sigma per axis, MM,DEG (default 0.01,0.005)");
+  cmd->add_option("--robot-sigma", args->robot_sigma,
+                  "robot repeatability 1-sigma per axis, MM,DEG (default 0.01,0.005)");
   cmd->add_option("--tolerance", args->tolerance,
                   "largest accepted 1-sigma of X per axis, MM,DEG (default 0.1,0.1); beyond it the solve is refused");
-  cmd->add_flag("--accept-tolerance", args->accept_tolerance, "accept an X whose 1-sigma exceeds the tolerance (a warning)");
+  cmd->add_flag("--accept-tolerance", args->accept_tolerance,
+                "accept an X whose 1-sigma exceeds the tolerance (a warning)");
   auto* format = add_format_options(cmd, args->output, "json");
-  cmd->add_flag_callback("--human", [args] { args->output.format = "human"; }, "the same as --format human")->excludes(format);
+  cmd->add_flag_callback(
+         "--human", [args] { args->output.format = "human"; }, "the same as --format human")
+      ->excludes(format);
   cmd->add_option("--config", args->config, "handeyed's configuration file, for the tooldata's load (robot.tool_load)");
   cmd->callback([&selected, args] { selected = [args] { return run_solve(*args); }; });
 }

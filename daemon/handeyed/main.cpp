@@ -1,16 +1,16 @@
 // handeyed: the calibration daemon of a production cell.
 
+#include "../cli/suggest.h"
 #include "handeye/io/config.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/io/logging.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/service/service.h"
-#include "../cli/suggest.h"
 
+#include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
-#include <spdlog/spdlog.h>
 
 #include <csignal>
 #include <functional>
@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     if (e.get_exit_code() == 0) return code;
-    if (const std::string hint = handeye::cli::suggestion(app, argc, argv); !hint.empty()) std::cerr << "handeyed: " << hint << "\n";
+    if (const std::string hint = handeye::cli::suggestion(app, argc, argv); !hint.empty())
+      std::cerr << "handeyed: " << hint << "\n";
     return 2;
   }
 
@@ -54,7 +55,8 @@ int main(int argc, char** argv) {
         throw handeye::PlanError("the plan has " + std::to_string(plan.poses.size()) + " poses, fewer than the " +
                                  std::to_string(config.calibration.min_good_poses) + " of calibration.min_good_poses");
       }
-      std::cerr << "handeyed: plan: " << plan.poses.size() << " poses (" << plan.source << "), inside robot.workspace\n";
+      std::cerr << "handeyed: plan: " << plan.poses.size() << " poses (" << plan.source
+                << "), inside robot.workspace\n";
     } catch (const std::exception& e) {  // PlanError, or JsonError of calibration.plan_file
       std::cerr << "handeyed: the plan: " << e.what() << "\n";
       return 2;
@@ -82,7 +84,7 @@ int main(int argc, char** argv) {
 
   boost::asio::signal_set signals(io, SIGTERM, SIGINT, SIGHUP);
   std::function<void(const boost::system::error_code&, int)> on_signal = [&](const boost::system::error_code& ec,
-                                                                              int signal) {
+                                                                             int signal) {
     if (ec) return;
     if (signal == SIGHUP) {
       spdlog::info("SIGHUP: reloading {}", config_path);

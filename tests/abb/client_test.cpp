@@ -31,13 +31,13 @@ using handeye::abb::ClientOptions;
 using handeye::abb::ClientState;
 using handeye::abb::ErrorCode;
 using handeye::abb::FlangePose;
-using ::testing::HasSubstr;
 using handeye::abb::JointAngles;
 using handeye::abb::LimitError;
 using handeye::abb::MoveKind;
 using handeye::mock::MockAbbController;
 using handeye::mock::MockAbbFaults;
 using handeye::mock::MockAbbOptions;
+using ::testing::HasSubstr;
 
 namespace {
 
@@ -203,9 +203,13 @@ TEST_F(ClientAgainstMock, TargetsOutsideTheLimitsAreRefusedBeforeSending) {
     EXPECT_EQ(e.code(), static_cast<int>(ErrorCode::outside_workspace));
     EXPECT_THAT(e.what(), testing::HasSubstr("z = 50"));
   }
-  EXPECT_EQ(code_of([&] { run(client->move(FlangePose{{400.0, 0.0, 400.0}, kDown}, MoveKind::linear, 400.0)); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->move(FlangePose{{400.0, 0.0, 400.0}, kDown}, MoveKind::linear, 400.0));
+            }),
             static_cast<int>(ErrorCode::speed_limit));
-  EXPECT_EQ(code_of([&] { run(client->reachable(FlangePose{{700.0, 0.0, 400.0}, kDown})); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->reachable(FlangePose{{700.0, 0.0, 400.0}, kDown}));
+            }),
             static_cast<int>(ErrorCode::outside_workspace));
   EXPECT_EQ(code_of([&] { run(client->set_speed(-1.0)); }), static_cast<int>(ErrorCode::speed_limit));
   EXPECT_THROW(run(client->move(FlangePose{{400.0, 0.0, 400.0}, {0, 0, 0, 0}}, MoveKind::linear, 10.0)), LimitError);
@@ -218,7 +222,9 @@ TEST_F(ClientAgainstMock, ControllerRefusesWhatItsOwnLimitsForbid) {
   o.limits.workspace.max_mm = {420.0, 350.0, 700.0};  // narrower than the client's box
   start_mock(o);
   auto client = connected_client();
-  EXPECT_EQ(code_of([&] { run(client->move(FlangePose{{500.0, 0.0, 400.0}, kDown}, MoveKind::linear, 50.0)); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->move(FlangePose{{500.0, 0.0, 400.0}, kDown}, MoveKind::linear, 50.0));
+            }),
             static_cast<int>(ErrorCode::outside_workspace));
   EXPECT_EQ(mock->moves_started(), 0u);
   EXPECT_EQ(client->state(), ClientState::ready);  // a refusal is not a fault
@@ -383,8 +389,8 @@ TEST_F(ClientAgainstMock, NeverReplyingControllerTimesOutAndTheConnectionCloses)
 // instead of timing out and dropping the link.
 TEST_F(ClientAgainstMock, ModuleGivesUpOnASlowMoveBeforeTheClientDoes) {
   MockAbbOptions o;
-  o.time_scale = 0.05;     // a robot 20 times slower than planned
-  o.move_slack = 500ms;    // more than the client's request timeout
+  o.time_scale = 0.05;   // a robot 20 times slower than planned
+  o.move_slack = 500ms;  // more than the client's request timeout
   start_mock(o);
   ClientOptions co = options();
   co.request_timeout = 300ms;
@@ -487,9 +493,13 @@ TEST_F(ClientAgainstMock, ToolOutsideItsLimitsIsRefusedBeforeAnythingIsSent) {
   start_mock();
   auto client = connected_client();
   const auto requests = mock->requests();
-  EXPECT_EQ(code_of([&] { run(client->set_tool(FlangePose{{0.0, 0.0, 650.0}, {1.0, 0.0, 0.0, 0.0}})); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->set_tool(FlangePose{{0.0, 0.0, 650.0}, {1.0, 0.0, 0.0, 0.0}}));
+            }),
             static_cast<int>(ErrorCode::bad_request));
-  EXPECT_EQ(code_of([&] { run(client->set_tool(FlangePose{{0.0, 0.0, 100.0}, {0.5, 0.0, 0.0, 0.0}})); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->set_tool(FlangePose{{0.0, 0.0, 100.0}, {0.5, 0.0, 0.0, 0.0}}));
+            }),
             static_cast<int>(ErrorCode::bad_request));
   EXPECT_EQ(mock->requests(), requests);
   EXPECT_EQ(mock->tool_writes(), 0u);
@@ -626,9 +636,13 @@ TEST_F(ClientAgainstMock, OneCommandAtATime) {
   asio::co_spawn(io, client->move(FlangePose{{440.0, 0.0, 400.0}, kDown}, MoveKind::linear, 100.0),
                  [&](std::exception_ptr, FlangePose) { finished = true; });
   ASSERT_TRUE(run_until([&] { return mock->moving(); }, 3000ms));
-  EXPECT_EQ(code_of([&] { run(client->reachable(FlangePose{{420.0, 0.0, 400.0}, kDown})); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->reachable(FlangePose{{420.0, 0.0, 400.0}, kDown}));
+            }),
             static_cast<int>(ErrorCode::busy));
-  EXPECT_EQ(code_of([&] { run(client->move(FlangePose{{420.0, 0.0, 400.0}, kDown}, MoveKind::linear, 10.0)); }),
+  EXPECT_EQ(code_of([&] {
+              run(client->move(FlangePose{{420.0, 0.0, 400.0}, kDown}, MoveKind::linear, 10.0));
+            }),
             static_cast<int>(ErrorCode::busy));
   EXPECT_NO_THROW(run(client->joints()));  // queries may run beside a move
   ASSERT_TRUE(run_until([&] { return finished; }, 3000ms));

@@ -12,8 +12,8 @@
 #include <boost/asio/write.hpp>
 
 #include <gmock/gmock.h>
-#include <functional>
 #include <gtest/gtest.h>
+#include <functional>
 
 namespace asio = boost::asio;
 using tcp = asio::ip::tcp;
@@ -29,7 +29,9 @@ asio::awaitable<void> sleep_for(std::chrono::milliseconds d) {
 }
 
 // Runs the io_context (the mock) for a while.
-void run_for(asio::io_context& io, std::chrono::milliseconds d) { handeye::run_blocking(io, sleep_for(d)); }
+void run_for(asio::io_context& io, std::chrono::milliseconds d) {
+  handeye::run_blocking(io, sleep_for(d));
+}
 
 // Runs the io_context until `done`, at most `guard` (a guard against a hang, not a time bound).
 bool run_until(asio::io_context& io, const std::function<bool()>& done, std::chrono::milliseconds guard = 5000ms) {
@@ -57,9 +59,7 @@ class RawSession {
   void close() { socket_.close(); }
   tcp::socket& socket() { return socket_; }
   // The next line from the mock (the io_context runs the mock meanwhile).
-  std::string line() {
-    return handeye::run_blocking(io_, read_line());
-  }
+  std::string line() { return handeye::run_blocking(io_, read_line()); }
 
  private:
   asio::awaitable<std::string> read_line() {

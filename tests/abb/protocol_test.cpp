@@ -107,8 +107,9 @@ TEST(Requests, HaveTheDocumentedForm) {
   EXPECT_EQ(proto::move_request(5, MoveKind::linear, 100.0), "5 MOVE L 100\n");
   EXPECT_EQ(proto::move_request(5, MoveKind::joint, 12.34), "5 MOVE J 12.3\n");
   EXPECT_EQ(proto::speed_request(6, 50.0), "6 SPEED 50\n");
-  EXPECT_EQ(proto::target_request(7, FlangePose{{400.0, -0.0, 500.5}, {0.7071067811865476, 0.0, 0.7071067811865476, 0.0}}),
-            "7 TARGET 400 0 500.5 0.707107 0 0.707107 0\n");
+  EXPECT_EQ(
+      proto::target_request(7, FlangePose{{400.0, -0.0, 500.5}, {0.7071067811865476, 0.0, 0.7071067811865476, 0.0}}),
+      "7 TARGET 400 0 500.5 0.707107 0 0.707107 0\n");
 }
 
 TEST(Requests, WorstCaseTargetFitsEightyBytes) {
@@ -172,7 +173,8 @@ TEST(Replies, ServerRepliesFitAndRoundTrip) {
   const auto old = proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0"));
   EXPECT_DOUBLE_EQ(old.move_slack_s, proto::kDefaultMoveSlackS);
   EXPECT_FALSE(old.tool_mass_kg.has_value());
-  EXPECT_THROW(proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 -1 1.5")), handeye::ProtocolError);
+  EXPECT_THROW(proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 -1 1.5")),
+               handeye::ProtocolError);
   EXPECT_THROW(proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE 1 250.0 60.0 10 0")), handeye::ProtocolError);
 }
 
@@ -181,7 +183,8 @@ TEST(Framing, OneRuleForIdsLengthBytesAndBlankLines) {
   EXPECT_EQ(proto::parse_id("7"), 7);
   EXPECT_EQ(proto::parse_id("0042"), 42);
   EXPECT_EQ(proto::parse_id("9999"), 9999);
-  for (const char* bad : {"1.0", "+1", "-1", "1E0", "10000", "", " 1", "0x1"}) EXPECT_FALSE(proto::parse_id(bad)) << bad;
+  for (const char* bad : {"1.0", "+1", "-1", "1E0", "10000", "", " 1", "0x1"})
+    EXPECT_FALSE(proto::parse_id(bad)) << bad;
   std::string error;
   EXPECT_FALSE(proto::parse_request("1.0 PING", &error));
   EXPECT_EQ(error, "bad id");
@@ -231,7 +234,8 @@ TEST(Replies, MalformedLinesAreRefusedWithTheReason) {
   EXPECT_THAT(message_of([] { proto::decode_joints(proto::parse_reply_line("1 OK 1 2 3 4 5 nan")); }),
               HasSubstr("J6 is not a number"));
   EXPECT_THAT(message_of([] {
-                proto::decode_pose({proto::parse_reply_line("1 + 1 2 3 0 0 0 0")}, proto::parse_reply_line("1 OK 1 1 0 0"));
+                proto::decode_pose({proto::parse_reply_line("1 + 1 2 3 0 0 0 0")},
+                                   proto::parse_reply_line("1 OK 1 1 0 0"));
               }),
               HasSubstr("expected a unit quaternion"));
   EXPECT_THAT(message_of([] { proto::decode_pose({}, proto::parse_reply_line("1 OK 1 0 0 0")); }),

@@ -1,6 +1,6 @@
 // Bundle adjustment: analytic Jacobians against numeric ones; convergence from a perturbed seed.
-#include "bundle_cost.h"
 #include "handeye/calib/bundle_solver.h"
+#include "bundle_cost.h"
 #include "synthetic_cell.h"
 #include "test_support.h"
 
@@ -63,7 +63,8 @@ TEST(BundleCost, AnalyticJacobiansMatchNumericOnes) {
       double analytic = 0.0;
       for (int a = 0; a < 4; ++a) analytic += jac[0][static_cast<std::size_t>(row * 4 + a)] * plus_jacobian[a * 3 + k];
       const double numeric = (rp[static_cast<std::size_t>(row)] - rm[static_cast<std::size_t>(row)]) / (2 * h);
-      EXPECT_NEAR(analytic, numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << "quaternion tangent " << k << " row " << row;
+      EXPECT_NEAR(analytic, numeric, 1e-5 * std::max(1.0, std::abs(numeric)))
+          << "quaternion tangent " << k << " row " << row;
     }
   }
   for (int b = 1; b < 5; ++b) {
@@ -79,7 +80,8 @@ TEST(BundleCost, AnalyticJacobiansMatchNumericOnes) {
       for (int row = 0; row < rows; ++row) {
         const double numeric = (rp[static_cast<std::size_t>(row)] - rm[static_cast<std::size_t>(row)]) / (2 * h);
         const double analytic = jac[bs][static_cast<std::size_t>(row * sizes[bs] + k)];
-        EXPECT_NEAR(analytic, numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << "block " << b << " column " << k << " row " << row;
+        EXPECT_NEAR(analytic, numeric, 1e-5 * std::max(1.0, std::abs(numeric)))
+            << "block " << b << " column " << k << " row " << row;
       }
     }
   }
@@ -96,13 +98,15 @@ TEST(BundleSolver, ConvergesFromAPerturbedSeed) {
   scene.samples = 200;
   synthetic::PosePlan plan;
   plan.count = 12;
-  const auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 77);
+  const auto cap =
+      synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 77);
   BundleProblem bp;
   bp.robot = {0.0, 0.0};
   for (const auto& pose : cap.dataset.poses) bp.poses.push_back({pose.flange, pose.profiles.front()});
   bp.initial_hand_eye = cap.hand_eye;
-  bp.initial_hand_eye.linear() = bp.initial_hand_eye.rotation() *
-                                 Eigen::AngleAxisd(0.02, Eigen::Vector3d(0.5, 0.5, 0.7).normalized()).toRotationMatrix();
+  bp.initial_hand_eye.linear() =
+      bp.initial_hand_eye.rotation() *
+      Eigen::AngleAxisd(0.02, Eigen::Vector3d(0.5, 0.5, 0.7).normalized()).toRotationMatrix();
   bp.initial_hand_eye.translation() += Eigen::Vector3d(0.8, -0.5, 1.0);
   bp.initial_sphere_centre = cap.sphere_centre_base + Eigen::Vector3d(-0.5, 0.5, 0.5);
   const BundleResult r = solve_bundle(bp);

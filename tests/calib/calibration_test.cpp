@@ -1,6 +1,6 @@
 // Known-answer tests of the whole solve on synthetic captures with fixed seeds.
-#include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
+#include "handeye/calib/abb_pose.h"
 #include "synthetic_cell.h"
 #include "test_support.h"
 
@@ -34,7 +34,11 @@ TEST(Calibration, BundleRecoversKnownHandEye) {
   EXPECT_EQ(r.method, Method::bundle);
   EXPECT_LT(translation_error_mm(r.hand_eye, cap.hand_eye), 0.02);
   EXPECT_LT(rotation_error_deg(r.hand_eye, cap.hand_eye), 0.03);
-  std::cout << "rot err " << rotation_error_deg(r.hand_eye, cap.hand_eye) << " std " << r.uncertainty.rotation_std_deg[0] << " " << r.uncertainty.rotation_std_deg[1] << " " << r.uncertainty.rotation_std_deg[2] << " pos err " << translation_error_mm(r.hand_eye, cap.hand_eye) << " std " << r.uncertainty.position_std_mm[0] << " " << r.uncertainty.position_std_mm[1] << " " << r.uncertainty.position_std_mm[2] << " cond " << r.observability.condition_number << "\n";
+  std::cout << "rot err " << rotation_error_deg(r.hand_eye, cap.hand_eye) << " std "
+            << r.uncertainty.rotation_std_deg[0] << " " << r.uncertainty.rotation_std_deg[1] << " "
+            << r.uncertainty.rotation_std_deg[2] << " pos err " << translation_error_mm(r.hand_eye, cap.hand_eye)
+            << " std " << r.uncertainty.position_std_mm[0] << " " << r.uncertainty.position_std_mm[1] << " "
+            << r.uncertainty.position_std_mm[2] << " cond " << r.observability.condition_number << "\n";
   EXPECT_LT((r.sphere_centre_base - cap.sphere_centre_base).norm(), 0.02);
   // Radial residuals are the range noise times the normal's z component.
   EXPECT_GT(r.residual_rms_mm, 0.008);
@@ -179,7 +183,8 @@ TEST(Calibration, RotationsAboutOneAxisAreRefused) {
     // Yaw only (about base z), tilted the same way every time.
     s.linear() = Eigen::AngleAxisd(0.25 * static_cast<double>(k), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
                  planned[0].rotation();
-    const Eigen::Vector3d p(-8.0 + 1.5 * static_cast<double>(k), (k % 2 ? 1.0 : -1.0) * (5.0 + 0.4 * static_cast<double>(k)), 2.0);
+    const Eigen::Vector3d p(-8.0 + 1.5 * static_cast<double>(k),
+                            (k % 2 ? 1.0 : -1.0) * (5.0 + 0.4 * static_cast<double>(k)), 2.0);
     s.translation() = scene.sphere_centre_base - s.rotation() * p;
     sensors.push_back(s);
   }
@@ -194,9 +199,11 @@ TEST(Calibration, SmallTiltAboutSecondAxisIsOnlyAWarningOrRefusalNeverSilent) {
   plan.tilt_min_deg = 0.5;
   plan.tilt_max_deg = 1.0;
   Scene scene;
-  const Capture cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 3);
+  const Capture cap =
+      synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 3);
   const CalibrationResult r = calibrate(cap.dataset, {});
-  std::cout << "small tilts: " << to_string(r.status) << " cond " << r.observability.condition_number << " " << r.reason << "\n";
+  std::cout << "small tilts: " << to_string(r.status) << " cond " << r.observability.condition_number << " " << r.reason
+            << "\n";
   if (r.ok()) {
     EXPECT_GT(r.observability.condition_number, 80.0);
     ASSERT_FALSE(r.warnings.empty());

@@ -103,7 +103,8 @@ std::vector<std::pair<double, std::vector<int>>> every_assignment(const Truth& t
   std::mt19937 rng(99);
   std::normal_distribution<double> gauss(0.0, 1.0);
   while (starts.size() < 13) {
-    starts.push_back(Eigen::Quaterniond(gauss(rng), gauss(rng), gauss(rng), gauss(rng)).normalized().toRotationMatrix());
+    starts.push_back(
+        Eigen::Quaterniond(gauss(rng), gauss(rng), gauss(rng), gauss(rng)).normalized().toRotationMatrix());
   }
   for (std::uint64_t bits = 0; bits < (std::uint64_t{1} << n); ++bits) {
     std::vector<int> signs(n);
@@ -156,7 +157,8 @@ TEST(CentresSolver, PrunedSearchKeepsTheLowestRefinedAssignments) {
     const auto all = every_assignment(t);
     ASSERT_EQ(s.candidates.size(), t.problem.keep_candidates);
     for (std::size_t k = 0; k < s.candidates.size(); ++k) {
-      EXPECT_NEAR(s.candidates[k].cost_mm2, all[k].first, 1e-9 + 1e-6 * all[k].first) << c.poses << " poses, seed " << c.seed << ", rank " << k;
+      EXPECT_NEAR(s.candidates[k].cost_mm2, all[k].first, 1e-9 + 1e-6 * all[k].first)
+          << c.poses << " poses, seed " << c.seed << ", rank " << k;
     }
     EXPECT_EQ(s.signs, all.front().second) << c.poses << " poses, seed " << c.seed;
     EXPECT_DOUBLE_EQ(s.next_best_cost_mm2, s.candidates[1].cost_mm2);
@@ -174,8 +176,9 @@ TEST(CentresSolver, RefinementRecoversXAndClaimsAnHonestSigma) {
   EXPECT_TRUE(r.converged);
   const auto& u = r.uncertainty;
   ASSERT_TRUE(u.valid);
-  const double pos_sigma = std::sqrt(u.position_std_mm[0] * u.position_std_mm[0] + u.position_std_mm[1] * u.position_std_mm[1] +
-                                     u.position_std_mm[2] * u.position_std_mm[2]);
+  const double pos_sigma =
+      std::sqrt(u.position_std_mm[0] * u.position_std_mm[0] + u.position_std_mm[1] * u.position_std_mm[1] +
+                u.position_std_mm[2] * u.position_std_mm[2]);
   EXPECT_LT(translation_error_mm(r.hand_eye, t.hand_eye), 4.0 * pos_sigma);
   EXPECT_LT(pos_sigma, 0.2);
   EXPECT_NEAR(std::sqrt(r.variance_factor), 0.01, 0.005);

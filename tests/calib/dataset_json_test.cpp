@@ -54,7 +54,8 @@ TEST(DatasetJson, RoundTrips) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = 5;
-  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 2, 3);
+  auto cap =
+      synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 2, 3);
   cap.dataset.poses[2].sphere_centre_sensor_mm = Eigen::Vector3d(1, 2, 3);
   const calib::Dataset back = parse_dataset(json::parse(dataset_to_json(cap.dataset).dump()));
   ASSERT_EQ(back.poses.size(), 5u);
@@ -80,16 +81,32 @@ TEST(DatasetJson, RefusalsNameThePoseAndTheField) {
     std::string expected;
   };
   const std::vector<Case> cases{
-      {[](json& d) { d["poses"][2]["flange"]["quaternion"] = {0.0, 1.01, 0.0, 0.0}; }, "poses[2].flange.quaternion: expected a unit quaternion"},
-      {[](json& d) { d["poses"][1]["flange"]["position_mm"][1] = nullptr; }, "poses[1].flange.position_mm[1]: expected a number"},
-      {[](json& d) { d["poses"][1]["flange"]["position_mm"] = {1, 2}; }, "poses[1].flange.position_mm: expected 3 numbers"},
+      {[](json& d) {
+         d["poses"][2]["flange"]["quaternion"] = {0.0, 1.01, 0.0, 0.0};
+       },
+       "poses[2].flange.quaternion: expected a unit quaternion"},
+      {[](json& d) { d["poses"][1]["flange"]["position_mm"][1] = nullptr; },
+       "poses[1].flange.position_mm[1]: expected a number"},
+      {[](json& d) {
+         d["poses"][1]["flange"]["position_mm"] = {1, 2};
+       },
+       "poses[1].flange.position_mm: expected 3 numbers"},
       {[](json& d) { d["poses"][0]["flange"].erase("quaternion"); }, "poses[0].flange.quaternion: missing"},
       {[](json& d) { d["poses"][2].erase("flange"); }, "poses[2].flange: missing"},
-      {[](json& d) { d["poses"][2]["profiles"][1][0] = {1.0, "x"}; }, "poses[2].profiles[1][0][1]: expected a number"},
-      {[](json& d) { d["poses"][2]["profiles"][0][1] = {1.0, 2.0, 3.0}; }, "poses[2].profiles[0][1]: expected a point"},
+      {[](json& d) {
+         d["poses"][2]["profiles"][1][0] = {1.0, "x"};
+       },
+       "poses[2].profiles[1][0][1]: expected a number"},
+      {[](json& d) {
+         d["poses"][2]["profiles"][0][1] = {1.0, 2.0, 3.0};
+       },
+       "poses[2].profiles[0][1]: expected a point"},
       {[](json& d) { d["poses"][1]["profiles"] = "none"; }, "poses[1].profiles: expected an array"},
       {[](json& d) { d["poses"][1]["y_sign_known"] = 1; }, "poses[1].y_sign_known: expected true or false"},
-      {[](json& d) { d["poses"][0]["sphere_centre_sensor_mm"] = {1, 2, 3}; }, "poses[0].sphere_centre_sensor_mm: unknown key"},
+      {[](json& d) {
+         d["poses"][0]["sphere_centre_sensor_mm"] = {1, 2, 3};
+       },
+       "poses[0].sphere_centre_sensor_mm: unknown key"},
       {[](json& d) {
          d["poses"][1].erase("profiles");
          d["poses"][1].erase("sphere_center_sensor_mm");
@@ -114,7 +131,8 @@ TEST(DatasetJson, PoseFitRoundTripsAndIsReused) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = 10;
-  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 2, 3);
+  auto cap =
+      synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 2, 3);
   for (auto& pose : cap.dataset.poses) pose.fit = calib::fit_pose(pose, 12.7);
   cap.dataset.poses[3].fit->arc.inliers.pop_back();  // so that a new fit would differ
   const calib::Dataset back = parse_dataset(json::parse(dataset_to_json(cap.dataset).dump()));
@@ -140,8 +158,11 @@ TEST(DatasetJson, PoseFitRoundTripsAndIsReused) {
 
 TEST(DatasetJson, PoseFitRefusalsNameTheField) {
   json d = dataset_json();
-  d["poses"][1]["fit"] = {{"sphere_radius_mm", 12.7}, {"status", "ok"}, {"circle_center_mm", {0, 1}},
-                          {"circle_radius_mm", 10}, {"inliers", {0, 1, 3}}};
+  d["poses"][1]["fit"] = {{"sphere_radius_mm", 12.7},
+                          {"status", "ok"},
+                          {"circle_center_mm", {0, 1}},
+                          {"circle_radius_mm", 10},
+                          {"inliers", {0, 1, 3}}};
   EXPECT_NE(error_of(d).find("poses[1].fit.inliers[2]: expected an index below 3"), std::string::npos) << error_of(d);
   d["poses"][1]["fit"]["inliers"] = {0, 1};
   d["poses"][1]["fit"]["status"] = "great";
@@ -154,7 +175,8 @@ TEST(DatasetJson, ResultSaysWhenThePoseErrorsStructureWasModelled) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = 15;
-  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {0.01, 0.005}, 1, 5);
+  auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(),
+                                {0.01, 0.005}, 1, 5);
   synthetic::StructuredRobotError joints;
   joints.joint2_offset_deg = 0.15;
   joints.joint3_offset_deg = -0.1;
@@ -186,13 +208,14 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = 8;
-  const auto cap = synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 5);
+  const auto cap =
+      synthetic::capture(scene, synthetic::plan_sensor_poses(scene, plan), synthetic::default_hand_eye(), {}, 1, 5);
   const calib::CalibrationResult r = calib::calibrate(cap.dataset, {});
   ASSERT_TRUE(r.ok()) << r.reason;
   const json j = result_to_json(r);
-  for (const char* key : {"method", "hand_eye", "sphere_center_base_mm", "sphere_radius_mm", "center_consistency", "residuals",
-                          "uncertainty", "observability", "y_signs", "warnings", "rapid_tooldata", "frame_note",
-                          "plausibility", "tolerance"}) {
+  for (const char* key : {"method", "hand_eye", "sphere_center_base_mm", "sphere_radius_mm", "center_consistency",
+                          "residuals", "uncertainty", "observability", "y_signs", "warnings", "rapid_tooldata",
+                          "frame_note", "plausibility", "tolerance"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j["hand_eye"]["matrix"].size(), 4u);
@@ -204,7 +227,8 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
   // The claim under the old names, the covariance's and the jackknife's beside it.
   for (int k = 0; k < 3; ++k) {
     EXPECT_DOUBLE_EQ(j["uncertainty"]["position_std_mm"][k].get<double>(), r.claimed.position_std_mm[k]);
-    EXPECT_DOUBLE_EQ(j["uncertainty"]["covariance"]["rotation_std_deg"][k].get<double>(), r.uncertainty.rotation_std_deg[k]);
+    EXPECT_DOUBLE_EQ(j["uncertainty"]["covariance"]["rotation_std_deg"][k].get<double>(),
+                     r.uncertainty.rotation_std_deg[k]);
     EXPECT_DOUBLE_EQ(j["uncertainty"]["jackknife"]["position_std_mm"][k].get<double>(), r.jackknife.position_std_mm[k]);
   }
   EXPECT_EQ(j["uncertainty"]["jackknife"]["solves"].get<std::size_t>(), 8u);
@@ -238,12 +262,14 @@ TEST(DatasetJson, ResultHasTheDocumentedFields) {
 // The file form of a dataset: one line per top-level key and per pose, and the same JSON back.
 TEST(DatasetJson, DatasetTextHasOnePosePerLineAndParsesBack) {
   const json dataset = {{"meta", {{"sphere_radius_mm", 12.7}, {"units", "mm"}}},
-                        {"poses", {{{"flange", {{"position_mm", {1, 2, 3}}}}, {"profiles", {{{0.5, 1.5}, {2.0, 3.0}}}}},
-                                   {{"flange", {{"position_mm", {4, 5, 6}}}}}}}};
+                        {"poses",
+                         {{{"flange", {{"position_mm", {1, 2, 3}}}}, {"profiles", {{{0.5, 1.5}, {2.0, 3.0}}}}},
+                          {{"flange", {{"position_mm", {4, 5, 6}}}}}}}};
   const std::string text = dataset_text(dataset);
   EXPECT_EQ(json::parse(text), dataset);
   EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 7) << text;  // {, meta, poses [, 2 poses, ], }
-  EXPECT_NE(text.find("\n  {\"flange\":{\"position_mm\":[1,2,3]},\"profiles\":[[[0.5,1.5],[2.0,3.0]]]},\n"), std::string::npos)
+  EXPECT_NE(text.find("\n  {\"flange\":{\"position_mm\":[1,2,3]},\"profiles\":[[[0.5,1.5],[2.0,3.0]]]},\n"),
+            std::string::npos)
       << text;
   EXPECT_EQ(json::parse(dataset_text(json::object())), json::object());
   EXPECT_EQ(json::parse(dataset_text({{"poses", json::array()}})), (json{{"poses", json::array()}}));

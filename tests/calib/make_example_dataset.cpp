@@ -18,7 +18,9 @@ namespace {
 
 using namespace handeye::calib;
 
-double rounded(double v, double step) { return std::round(v / step) * step; }
+double rounded(double v, double step) {
+  return std::round(v / step) * step;
+}
 
 // Shorter file: points to 0.1 um, positions to 0.1 um, quaternions to 1e-9.
 void round_for_file(Dataset& d) {
@@ -49,14 +51,20 @@ int main(int argc, char** argv) {
   double tilt_min = 15.0, tilt_max = 30.0, yaw_span = 180.0;
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
-    if (key == "--poses") poses = std::stoul(value);
-    else if (key == "--samples") samples = std::stoul(value);
-    else if (key == "--profiles") profiles = std::stoul(value);
-    else if (key == "--seed") seed = static_cast<std::uint32_t>(std::stoul(value));
-    else if (key == "--degenerate") degenerate = value;
-    else if (key == "--mistake") mistake = value;
-    else if (key == "--tilts" && std::sscanf(value.c_str(), "%lf,%lf,%lf", &tilt_min, &tilt_max, &yaw_span) == 3) {}
-    else {
+    if (key == "--poses")
+      poses = std::stoul(value);
+    else if (key == "--samples")
+      samples = std::stoul(value);
+    else if (key == "--profiles")
+      profiles = std::stoul(value);
+    else if (key == "--seed")
+      seed = static_cast<std::uint32_t>(std::stoul(value));
+    else if (key == "--degenerate")
+      degenerate = value;
+    else if (key == "--mistake")
+      mistake = value;
+    else if (key == "--tilts" && std::sscanf(value.c_str(), "%lf,%lf,%lf", &tilt_min, &tilt_max, &yaw_span) == 3) {
+    } else {
       std::cerr << "make_example_dataset: unknown option " << key << "\n";
       return 2;
     }
@@ -78,16 +86,17 @@ int main(int argc, char** argv) {
   } else if (degenerate == "one-axis") {
     for (std::size_t k = 0; k < sensors.size(); ++k) {
       const Eigen::Vector3d p = sensors[k].inverse() * scene.sphere_centre_base;
-      sensors[k].linear() = Eigen::AngleAxisd(0.3 * static_cast<double>(k), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                            sensors.front().rotation();
+      sensors[k].linear() =
+          Eigen::AngleAxisd(0.3 * static_cast<double>(k), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+          sensors.front().rotation();
       sensors[k].translation() = scene.sphere_centre_base - sensors[k].rotation() * p;
     }
   } else if (!degenerate.empty()) {
     std::cerr << "make_example_dataset: --degenerate takes translations or one-axis\n";
     return 2;
   }
-  const synthetic::Capture cap =
-      synthetic::capture(scene, sensors, synthetic::default_hand_eye(), synthetic::RobotNoise{0.01, 0.005}, profiles, seed + 1000);
+  const synthetic::Capture cap = synthetic::capture(scene, sensors, synthetic::default_hand_eye(),
+                                                    synthetic::RobotNoise{0.01, 0.005}, profiles, seed + 1000);
   Dataset dataset = cap.dataset;
   round_for_file(dataset);
   // The usual mistakes of a hand-made dataset, for the tests of the plausibility gate.
@@ -107,15 +116,17 @@ int main(int argc, char** argv) {
     return 2;
   }
   nlohmann::json json = handeye::dataset_to_json(dataset);
-  json["meta"] = {{"generator", "tests/calib/make_example_dataset"},
-                  {"seed", seed},
-                  {"range_noise_mm", "0.015 + 0.0005 per mm below z = 0"},
-                  {"robot_repeatability", "0.01 mm, 0.005 deg per axis"},
-                  {"true_hand_eye", {{"position_mm", abb_position(cap.hand_eye)}, {"quaternion", abb_quaternion(cap.hand_eye)}}},
-                  {"true_sphere_center_base_mm", {cap.sphere_centre_base.x(), cap.sphere_centre_base.y(), cap.sphere_centre_base.z()}}};
+  json["meta"] = {
+      {"generator", "tests/calib/make_example_dataset"},
+      {"seed", seed},
+      {"range_noise_mm", "0.015 + 0.0005 per mm below z = 0"},
+      {"robot_repeatability", "0.01 mm, 0.005 deg per axis"},
+      {"true_hand_eye", {{"position_mm", abb_position(cap.hand_eye)}, {"quaternion", abb_quaternion(cap.hand_eye)}}},
+      {"true_sphere_center_base_mm",
+       {cap.sphere_centre_base.x(), cap.sphere_centre_base.y(), cap.sphere_centre_base.z()}}};
   // One pose per line keeps the file readable and diffable.
-  std::string text = "{\n  \"sphere_radius_mm\": " + json["sphere_radius_mm"].dump() + ",\n  \"meta\": " + json["meta"].dump() +
-                     ",\n  \"poses\": [\n";
+  std::string text = "{\n  \"sphere_radius_mm\": " + json["sphere_radius_mm"].dump() +
+                     ",\n  \"meta\": " + json["meta"].dump() + ",\n  \"poses\": [\n";
   for (std::size_t i = 0; i < json["poses"].size(); ++i) {
     text += "    " + json["poses"][i].dump() + (i + 1 < json["poses"].size() ? ",\n" : "\n");
   }

@@ -40,7 +40,8 @@ TEST(Observability, RotationsAboutOneAxisAreDegenerate) {
   ObservabilityProblem p = problem_for({});
   const Eigen::Matrix3d r0 = p.flanges[0].rotation();
   for (std::size_t i = 0; i < p.flanges.size(); ++i) {
-    p.flanges[i].linear() = Eigen::AngleAxisd(0.2 * static_cast<double>(i), Eigen::Vector3d::UnitZ()).toRotationMatrix() * r0;
+    p.flanges[i].linear() =
+        Eigen::AngleAxisd(0.2 * static_cast<double>(i), Eigen::Vector3d::UnitZ()).toRotationMatrix() * r0;
   }
   const auto r = analyse_observability(p);
   EXPECT_EQ(r.level, ObservabilityLevel::degenerate);
@@ -52,7 +53,8 @@ TEST(Observability, RotationsAboutOneAxisAreDegenerate) {
 
 TEST(Observability, PureTranslationsAreRefusedBeforeSolving) {
   std::vector<Eigen::Isometry3d> poses(6, Eigen::Isometry3d::Identity());
-  for (std::size_t i = 0; i < poses.size(); ++i) poses[i].translation() = Eigen::Vector3d(10.0 * static_cast<double>(i), 0, 0);
+  for (std::size_t i = 0; i < poses.size(); ++i)
+    poses[i].translation() = Eigen::Vector3d(10.0 * static_cast<double>(i), 0, 0);
   const auto why = check_rotation_diversity(poses);
   ASSERT_TRUE(why);
   EXPECT_NE(why->find("do not rotate"), std::string::npos);

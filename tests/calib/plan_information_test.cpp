@@ -1,7 +1,7 @@
 // The predicted 1-sigma of a pose set against what the solver claims on a noisy capture of the
 // same poses, the greedy pose selection, and the travel order.
-#include "handeye/calib/calibration.h"
 #include "handeye/calib/plan_information.h"
+#include "handeye/calib/calibration.h"
 #include "handeye/calib/pose_fit.h"
 #include "synthetic_cell.h"
 #include "test_support.h"
@@ -42,7 +42,9 @@ std::vector<PoseInformation> predicted_information(const synthetic::Scene& scene
   return out;
 }
 
-double largest(const std::array<double, 3>& v) { return *std::max_element(v.begin(), v.end()); }
+double largest(const std::array<double, 3>& v) {
+  return *std::max_element(v.begin(), v.end());
+}
 
 TEST(PlanInformation, ThePredictionIsTheCovarianceTheSolverClaimsOnNoisyData) {
   synthetic::Scene scene;
@@ -75,8 +77,8 @@ TEST(PlanInformation, ThePredictionIsTheCovarianceTheSolverClaimsOnNoisyData) {
     }
   }
   const double mean_t = ratio_t_sum / (3.0 * kSeeds), mean_r = ratio_r_sum / (3.0 * kSeeds);
-  std::cout << "predicted / solved 1-sigma: translation mean " << mean_t << " worst " << worst_t
-            << ", rotation mean " << mean_r << " worst " << worst_r << "\n";
+  std::cout << "predicted / solved 1-sigma: translation mean " << mean_t << " worst " << worst_t << ", rotation mean "
+            << mean_r << " worst " << worst_r << "\n";
   EXPECT_NEAR(mean_t, 1.0, 0.1);
   EXPECT_NEAR(mean_r, 1.0, 0.1);
   EXPECT_NEAR(worst_t, 1.0, 0.25);
@@ -121,14 +123,17 @@ TEST(PlanInformation, ChosenPosesBeatTheSameNumberTakenInOrderAndStopAtTheTarget
   ASSERT_TRUE(in_order.determined);
   auto criterion = [](const UncertaintyPrediction& p) {
     double s = 0.0;
-    for (int k = 0; k < 3; ++k) s += std::pow(p.uncertainty.position_std_mm[k], 2) + std::pow(p.uncertainty.rotation_std_deg[k] * 0.01745 * 300.0, 2);
+    for (int k = 0; k < 3; ++k)
+      s += std::pow(p.uncertainty.position_std_mm[k], 2) +
+           std::pow(p.uncertainty.rotation_std_deg[k] * 0.01745 * 300.0, 2);
     return s;
   };
   EXPECT_LT(criterion(best), 0.8 * criterion(in_order));
 
   // A target between the 6th and the last prediction stops the selection early, once it is met.
   problem.max_poses = 30;
-  problem.target = Tolerance{largest(best.uncertainty.position_std_mm) * 1.01, largest(best.uncertainty.rotation_std_deg) * 1.01};
+  problem.target =
+      Tolerance{largest(best.uncertainty.position_std_mm) * 1.01, largest(best.uncertainty.rotation_std_deg) * 1.01};
   const PoseSelection targeted = select_poses(problem);
   EXPECT_TRUE(targeted.target_reached);
   EXPECT_LE(targeted.chosen.size(), 10u);
@@ -192,7 +197,8 @@ TEST(PlanInformation, TheTravelOrderUndoesTheZigzagOfTheNearestNeighbour) {
   }
   const auto order = order_for_travel(poses, 0, 100.0, 60.0);
   double seconds = 0.0;
-  for (std::size_t k = 1; k < order.size(); ++k) seconds += move_seconds(poses[order[k - 1]], poses[order[k]], 100.0, 60.0);
+  for (std::size_t k = 1; k < order.size(); ++k)
+    seconds += move_seconds(poses[order[k - 1]], poses[order[k]], 100.0, 60.0);
   EXPECT_EQ(order.front(), 0u);
   EXPECT_LE(seconds, 17.0 + 1e-9);
   // A rotation is timed at the reorientation speed: 30 deg at 60 deg/s, against 10 mm at 100 mm/s.

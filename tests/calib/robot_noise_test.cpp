@@ -38,7 +38,9 @@ Capture capture_for(std::uint32_t seed, synthetic::RobotNoise robot) {
                             seed + 500);
 }
 
-double norm3(const std::array<double, 3>& v) { return std::hypot(v[0], v[1], v[2]); }
+double norm3(const std::array<double, 3>& v) {
+  return std::hypot(v[0], v[1], v[2]);
+}
 
 struct Honesty {
   double error_t_sq = 0, error_r_sq = 0, claim_t_sq = 0, claim_r_sq = 0, cov_t_sq = 0, cov_r_sq = 0;
@@ -74,17 +76,17 @@ struct Honesty {
   double covariance_ratio_t() const { return std::sqrt(error_t_sq / cov_t_sq); }
   double covariance_ratio_r() const { return std::sqrt(error_r_sq / cov_r_sq); }
   void print(const char* label) const {
-    std::cout << label << ": RMS error " << rms_t() << " mm " << rms_r() << " deg; claimed " << std::sqrt(claim_t_sq / n)
-              << " mm " << std::sqrt(claim_r_sq / n) << " deg; error/claimed " << ratio_t() << " " << ratio_r()
-              << "; error/white covariance " << covariance_ratio_t() << " " << covariance_ratio_r()
-              << "; mean robot sigma used " << used_pos / n << " mm " << used_rot / n << " deg; corrections follow the pose in "
-              << structured << " of " << n << ", modelled in " << modelled << " (translation error/claimed where not: "
-              << plain_ratio_t() << ")\n";
+    std::cout << label << ": RMS error " << rms_t() << " mm " << rms_r() << " deg; claimed "
+              << std::sqrt(claim_t_sq / n) << " mm " << std::sqrt(claim_r_sq / n) << " deg; error/claimed " << ratio_t()
+              << " " << ratio_r() << "; error/white covariance " << covariance_ratio_t() << " " << covariance_ratio_r()
+              << "; mean robot sigma used " << used_pos / n << " mm " << used_rot / n
+              << " deg; corrections follow the pose in " << structured << " of " << n << ", modelled in " << modelled
+              << " (translation error/claimed where not: " << plain_ratio_t() << ")\n";
   }
 };
 
 struct Case {
-  double noise_factor = 1.0;     // white robot noise, times the stated
+  double noise_factor = 1.0;      // white robot noise, times the stated
   double joint_offset_deg = 0.0;  // joints 2 and 3 offsets ~ N(0, this)
   double sag_deg = 0.0;           // sag gain ~ N(0, this)
   int seeds = kSeeds;
@@ -97,7 +99,8 @@ Honesty over_seeds(const Case& c) {
     const auto seed = static_cast<std::uint32_t>(31 + k);
     const synthetic::RobotNoise robot{c.noise_factor * kStated.position_mm, c.noise_factor * kStated.rotation_deg};
     Capture cap = capture_for(seed, robot);
-    if (c.joint_offset_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_joint_offsets(c.joint_offset_deg, seed));
+    if (c.joint_offset_deg > 0.0)
+      synthetic::apply_structured_error(cap, synthetic::random_joint_offsets(c.joint_offset_deg, seed));
     if (c.sag_deg > 0.0) synthetic::apply_structured_error(cap, synthetic::random_sag(c.sag_deg, seed));
     CalibrationOptions options;
     options.robot = kStated;
@@ -110,7 +113,9 @@ Honesty over_seeds(const Case& c) {
   return h;
 }
 
-Honesty over_seeds(double noise_factor) { return over_seeds(Case{noise_factor}); }
+Honesty over_seeds(double noise_factor) {
+  return over_seeds(Case{noise_factor});
+}
 
 void expect_honest(const Honesty& h, int seeds = kSeeds) {
   ASSERT_GE(h.n, seeds - 1);
@@ -258,11 +263,13 @@ TEST(RobotNoise, EstimateAndSentenceAreReported) {
   EXPECT_GT(r.robot_noise.estimated.position_mm, 2.0 * kStated.position_mm);
   EXPECT_GT(r.robot_noise.estimated.rotation_deg, 2.0 * kStated.rotation_deg);
   // The priors use the last estimate; the estimate of the last round moved by less than 5 %.
-  EXPECT_NEAR(r.robot_noise.used.position_mm, r.robot_noise.estimated.position_mm, 0.05 * r.robot_noise.used.position_mm);
+  EXPECT_NEAR(r.robot_noise.used.position_mm, r.robot_noise.estimated.position_mm,
+              0.05 * r.robot_noise.used.position_mm);
   EXPECT_GT(r.robot_noise.position_redundancy, 1.0);
   EXPECT_GT(r.robot_noise.rotation_redundancy, 1.0);
   bool said = false;
-  for (const auto& w : r.warnings) said = said || w.find("the robot's pose errors are larger than its repeatability") == 0;
+  for (const auto& w : r.warnings)
+    said = said || w.find("the robot's pose errors are larger than its repeatability") == 0;
   EXPECT_TRUE(said);
   EXPECT_TRUE(r.jackknife.valid);
   EXPECT_EQ(r.jackknife.solves, 15u);
@@ -271,7 +278,8 @@ TEST(RobotNoise, EstimateAndSentenceAreReported) {
     EXPECT_GE(r.claimed.rotation_std_deg[k], r.uncertainty.rotation_std_deg[k]);
   }
   // The verdict judges the claim.
-  EXPECT_EQ(r.verdict.position_std_mm, std::max({r.claimed.position_std_mm[0], r.claimed.position_std_mm[1], r.claimed.position_std_mm[2]}));
+  EXPECT_EQ(r.verdict.position_std_mm,
+            std::max({r.claimed.position_std_mm[0], r.claimed.position_std_mm[1], r.claimed.position_std_mm[2]}));
 }
 
 TEST(RobotNoise, PosesTakenAsExactWhenTheRobotIsStatedZero) {

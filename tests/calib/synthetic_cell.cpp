@@ -60,11 +60,14 @@ std::vector<Eigen::Isometry3d> plan_sensor_poses(const Scene& scene, const PoseP
     const double tilt = (plan.tilt_min_deg + (plan.tilt_max_deg - plan.tilt_min_deg) * unit(rng)) * kRadPerDeg;
     const double tilt_direction = golden * static_cast<double>(k);
     const double slot = static_cast<double>((k * 7) % std::max<std::size_t>(plan.count, 1)) + 0.5;
-    const double yaw = (-0.5 * plan.yaw_span_deg + plan.yaw_span_deg * slot / static_cast<double>(plan.count)) * kRadPerDeg;
-    const Eigen::Matrix3d r = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                              Eigen::AngleAxisd(tilt, Eigen::Vector3d(std::cos(tilt_direction), std::sin(tilt_direction), 0.0))
-                                  .toRotationMatrix();
-    const double fraction = plan.offset_min_fraction + (plan.offset_max_fraction - plan.offset_min_fraction) * unit(rng);
+    const double yaw =
+        (-0.5 * plan.yaw_span_deg + plan.yaw_span_deg * slot / static_cast<double>(plan.count)) * kRadPerDeg;
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+        Eigen::AngleAxisd(tilt, Eigen::Vector3d(std::cos(tilt_direction), std::sin(tilt_direction), 0.0))
+            .toRotationMatrix();
+    const double fraction =
+        plan.offset_min_fraction + (plan.offset_max_fraction - plan.offset_min_fraction) * unit(rng);
     const double sign = unit(rng) < 0.5 ? -1.0 : 1.0;
     const Eigen::Vector3d p((2.0 * unit(rng) - 1.0) * plan.x_spread_mm, sign * fraction * scene.sphere_radius_mm,
                             (2.0 * unit(rng) - 1.0) * plan.z_spread_mm);
@@ -92,8 +95,10 @@ std::vector<Eigen::Vector2d> render_profile(const Scene& scene, const Eigen::Iso
                                           static_cast<double>(std::max<std::size_t>(scene.samples - 1, 1));
     const Eigen::Vector3d o = sensor * Eigen::Vector3d(x, 0.0, kTopOfRange);
     const double s_sphere = hit_sphere(o, dir, c, r);
-    const double s_stem = scene.stem ? hit_stem(o, dir, scene, table_z, stem_top) : std::numeric_limits<double>::infinity();
-    const double s_table = scene.table && dir.z() < -1e-9 ? (table_z - o.z()) / dir.z() : std::numeric_limits<double>::infinity();
+    const double s_stem =
+        scene.stem ? hit_stem(o, dir, scene, table_z, stem_top) : std::numeric_limits<double>::infinity();
+    const double s_table =
+        scene.table && dir.z() < -1e-9 ? (table_z - o.z()) / dir.z() : std::numeric_limits<double>::infinity();
     const double s = std::min({s_sphere, s_stem, s_table});
     if (!std::isfinite(s)) continue;
     if (s == s_sphere) {
@@ -125,8 +130,9 @@ Eigen::Isometry3d perturb(const Eigen::Isometry3d& pose, const RobotNoise& noise
   return out;
 }
 
-Capture capture(const Scene& scene, const std::vector<Eigen::Isometry3d>& sensor_poses, const Eigen::Isometry3d& hand_eye,
-                const RobotNoise& robot, std::size_t profiles_per_pose, std::uint32_t seed) {
+Capture capture(const Scene& scene, const std::vector<Eigen::Isometry3d>& sensor_poses,
+                const Eigen::Isometry3d& hand_eye, const RobotNoise& robot, std::size_t profiles_per_pose,
+                std::uint32_t seed) {
   std::mt19937 rng(seed);
   Capture out;
   out.hand_eye = hand_eye;
@@ -143,7 +149,6 @@ Capture capture(const Scene& scene, const std::vector<Eigen::Isometry3d>& sensor
   }
   return out;
 }
-
 
 StructuredRobotError random_joint_offsets(double size_deg, std::uint32_t seed) {
   std::mt19937 rng(seed * 7919u + 1u);
@@ -185,9 +190,11 @@ void apply_structured_error(Capture& capture, const StructuredRobotError& error)
     const Eigen::Vector3d axis(-std::sin(azimuth), std::cos(azimuth), 0.0);  // joints 2 and 3
     const Eigen::Vector3d shoulder(0.0, 0.0, kShoulderHeight);
     const double r = wrist.head<2>().norm(), h = wrist.z() - kShoulderHeight, d = std::hypot(r, h);
-    const double c = std::clamp((kUpperArm * kUpperArm + d * d - kForearm * kForearm) / (2.0 * kUpperArm * d), -1.0, 1.0);
+    const double c =
+        std::clamp((kUpperArm * kUpperArm + d * d - kForearm * kForearm) / (2.0 * kUpperArm * d), -1.0, 1.0);
     const double upper = std::atan2(h, r) + std::acos(c);  // elbow up
-    const Eigen::Vector3d elbow = shoulder + kUpperArm * (std::cos(upper) * radial + std::sin(upper) * Eigen::Vector3d::UnitZ());
+    const Eigen::Vector3d elbow =
+        shoulder + kUpperArm * (std::cos(upper) * radial + std::sin(upper) * Eigen::Vector3d::UnitZ());
     const Eigen::Isometry3d joints = rotation_about(axis, shoulder, error.joint2_offset_deg * kRadPerDeg) *
                                      rotation_about(axis, elbow, error.joint3_offset_deg * kRadPerDeg);
     const double sag = error.sag_gain_deg * kRadPerDeg * 4.0 * truth.rotation().col(2).dot(error.sag_tilt_direction);

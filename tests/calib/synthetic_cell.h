@@ -23,7 +23,7 @@ struct Scene {
   double x_max_mm = 25.0;
   std::size_t samples = 80;
   double range_noise_mm = 0.02;
-  double range_noise_per_mm = 0.0;   // extra sigma per mm of distance below z = 0
+  double range_noise_per_mm = 0.0;      // extra sigma per mm of distance below z = 0
   double dropout_incidence_deg = 80.0;  // sphere points seen more obliquely are lost
   std::size_t spikes = 0;               // outliers added near the sphere's edges
 };
@@ -35,7 +35,7 @@ struct PosePlan {
   double yaw_span_deg = 180.0;
   double offset_min_fraction = 0.3;  // d / R
   double offset_max_fraction = 0.8;
-  double x_spread_mm = 10.0;         // sphere centre x in the sensor frame
+  double x_spread_mm = 10.0;  // sphere centre x in the sensor frame
   double z_spread_mm = 10.0;
   std::uint32_t seed = 7;
 };
@@ -46,9 +46,9 @@ struct RobotNoise {
 };
 
 struct Capture {
-  Dataset dataset;                        // reported flange poses and measured profiles
-  Eigen::Isometry3d hand_eye;             // truth
-  Eigen::Vector3d sphere_centre_base;     // truth
+  Dataset dataset;                     // reported flange poses and measured profiles
+  Eigen::Isometry3d hand_eye;          // truth
+  Eigen::Vector3d sphere_centre_base;  // truth
   std::vector<Eigen::Isometry3d> true_flanges;
   std::vector<Eigen::Vector3d> true_centres_sensor;  // p_i with its true sign
 };

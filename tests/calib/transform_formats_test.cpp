@@ -48,10 +48,12 @@ std::vector<double> numbers_in(const std::string& text) {
   return out;
 }
 
-void expect_same(const Eigen::Isometry3d& got, const Eigen::Isometry3d& want, double mm, double rotation, const std::string& what) {
+void expect_same(const Eigen::Isometry3d& got, const Eigen::Isometry3d& want, double mm, double rotation,
+                 const std::string& what) {
   EXPECT_LE((got.translation() - want.translation()).cwiseAbs().maxCoeff(), mm) << what;
-  EXPECT_LE((got.linear() - want.linear()).cwiseAbs().maxCoeff(), rotation) << what << "\n" << got.linear() << "\nwant\n"
-                                                                              << want.linear();
+  EXPECT_LE((got.linear() - want.linear()).cwiseAbs().maxCoeff(), rotation) << what << "\n"
+                                                                            << got.linear() << "\nwant\n"
+                                                                            << want.linear();
 }
 
 ToolText tool_of(const Eigen::Isometry3d& x, ToolFrame frame = ToolFrame::sensor) {
@@ -62,9 +64,10 @@ ToolText tool_of(const Eigen::Isometry3d& x, ToolFrame frame = ToolFrame::sensor
 }
 
 TEST(TransformFormats, EulerZyxIsFixedAxisRollPitchYaw) {
-  const Eigen::Matrix3d r = (Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY()) *
-                             Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX()))
-                                .toRotationMatrix();
+  const Eigen::Matrix3d r =
+      (Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   const EulerZyx e = euler_zyx(r);
   EXPECT_NEAR(e.x, 0.1, 1e-14);
   EXPECT_NEAR(e.y, 0.2, 1e-14);
@@ -78,7 +81,8 @@ TEST(TransformFormats, BeamFrameIsTheSensorFrameTurnedHalfAboutX) {
   for (const auto& x : transforms()) {
     const Eigen::Isometry3d beam = flange_from_tool(x, ToolFrame::beam);
     const Eigen::Isometry3d composition = x.inverse() * beam;
-    EXPECT_LE((composition.linear() - Eigen::Matrix3d(Eigen::Vector3d(1, -1, -1).asDiagonal())).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_LE((composition.linear() - Eigen::Matrix3d(Eigen::Vector3d(1, -1, -1).asDiagonal())).cwiseAbs().maxCoeff(),
+              1e-12);
     EXPECT_LE(composition.translation().norm(), 1e-12);
     EXPECT_EQ(beam.translation(), x.translation());
     EXPECT_EQ(Eigen::Vector3d(beam.linear().col(2)), Eigen::Vector3d(-x.linear().col(2)));  // z along the laser
@@ -119,8 +123,9 @@ TEST(TransformFormats, RapidCarriesTheConfiguredLoadAndName) {
   EXPECT_NE(text.find("]],[0.82,[1.5,-2,55.25],[1,0,0,0],0,0,0]];"), std::string::npos) << text;
   EXPECT_EQ(text.find("WARNING"), std::string::npos) << text;
   EXPECT_EQ(human_tool_text(t).find("warning"), std::string::npos);
-  EXPECT_NE(human_tool_text(tool_of(transforms()[0])).find("warning: the load [1.5 kg at (0,0,60) mm] is a placeholder"),
-            std::string::npos);
+  EXPECT_NE(
+      human_tool_text(tool_of(transforms()[0])).find("warning: the load [1.5 kg at (0,0,60) mm] is a placeholder"),
+      std::string::npos);
 }
 
 TEST(TransformFormats, RapidNamesAreChecked) {
@@ -135,12 +140,14 @@ TEST(TransformFormats, RapidNamesAreChecked) {
     }
     return std::string("no error");
   };
-  EXPECT_EQ(message(std::string(33, 'a')), "tool name \"" + std::string(33, 'a') + "\" is not a RAPID name: 33 characters, at most 32");
+  EXPECT_EQ(message(std::string(33, 'a')),
+            "tool name \"" + std::string(33, 'a') + "\" is not a RAPID name: 33 characters, at most 32");
   EXPECT_EQ(message("2tool"), "tool name \"2tool\" is not a RAPID name: the first character must be a letter");
   EXPECT_EQ(message("t-gocator"), "tool name \"t-gocator\" is not a RAPID name: '-' is not a letter, digit or '_'");
   EXPECT_EQ(message(""), "tool name \"\" is not a RAPID name: it is empty");
   // Reserved words and the system's own data, in any case: the module would not load.
-  EXPECT_EQ(message("Pers"), "tool name \"Pers\" is not a RAPID name: PERS is a reserved word or the system's own (names ignore case)");
+  EXPECT_EQ(message("Pers"),
+            "tool name \"Pers\" is not a RAPID name: PERS is a reserved word or the system's own (names ignore case)");
   EXPECT_NE(message("tool0").find("TOOL0 is a reserved word or the system's own"), std::string::npos);
   EXPECT_NE(message("endModule").find("ENDMODULE"), std::string::npos);
   EXPECT_NO_THROW(check_rapid_name("tool1"));
@@ -181,13 +188,15 @@ TEST(TransformFormats, RosLineAndYamlParseBack) {
         return p;
       };
       const Eigen::Isometry3d want = flange_from_tool(x, frame);
-      expect_same(from(number_after(line, "--x "), number_after(line, "--y "), number_after(line, "--z "), number_after(line, "--qx "),
-                       number_after(line, "--qy "), number_after(line, "--qz "), number_after(line, "--qw ")),
+      expect_same(from(number_after(line, "--x "), number_after(line, "--y "), number_after(line, "--z "),
+                       number_after(line, "--qx "), number_after(line, "--qy "), number_after(line, "--qz "),
+                       number_after(line, "--qw ")),
                   want, 1e-6, 5e-9, line);
-      const std::string translation = yaml.substr(yaml.find("translation:")), rotation = yaml.substr(yaml.find("rotation:"));
-      expect_same(from(number_after(translation, "x: "), number_after(translation, "y: "), number_after(translation, "z: "),
-                       number_after(rotation, "x: "), number_after(rotation, "y: "), number_after(rotation, "z: "),
-                       number_after(rotation, "w: ")),
+      const std::string translation = yaml.substr(yaml.find("translation:")),
+                        rotation = yaml.substr(yaml.find("rotation:"));
+      expect_same(from(number_after(translation, "x: "), number_after(translation, "y: "),
+                       number_after(translation, "z: "), number_after(rotation, "x: "), number_after(rotation, "y: "),
+                       number_after(rotation, "z: "), number_after(rotation, "w: ")),
                   want, 1e-6, 5e-9, yaml);
     }
   }
@@ -206,9 +215,10 @@ TEST(TransformFormats, UrdfOriginParsesBack) {
       ASSERT_FALSE(xyz.fail() || rpy.fail()) << text;
       Eigen::Isometry3d back = Eigen::Isometry3d::Identity();
       // URDF: fixed-axis roll about x, then pitch about y, then yaw about z.
-      back.linear() = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
-                       Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
-                          .toRotationMatrix();
+      back.linear() =
+          (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+           Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+              .toRotationMatrix();
       back.translation() = Eigen::Vector3d(tx, ty, tz) * 1000.0;
       expect_same(back, flange_from_tool(x, frame), 1e-6, 5e-9, text);
       EXPECT_NE(text.find("<parent link=\"tool0\"/>"), std::string::npos);
@@ -236,7 +246,8 @@ TEST(TransformFormats, HumanEulerAnglesParseBack) {
     for (const auto& x : transforms()) {
       const std::string text = human_tool_text(tool_of(x, frame));
       const std::string line = text.substr(text.find("Euler ZYX deg:"));
-      const EulerZyx e{number_after(line, " x ") * kDeg, number_after(line, " y ") * kDeg, number_after(line, " z ") * kDeg};
+      const EulerZyx e{number_after(line, " x ") * kDeg, number_after(line, " y ") * kDeg,
+                       number_after(line, " z ") * kDeg};
       EXPECT_LE((rotation_from_euler_zyx(e) - flange_from_tool(x, frame).linear()).cwiseAbs().maxCoeff(), 2e-6) << text;
       EXPECT_NE(text.find(std::string("tool frame: ") + to_string(frame)), std::string::npos) << text;
     }

@@ -30,7 +30,9 @@ Capture capture_of(std::size_t poses, std::uint32_t seed, double tilt_min = 15.0
                             synthetic::RobotNoise{0.01, 0.005}, 2, seed + 100);
 }
 
-double norm3(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+double norm3(const std::array<double, 3>& v) {
+  return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+}
 
 TEST(Plausibility, CorrectDataFitsTheNoiseModel) {
   const Capture cap = capture_of(12, 3);
@@ -68,7 +70,8 @@ TEST(Plausibility, UsualMistakesAreRefusedAndNamed) {
       {"x y z w", [&](Dataset& d) { each_flange(d, xyzw); }, "quaternions look like x y z w order"},
       {"metres", [&](Dataset& d) { each_flange(d, metres); }, "positions look like metres"},
       {"diameter", [](Dataset& d) { d.sphere_radius_mm *= 2.0; }, "radius looks like a diameter"},
-      {"inverted", [&](Dataset& d) { each_flange(d, [](const Eigen::Isometry3d& b) { return Eigen::Isometry3d(b.inverse()); }); },
+      {"inverted",
+       [&](Dataset& d) { each_flange(d, [](const Eigen::Isometry3d& b) { return Eigen::Isometry3d(b.inverse()); }); },
        "flange poses look inverted"},
   };
   const Capture cap = capture_of(8, 5);
@@ -101,10 +104,11 @@ TEST(Trust, FewOrNarrowPosesNeverGiveAConfidentWrongX) {
       CalibrationOptions options;
       options.accept_beyond_tolerance = true;
       const CalibrationResult r = calibrate(cap.dataset, options);
-      const std::string what =
-          std::to_string(set.poses) + " poses, tilts up to " + std::to_string(set.tilt_max) + ", seed " + std::to_string(seed);
+      const std::string what = std::to_string(set.poses) + " poses, tilts up to " + std::to_string(set.tilt_max) +
+                               ", seed " + std::to_string(seed);
       if (!r.ok()) {
-        EXPECT_TRUE(r.status == CalibrationStatus::ambiguous || r.status == CalibrationStatus::degenerate) << what << ": " << r.reason;
+        EXPECT_TRUE(r.status == CalibrationStatus::ambiguous || r.status == CalibrationStatus::degenerate)
+            << what << ": " << r.reason;
         continue;
       }
       ++accepted;
@@ -117,13 +121,14 @@ TEST(Trust, FewOrNarrowPosesNeverGiveAConfidentWrongX) {
       const bool inside = r.verdict.position_std_mm <= defaults.tolerance.position_mm &&
                           r.verdict.rotation_std_deg <= defaults.tolerance.rotation_deg;
       EXPECT_EQ(r.verdict.within, inside) << what;
-      EXPECT_EQ(!r.warnings.empty() && r.warnings.back().find("accepted as asked") != std::string::npos, !inside) << what;
+      EXPECT_EQ(!r.warnings.empty() && r.warnings.back().find("accepted as asked") != std::string::npos, !inside)
+          << what;
       within += inside ? 1 : 0;
     }
   }
   EXPECT_GT(accepted, 9);
-  EXPECT_GT(within, 2);               // some would be accepted by default,
-  EXPECT_LT(within, accepted - 2);    // and some refused
+  EXPECT_GT(within, 2);             // some would be accepted by default,
+  EXPECT_LT(within, accepted - 2);  // and some refused
 }
 
 // Five given centres within a few degrees, small cut offsets, 0.2 mm of noise: two sign
@@ -148,15 +153,16 @@ TEST(Trust, CloseSignAssignmentsWithDifferentXAreRefused) {
     for (const auto& sensor : synthetic::plan_sensor_poses(scene, plan)) {
       DatasetPose p;
       p.flange = sensor * x.inverse();
-      p.sphere_centre_sensor_mm =
-          Eigen::Vector3d(sensor.inverse() * scene.sphere_centre_base + Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
+      p.sphere_centre_sensor_mm = Eigen::Vector3d(sensor.inverse() * scene.sphere_centre_base +
+                                                  Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
       d.poses.push_back(p);
     }
     CalibrationOptions options;
     options.method = Method::centres;
     options.accept_beyond_tolerance = true;
     const CalibrationResult r = calibrate(d, options);
-    ASSERT_EQ(r.status, CalibrationStatus::ambiguous) << "seed " << seed << ": " << to_string(r.status) << " " << r.reason;
+    ASSERT_EQ(r.status, CalibrationStatus::ambiguous)
+        << "seed " << seed << ": " << to_string(r.status) << " " << r.reason;
     ++ambiguous;
     EXPECT_TRUE(r.rejected());
     ASSERT_TRUE(r.rival.has_value());

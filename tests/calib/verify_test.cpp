@@ -10,7 +10,8 @@
 namespace handeye::calib {
 namespace {
 
-synthetic::Capture new_poses(const Eigen::Isometry3d& x, std::uint32_t seed, Eigen::Vector3d sphere = {400.0, 0.0, 60.0}) {
+synthetic::Capture new_poses(const Eigen::Isometry3d& x, std::uint32_t seed,
+                             Eigen::Vector3d sphere = {400.0, 0.0, 60.0}) {
   synthetic::Scene scene;
   scene.sphere_centre_base = sphere;
   synthetic::PosePlan plan;
@@ -36,8 +37,10 @@ TEST(Verify, UnchangedCellPasses) {
   EXPECT_TRUE(r.resolved);
   // No drift: what is left is within 3x the re-solve's claimed 1-sigma.
   const auto& u = r.uncertainty;
-  EXPECT_LT(r.drift_translation_mm.norm(), 3.0 * std::hypot(u.position_std_mm[0], u.position_std_mm[1], u.position_std_mm[2]));
-  EXPECT_LT(r.drift_rotation_deg, 3.0 * std::hypot(u.rotation_std_deg[0], u.rotation_std_deg[1], u.rotation_std_deg[2]));
+  EXPECT_LT(r.drift_translation_mm.norm(),
+            3.0 * std::hypot(u.position_std_mm[0], u.position_std_mm[1], u.position_std_mm[2]));
+  EXPECT_LT(r.drift_rotation_deg,
+            3.0 * std::hypot(u.rotation_std_deg[0], u.rotation_std_deg[1], u.rotation_std_deg[2]));
   EXPECT_LT(r.sphere_shift_mm, 0.05);
   EXPECT_LT(r.stored_residual_rms_mm, 0.05);
   EXPECT_TRUE(r.plausibility.plausible);

@@ -100,8 +100,9 @@ TEST_F(ClientInput, APlanIsNamedOnlyInsidePlanDirAndEveryOtherNameGetsTheSameRef
   EXPECT_EQ(first.code, -32602);
   EXPECT_EQ(first.data["field"], "params.plan_name");
   EXPECT_THAT(first.message, HasSubstr("calibration.plan_dir"));
-  for (const std::string& name : std::vector<std::string>{"../secret.json", (dir / "secret.json").string(), "/etc/passwd", "out.json",
-                                 "zero.json", "fifo.json", "sub", "big.json", "..", ".", "", "sub/../good.json"}) {
+  for (const std::string& name :
+       std::vector<std::string>{"../secret.json", (dir / "secret.json").string(), "/etc/passwd", "out.json",
+                                "zero.json", "fifo.json", "sub", "big.json", "..", ".", "", "sub/../good.json"}) {
     const Refusal r = refusal_of(c, "calibration.plan", {{"plan_name", name}});
     EXPECT_EQ(r.code, -32602) << name;
     EXPECT_EQ(r.message, first.message) << name;
@@ -122,9 +123,10 @@ TEST_F(ClientInput, APlanIsNamedOnlyInsidePlanDirAndEveryOtherNameGetsTheSameRef
   EXPECT_EQ(shadow.data["field"], "params.plan_file");
   EXPECT_EQ(refusal_of(c, "calibration.plan", {{"plan_file", (dir / "secret.json").string()}}).message, shadow.message);
   EXPECT_EQ(refusal_of(c, "calibration.start", {{"plan_file", "/dev/zero"}}).message, shadow.message);
-  EXPECT_THAT(refusal_of(c, "calibration.plan", {{"plan_name", "good.json"}, {"plan", json{{"poses", generated["poses"]}}}})
-                  .message,
-              HasSubstr("not both"));
+  EXPECT_THAT(
+      refusal_of(c, "calibration.plan", {{"plan_name", "good.json"}, {"plan", json{{"poses", generated["poses"]}}}})
+          .message,
+      HasSubstr("not both"));
 }
 
 TEST_F(ClientInput, TheCliSendsItsPlanFileInlineOrNamesAPlanOfPlanDir) {
@@ -202,12 +204,13 @@ TEST_F(ClientInput, AStartOrVerifyRefusedAsBusyLeavesNoRunDirectory) {
   record.state = RunState::succeeded;
   record.started_utc = record.finished_utc = "2020-01-01T00:00:00Z";
   std::ofstream(old_run / "run.json") << to_json(record).dump();
-  std::ofstream(old_run / "result.json")
-      << json{{"hand_eye", {{"position_mm", config.calibration.nominal_hand_eye.position_mm},
-                            {"quaternion", config.calibration.nominal_hand_eye.quaternion}}},
-              {"sphere_center_base_mm", config.calibration.sphere_center_base_mm},
-              {"sphere_radius_mm", config.calibration.sphere_radius_mm}}
-             .dump();
+  std::ofstream(old_run / "result.json") << json{
+      {"hand_eye",
+       {{"position_mm", config.calibration.nominal_hand_eye.position_mm},
+        {"quaternion", config.calibration.nominal_hand_eye.quaternion}}},
+      {"sphere_center_base_mm", config.calibration.sphere_center_base_mm},
+      {"sphere_radius_mm",
+       config.calibration.sphere_radius_mm}}.dump();
   start();
   rpc::Client c(config.daemon.socket_path);
   rpc::Client capturing(config.daemon.socket_path, 60s);

@@ -26,7 +26,9 @@ using handeye::check::Verdict;
 namespace check = handeye::check;
 namespace mock = handeye::mock;
 
-std::string dump(const CheckReport& r) { return check::format_table(r); }
+std::string dump(const CheckReport& r) {
+  return check::format_table(r);
+}
 
 Verdict verdict(const CheckReport& r, const std::string& name) {
   const auto* line = r.find(name);
@@ -198,10 +200,13 @@ class RobotCheck : public ::testing::Test {
     o.pings = 5;
     o.heartbeat = 300ms;
     o.heartbeat_margin = 400ms;
-    o.plan = {{"reference", {{400.0, 20.0, 380.0}, {0.0, 0.0, 1.0, 0.0}}}, {"pose 1", {{380.0, -20.0, 420.0}, {0.0, 0.0, 1.0, 0.0}}}};
+    o.plan = {{"reference", {{400.0, 20.0, 380.0}, {0.0, 0.0, 1.0, 0.0}}},
+              {"pose 1", {{380.0, -20.0, 420.0}, {0.0, 0.0, 1.0, 0.0}}}};
     return o;
   }
-  CheckReport run(const check::RobotCheckOptions& o) { return run_blocking(io, check::check_robot(io.get_executor(), o)); }
+  CheckReport run(const check::RobotCheckOptions& o) {
+    return run_blocking(io, check::check_robot(io.get_executor(), o));
+  }
   CheckReport run(bool move = true) { return run(options(robot->port(), move)); }
   boost::asio::io_context io;
   std::unique_ptr<mock::MockAbbController> robot;
@@ -214,7 +219,8 @@ TEST_F(RobotCheck, EveryLinePassesOnTheSimulatedCell) {
   auto o = options(cell.robot_port());
   const handeye::Config config;  // the simulated cell is the default configuration's cell
   o.plan.clear();
-  for (const auto& p : handeye::make_pose_plan(config.calibration, config.robot).poses) o.plan.push_back({p.label, p.flange});
+  for (const auto& p : handeye::make_pose_plan(config.calibration, config.robot).poses)
+    o.plan.push_back({p.label, p.flange});
   o.client.limits.workspace = {config.robot.workspace.min, config.robot.workspace.max};
   o.max_ping = 400ms;  // the module's reply lag (up to 0.1 s) is on
   const auto start = cell.robot().true_pose();

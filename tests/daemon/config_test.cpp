@@ -36,7 +36,9 @@ TEST(Config, DefaultsGiveAPlanInsideTheDefaultWorkspace) {
   EXPECT_NO_THROW(check_plan_in_workspace(plan, c.robot.workspace));
 }
 
-TEST(Config, EmptyObjectGivesDefaults) { EXPECT_EQ(to_json(parse_config(json::object())), to_json(Config{})); }
+TEST(Config, EmptyObjectGivesDefaults) {
+  EXPECT_EQ(to_json(parse_config(json::object())), to_json(Config{}));
+}
 
 TEST(Config, RoundTripsThroughJson) {
   Config c;
@@ -159,10 +161,13 @@ TEST(Config, MinGoodPosesAboveTheGeneratedPlanIsRefused) {
 TEST(Config, TheTargetAndThePredictionsCellAreChecked) {
   EXPECT_FALSE(has_target(Config{}.calibration)) << "no target by default: the whole plan is visited";
   EXPECT_TRUE(has_target(parse_config({{"calibration", {{"target_sigma", {0.03, 0.03}}}}}).calibration));
-  EXPECT_THAT(error_of({{"calibration", {{"target_sigma", {0.03, 0.0}}}}}), HasSubstr("calibration.target_sigma: expected [mm, deg]"));
+  EXPECT_THAT(error_of({{"calibration", {{"target_sigma", {0.03, 0.0}}}}}),
+              HasSubstr("calibration.target_sigma: expected [mm, deg]"));
   EXPECT_THAT(error_of({{"calibration", {{"target_sigma", {-1.0, 0.1}}}}}), HasSubstr("calibration.target_sigma"));
-  EXPECT_THAT(error_of({{"calibration", {{"target_max_poses", 6}}}}), HasSubstr("calibration.target_max_poses: must not be below"));
-  EXPECT_THAT(error_of({{"calibration", {{"table_top_z_mm", 50.0}}}}), HasSubstr("calibration.table_top_z_mm: must be below the sphere"));
+  EXPECT_THAT(error_of({{"calibration", {{"target_max_poses", 6}}}}),
+              HasSubstr("calibration.target_max_poses: must not be below"));
+  EXPECT_THAT(error_of({{"calibration", {{"table_top_z_mm", 50.0}}}}),
+              HasSubstr("calibration.table_top_z_mm: must be below the sphere"));
   EXPECT_THAT(error_of({{"calibration", {{"range_noise_mm", 0.0}}}}), HasSubstr("calibration.range_noise_mm"));
 }
 

@@ -1,14 +1,14 @@
 // DeviceOwner: the exclusive-use guard and device lifetimes, with fake devices that count their
 // own construction and destruction (under ASan a use after free here is a crash).
+#include "handeye/devices/device_owner.h"
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
-#include "handeye/devices/device_owner.h"
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/post.hpp>
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 #include <memory>
 
@@ -194,7 +194,8 @@ TEST(DeviceOwner, WaitUsableEndsOnWakeWhenAskedToStop) {
   bool stop = false;
   std::optional<bool> usable;
   boost::asio::co_spawn(
-      rig.io, [&]() -> boost::asio::awaitable<void> { usable = co_await lease.wait_usable(10min, [&] { return stop; }); },
+      rig.io,
+      [&]() -> boost::asio::awaitable<void> { usable = co_await lease.wait_usable(10min, [&] { return stop; }); },
       [](std::exception_ptr e) {
         if (e) std::rethrow_exception(e);
       });

@@ -74,8 +74,11 @@ class HandeyedProcess : public ::testing::Test {
   void write_config(const std::string& log_level) {
     const json config = {{"log_level", log_level},
                          {"daemon", {{"socket_path", socket_path}, {"state_dir", (dir / "state").string()}}},
-                         {"sensor", {{"host", "127.0.0.1"}, {"control_port", sensor_port}, {"data_port", sensor_port},
-                                     {"health_port", sensor_port}}},
+                         {"sensor",
+                          {{"host", "127.0.0.1"},
+                           {"control_port", sensor_port},
+                           {"data_port", sensor_port},
+                           {"health_port", sensor_port}}},
                          {"robot", {{"host", "127.0.0.1"}, {"port", robot_port}}}};
     std::ofstream(dir / "handeyed.json") << config.dump(2);
   }

@@ -1,9 +1,9 @@
 // JSON-RPC 2.0 conformance of the pure layer and the dispatcher: every error code, batches,
 // notifications, the examples of the specification.
 
+#include "handeye/rpc/jsonrpc.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/io/json_reader.h"
-#include "handeye/rpc/jsonrpc.h"
 #include "handeye/rpc/dispatch.h"
 
 #include <gtest/gtest.h>
@@ -121,7 +121,8 @@ TEST_F(DispatcherTest, TooDeepIsRefused) {
   const std::string deep = std::string(100, '[') + std::string(100, ']');
   EXPECT_EQ((*call(deep))["error"]["code"], -32600);
   // Brackets inside strings do not count.
-  auto r = call(R"({"jsonrpc":"2.0","method":"foobar","id":"[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[["})");
+  auto r = call(
+      R"({"jsonrpc":"2.0","method":"foobar","id":"[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[["})");
   EXPECT_EQ((*r)["error"]["code"], -32601);
 }
 

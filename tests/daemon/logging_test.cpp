@@ -4,12 +4,12 @@
 // <utility> first: Boost 1.74's awaitable.hpp uses std::exchange without including it.
 #include <utility>
 
-#include <boost/asio/co_spawn.hpp>
-#include <boost/asio/io_context.hpp>
-#include <boost/asio/use_awaitable.hpp>
 #include <spdlog/details/log_msg.h>
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/use_awaitable.hpp>
 
 #include <cstdlib>
 #include <regex>
@@ -63,10 +63,14 @@ TEST(Logging, AnExceptionEscapingABackgroundLoopIsLogged) {
       std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(captured)));
   boost::asio::io_context io;
   boost::asio::co_spawn(
-      io, []() -> boost::asio::awaitable<void> { throw std::runtime_error("queue lost"); co_return; },
+      io,
+      []() -> boost::asio::awaitable<void> {
+        throw std::runtime_error("queue lost");
+        co_return;
+      },
       log_escaped_exception("the test loop"));
-  boost::asio::co_spawn(io, []() -> boost::asio::awaitable<void> { co_return; },
-                        log_escaped_exception("a loop that ends well"));
+  boost::asio::co_spawn(
+      io, []() -> boost::asio::awaitable<void> { co_return; }, log_escaped_exception("a loop that ends well"));
   io.run();
   spdlog::set_default_logger(previous);
   EXPECT_NE(captured.str().find("the test loop ended on an unexpected exception: queue lost"), std::string::npos)

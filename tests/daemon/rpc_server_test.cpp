@@ -4,11 +4,11 @@
 #include "handeye/rpc/client.h"
 #include "handeye/rpc/server.h"
 
+#include <gtest/gtest.h>
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/use_awaitable.hpp>
-#include <gtest/gtest.h>
 
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -107,7 +107,7 @@ class ServerTest : public ::testing::Test {
 
 TEST_F(ServerTest, CallsAndSocketMode) {
   start();
-  struct stat st{};
+  struct stat st {};
   ASSERT_EQ(::stat(path.c_str(), &st), 0);
   EXPECT_TRUE(S_ISSOCK(st.st_mode));
   EXPECT_EQ(st.st_mode & 0777, 0660u);
@@ -134,8 +134,9 @@ TEST_F(ServerTest, LinesSplitAtEveryByteMergedAndCrLf) {
   start();
   const int fd = raw_connect(path);
   ASSERT_GE(fd, 0);
-  const std::string two = "{\"jsonrpc\":\"2.0\",\"method\":\"echo\",\"params\":[1],\"id\":1}\r\n\n  \n"
-                          "{\"jsonrpc\":\"2.0\",\"method\":\"echo\",\"params\":[2],\"id\":2}\n";
+  const std::string two =
+      "{\"jsonrpc\":\"2.0\",\"method\":\"echo\",\"params\":[1],\"id\":1}\r\n\n  \n"
+      "{\"jsonrpc\":\"2.0\",\"method\":\"echo\",\"params\":[2],\"id\":2}\n";
   for (char c : two) {
     ASSERT_EQ(::send(fd, &c, 1, MSG_NOSIGNAL), 1);
   }

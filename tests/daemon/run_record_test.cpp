@@ -10,15 +10,15 @@
 #include "handeye/run/run_store.h"
 #include "sim_service_fixture.h"
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/asio/write.hpp>
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <spdlog/spdlog.h>
 
 #include <sys/mount.h>
 #include <unistd.h>
@@ -50,7 +50,9 @@ std::string read_text(const fs::path& file) {
   return text.str();
 }
 
-json read_json(const fs::path& file) { return json::parse(read_text(file)); }
+json read_json(const fs::path& file) {
+  return json::parse(read_text(file));
+}
 
 // A run.json an earlier daemon left "running".
 void write_running_run(const fs::path& state_dir, const std::string& id) {
@@ -76,7 +78,8 @@ void fill_disk(const fs::path& dir) {
 // the cell's controller.
 class HeldLink : public std::enable_shared_from_this<HeldLink> {
  public:
-  explicit HeldLink(asio::io_context& io) : io_(io), acceptor_(io, tcp::endpoint(asio::ip::address_v4::loopback(), 0)) {}
+  explicit HeldLink(asio::io_context& io)
+      : io_(io), acceptor_(io, tcp::endpoint(asio::ip::address_v4::loopback(), 0)) {}
   std::uint16_t port() const { return acceptor_.local_endpoint().port(); }
 
   void forward(std::uint16_t target) {
@@ -338,7 +341,8 @@ TEST_F(RunRecordTest, SecondDaemonIsRefusedAndTouchesNothing) {
 TEST_F(RunRecordTest, TempFilesOfAKilledDaemonAreRemovedAtStart) {
   write_running_run(state, "20261212T135216Z");
   const fs::path run = state / "runs" / "20261212T135216Z";
-  for (const auto& temp : {run / ".run.json.Ab12Cd", run / ".dataset.json.zZ9yY8", state / "runs" / "..write-probe.q1w2e3"}) {
+  for (const auto& temp :
+       {run / ".run.json.Ab12Cd", run / ".dataset.json.zZ9yY8", state / "runs" / "..write-probe.q1w2e3"}) {
     std::ofstream(temp) << "half a file";
   }
   std::ofstream(run / "notes.txt") << "kept";
@@ -428,8 +432,9 @@ TEST_F(RunRecordTest, BadParamsAreRefusedWithoutWaitingForAConnectingDevice) {
     }
     return "answered";
   };
-  EXPECT_THAT(refused("robot.move", {{"position_mm", {400, 0, 300}}, {"quaternion", {0, 0, 1, 0}}, {"speed_mm_s", 1e9}}),
-              HasSubstr("params.speed_mm_s"));
+  EXPECT_THAT(
+      refused("robot.move", {{"position_mm", {400, 0, 300}}, {"quaternion", {0, 0, 1, 0}}, {"speed_mm_s", 1e9}}),
+      HasSubstr("params.speed_mm_s"));
   EXPECT_THAT(refused("robot.move", {{"position_mm", {400, 0, 300}}, {"quaternion", {0, 0, 1, 0}}, {"speed", 5}}),
               HasSubstr("params.speed"));
   EXPECT_THAT(refused("sensor.capture", {{"count", 0}}), HasSubstr("params.count"));

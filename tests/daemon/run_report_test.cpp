@@ -1,9 +1,9 @@
 // The run report's HTML from a solved example dataset and from a refusal: every plot there, with
 // what it is judged against; text escaped; nothing fetched from anywhere (it opens offline).
+#include "handeye/report/run_report.h"
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/pose_fit.h"
 #include "handeye/io/dataset_json.h"
-#include "handeye/report/run_report.h"
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>
@@ -52,13 +52,15 @@ TEST_F(RunReport, ASolvedRunHasEveryPlotAndEveryFormat) {
   // Each pose's plot says how many points it has and how many the arc kept, as the fit says.
   for (std::size_t i = 0; i < poses; ++i) {
     const auto fit = calib::fit_of(dataset.poses[i], dataset.sphere_radius_mm);
-    EXPECT_THAT(html, HasSubstr(fmt::format("pose {}: {} points, {} inliers", i, calib::merged_points(dataset.poses[i]).size(),
-                                            fit.arc.inliers.size())));
+    EXPECT_THAT(html, HasSubstr(fmt::format("pose {}: {} points, {} inliers", i,
+                                            calib::merged_points(dataset.poses[i]).size(), fit.arc.inliers.size())));
   }
   EXPECT_EQ(count(html, "class=\"arc\""), poses);
   // The thresholds the bars are judged against, and the tolerance of the 1-sigma.
-  EXPECT_THAT(html, HasSubstr(fmt::format("outlier above {:.3f} mm", result["residuals"]["outlier_above_mm"].get<double>())));
-  EXPECT_THAT(html, HasSubstr(fmt::format("outlier above {:.3f} mm", result["center_consistency"]["outlier_above_mm"].get<double>())));
+  EXPECT_THAT(html,
+              HasSubstr(fmt::format("outlier above {:.3f} mm", result["residuals"]["outlier_above_mm"].get<double>())));
+  EXPECT_THAT(html, HasSubstr(fmt::format("outlier above {:.3f} mm",
+                                          result["center_consistency"]["outlier_above_mm"].get<double>())));
   EXPECT_EQ(count(html, "tolerance 0.1<"), 2u);
   EXPECT_EQ(count(html, "class=\"bar-outlier\""), 0u);
   // The observability verdict in words, and the result in the pasteable formats.
@@ -67,7 +69,8 @@ TEST_F(RunReport, ASolvedRunHasEveryPlotAndEveryFormat) {
     EXPECT_THAT(html, HasSubstr(std::string("<h3>") + format));
   EXPECT_THAT(html, HasSubstr("PERS tooldata tGocator := [TRUE,[["));
   // Self-contained: no script, no file or address to load.
-  for (const char* fetch : {"<script", "src=", "href=", "url(", "@import", "<link"}) EXPECT_THAT(html, Not(HasSubstr(fetch)));
+  for (const char* fetch : {"<script", "src=", "href=", "url(", "@import", "<link"})
+    EXPECT_THAT(html, Not(HasSubstr(fetch)));
 }
 
 TEST_F(RunReport, AnOutlierPoseIsDrawnRedAndAWarningIsInWords) {

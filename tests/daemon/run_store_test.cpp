@@ -1,7 +1,7 @@
 // The run store's own rules, on a temporary state dir: the accepted run is kept over restarts,
 // and pruning deletes the oldest runs beyond keep_runs but never the accepted one or a running one.
-#include "handeye/run/calibration_run.h"
 #include "handeye/run/run_store.h"
+#include "handeye/run/calibration_run.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -48,15 +48,15 @@ TEST_F(RunStoreTest, PruneKeepsTheNewestTheAcceptedAndTheRunning) {
   RunStore store(dir);
   add_run(store, "20261201T000000Z", RunState::succeeded);  // accepted, the oldest
   add_run(store, "20261202T000000Z", RunState::failed);
-  add_run(store, "20261203T000000Z", RunState::running);    // still going (or left so)
+  add_run(store, "20261203T000000Z", RunState::running);  // still going (or left so)
   add_run(store, "20261204T000000Z", RunState::succeeded);
   add_run(store, "20261205T000000Z", RunState::cancelled);
   add_run(store, "20261206T000000Z", RunState::succeeded);
   store.write_accepted({"20261201T000000Z", "2026-12-16T00:00:00Z", "pid 1 uid 0"});
   const auto removed = store.prune(2);
   EXPECT_EQ(removed, (std::vector<std::string>{"20261204T000000Z", "20261202T000000Z"}));
-  EXPECT_EQ(ids(store), (std::vector<std::string>{"20261206T000000Z", "20261205T000000Z", "20261203T000000Z",
-                                                  "20261201T000000Z"}));
+  EXPECT_EQ(ids(store),
+            (std::vector<std::string>{"20261206T000000Z", "20261205T000000Z", "20261203T000000Z", "20261201T000000Z"}));
   EXPECT_FALSE(fs::exists(store.run_dir("20261202T000000Z")));
   EXPECT_TRUE(store.prune(2).empty()) << "a second prune finds nothing more";
 }
@@ -79,10 +79,11 @@ TEST_F(RunStoreTest, TheAcceptedRunIsReadBackAndABadFileReadsAsNone) {
 // What verify and apply read of a stored result: X, the sphere and the claimed 1-sigma; a claim
 // that is not a number is named, not reported as a missing X.
 TEST(StoredCalibration, ReadsXTheSphereAndTheClaimAndNamesABadClaim) {
-  nlohmann::json result = {{"hand_eye", {{"position_mm", {1.0, -2.0, 370.0}}, {"quaternion", {0.0, 1.0, 0.0, 0.0}}}},
-                           {"sphere_center_base_mm", {340.0, 0.0, 60.0}},
-                           {"sphere_radius_mm", 12.7},
-                           {"uncertainty", {{"position_std_mm", {0.01, 0.03, 0.02}}, {"rotation_std_deg", {0.02, 0.01, 0.05}}}}};
+  nlohmann::json result = {
+      {"hand_eye", {{"position_mm", {1.0, -2.0, 370.0}}, {"quaternion", {0.0, 1.0, 0.0, 0.0}}}},
+      {"sphere_center_base_mm", {340.0, 0.0, 60.0}},
+      {"sphere_radius_mm", 12.7},
+      {"uncertainty", {{"position_std_mm", {0.01, 0.03, 0.02}}, {"rotation_std_deg", {0.02, 0.01, 0.05}}}}};
   const auto stored = stored_calibration_from_result("R1", result);
   EXPECT_NEAR(stored.hand_eye.translation().z(), 370.0, 1e-12);
   EXPECT_DOUBLE_EQ(stored.position_std_mm, 0.03);

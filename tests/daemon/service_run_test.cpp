@@ -21,11 +21,11 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <iterator>
-#include <sstream>
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <iterator>
+#include <sstream>
 #include <thread>
 
 namespace handeye {
@@ -177,7 +177,8 @@ TEST_F(ServiceRun, ARunWithATargetStopsWhenItsClaimMeetsItAndSaysSoWhenNot) {
   EXPECT_EQ(noise["source"], "estimated by run " + plain["run"].get<std::string>());
   const json plain_result = c.call("calibration.result", {{"run", plain["run"]}})["result"];
   EXPECT_DOUBLE_EQ(noise["range_noise_mm"].get<double>(), plain_result["range_noise_mm"].get<double>());
-  EXPECT_DOUBLE_EQ(noise["robot_position_mm"].get<double>(), plain_result["robot_noise"]["used"]["position_mm"].get<double>());
+  EXPECT_DOUBLE_EQ(noise["robot_position_mm"].get<double>(),
+                   plain_result["robot_noise"]["used"]["position_mm"].get<double>());
 }
 
 TEST_F(ServiceRun, AChosenPlansLaterPosesArePlacedAgainWithTheCoarseX) {
@@ -190,7 +191,8 @@ TEST_F(ServiceRun, AChosenPlansLaterPosesArePlacedAgainWithTheCoarseX) {
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
   EXPECT_THAT(finished["plan_source"].get<std::string>(),
               ::testing::HasSubstr("from pose 6: their designs placed with the coarse hand-eye"));
-  for (const auto& w : finished["warnings"]) EXPECT_THAT(w.get<std::string>(), ::testing::Not(::testing::HasSubstr("kept as is")));
+  for (const auto& w : finished["warnings"])
+    EXPECT_THAT(w.get<std::string>(), ::testing::Not(::testing::HasSubstr("kept as is")));
 }
 
 TEST_F(ServiceRun, ApplyWritesTheRunsXToTheControllerOnlyWhenConfirmedAndRecordsIt) {
@@ -293,9 +295,9 @@ TEST_F(ServiceRun, TheCliPrintsARunsXInEveryFormatAndAppliesItOnlyWithYes) {
   }
   const auto rapid = testing::run_command(result_cli + " --format rapid --tool-name tCell7", testing::Stderr::separate);
   EXPECT_EQ(rapid.exit_code, 0);
-  EXPECT_THAT(rapid.out, ::testing::HasSubstr(fmt::format("PERS tooldata tCell7 := [TRUE,[[{:.3f},{:.3f},{:.3f}]",
-                                                          x["position_mm"][0].get<double>(), x["position_mm"][1].get<double>(),
-                                                          x["position_mm"][2].get<double>())));
+  EXPECT_THAT(rapid.out, ::testing::HasSubstr(fmt::format(
+                             "PERS tooldata tCell7 := [TRUE,[[{:.3f},{:.3f},{:.3f}]", x["position_mm"][0].get<double>(),
+                             x["position_mm"][1].get<double>(), x["position_mm"][2].get<double>())));
   // The number after `key` in `text`, in metres: the position in mm must come back.
   const auto metres_after = [](const std::string& text, const std::string& key) {
     const auto at = text.find(key);
@@ -315,7 +317,8 @@ TEST_F(ServiceRun, TheCliPrintsARunsXInEveryFormatAndAppliesItOnlyWithYes) {
   EXPECT_EQ(writes(), 0u);
   const auto applied = testing::run_command(cli + " --frame beam --yes", testing::Stderr::merged);
   EXPECT_EQ(applied.exit_code, 0) << applied.out;
-  EXPECT_THAT(applied.out, ::testing::HasSubstr("applied: run " + id + "'s X is tGocator (beam frame) on the controller"));
+  EXPECT_THAT(applied.out,
+              ::testing::HasSubstr("applied: run " + id + "'s X is tGocator (beam frame) on the controller"));
   EXPECT_EQ(writes(), 1u);
 }
 
@@ -349,9 +352,11 @@ TEST_F(ServiceRun, FullRunWithSixtyFourClientsWatching) {
         while (!done) {
           const auto t0 = std::chrono::steady_clock::now();
           p.call("status");
-          const long us = std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count();
+          const long us =
+              std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count();
           long prev = worst_us;
-          while (us > prev && !worst_us.compare_exchange_weak(prev, us)) {}
+          while (us > prev && !worst_us.compare_exchange_weak(prev, us)) {
+          }
           ++calls;
           std::this_thread::sleep_for(20ms);
         }
@@ -530,7 +535,8 @@ TEST_F(ServiceRun, StopMidRunLeavesAConsistentRunDirectory) {
   const auto until = std::chrono::steady_clock::now() + 60s;
   while (!requested && std::chrono::steady_clock::now() < until) {
     auto m = c.next_message(1s);
-    if (m && (*m)["method"] == "run.progress" && (*m)["params"]["recorded"] == 4 && (*m)["params"]["stage"] == "moving") {
+    if (m && (*m)["method"] == "run.progress" && (*m)["params"]["recorded"] == 4 &&
+        (*m)["params"]["stage"] == "moving") {
       on_loop([&] {
         service->request_stop("SIGTERM");
         return 0;
@@ -578,10 +584,11 @@ TEST_F(ServiceRun, MethodErrors) {
   EXPECT_EQ(error_of("calibration.verify", json::object()).second["kind"], "not_found");
   EXPECT_EQ(error_of("calibration.start", {{"plan_file", (dir / "missing.json").string()}}).second["field"],
             "params.plan_file");
-  EXPECT_EQ(error_of("calibration.start", {{"plan", {{"poses", {{{"flange", {{"position_mm", {400, 0, 900}},
-                                                                                {"quaternion", {0, 1, 0, 0}}}}}}}}}})
-                .second["kind"],
-            "plan_error");
+  EXPECT_EQ(
+      error_of("calibration.start",
+               {{"plan", {{"poses", {{{"flange", {{"position_mm", {400, 0, 900}}, {"quaternion", {0, 1, 0, 0}}}}}}}}}})
+          .second["kind"],
+      "plan_error");
   {
     // A plan shorter than min_good_poses (6 here) is refused before a run exists or the robot moves.
     json poses = c.call("calibration.plan")["poses"];
@@ -623,7 +630,8 @@ TEST_F(ServiceRun, MethodErrors) {
   } catch (const rpc::CallError& e) {
     EXPECT_EQ(e.data()["field"], "params.speed_mm_s");
   }
-  const auto moved = c2.call("robot.move", {{"position_mm", {380, 10, 420}}, {"quaternion", {0, 0, 1, 0}}, {"speed_mm_s", 200}});
+  const auto moved =
+      c2.call("robot.move", {{"position_mm", {380, 10, 420}}, {"quaternion", {0, 0, 1, 0}}, {"speed_mm_s", 200}});
   EXPECT_LT(moved["error_mm"].get<double>(), 0.1);
   // A bad config on reload is refused and the old one kept.
   std::ofstream(cfg) << R"({"robot": {"port": "x"}})";
@@ -673,7 +681,8 @@ TEST_F(ServiceRun, ACalibrationStartDuringAManualMoveIsRefusedNamingTheMove) {
   start(2.0);  // a slow cell: the move lasts seconds
   rpc::Client c(config.daemon.socket_path);
   rpc::Client mover(config.daemon.socket_path, 60s);
-  mover.send_line(R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,150,430],"quaternion":[0,0,1,0],"speed_mm_s":20}})");
+  mover.send_line(
+      R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,150,430],"quaternion":[0,0,1,0],"speed_mm_s":20}})");
   ASSERT_TRUE(wait_status(c, [](const json& s) { return held_by(s).find("manual move") != std::string::npos; }));
   try {
     c.call("calibration.start");

@@ -87,7 +87,8 @@ TEST_F(ServiceStop, RobotStopEndsAManualMoveWhichFailsSayingWhoStoppedIt) {
   ASSERT_TRUE(reply.contains("error")) << reply.dump();
   EXPECT_EQ(reply["error"]["code"], -32011);
   EXPECT_EQ(reply["error"]["data"]["kind"], "stopped");
-  EXPECT_THAT(reply["error"]["message"].get<std::string>(), HasSubstr("robot.move stopped before it reached its target: robot.stop by client"));
+  EXPECT_THAT(reply["error"]["message"].get<std::string>(),
+              HasSubstr("robot.move stopped before it reached its target: robot.stop by client"));
   EXPECT_FALSE(on_loop([&] { return cell->robot().moving(); }));
   EXPECT_EQ(on_loop([&] { return cell->robot().stop_reason(); }), "STOP");
   std::printf("[ figures  ] robot.stop to the manual move's error reply: %.0f ms\n",
@@ -156,8 +157,9 @@ TEST_F(ServiceStop, NonPhysicalSpeedsAreRefusedBeforeAnythingIsSent) {
   const auto started = on_loop([&] { return cell->robot().moves_started(); });
   // 5e-324 is the smallest denormal: it once passed a `> 0` check and went out as MOVE L 0.
   for (const std::string speed : {"5e-324", "0", "-1", "0.5", "1e-300"}) {
-    c.send_line(R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,0,430],"quaternion":[0,0,1,0],"speed_mm_s":)" +
-                speed + "}}");
+    c.send_line(
+        R"({"jsonrpc":"2.0","id":1,"method":"robot.move","params":{"position_mm":[340,0,430],"quaternion":[0,0,1,0],"speed_mm_s":)" +
+        speed + "}}");
     const json reply = reply_of(c);
     ASSERT_TRUE(reply.contains("error")) << speed << ": " << reply.dump();
     EXPECT_EQ(reply["error"]["code"], -32003) << speed;

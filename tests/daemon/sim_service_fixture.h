@@ -9,9 +9,9 @@
 #include "support/run_on_loop.h"
 #include "support/sanitizers.h"
 
-#include <boost/asio/executor_work_guard.hpp>
 #include <gtest/gtest.h>
 #include <spdlog/spdlog.h>
+#include <boost/asio/executor_work_guard.hpp>
 
 #include <unistd.h>
 

@@ -32,10 +32,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         continue;
       }
       if (reply.kind == proto::ReplyLine::Kind::ok) {
-        try { (void)proto::decode_pose(data_lines, reply); } catch (const handeye::ProtocolError&) {}
-        try { (void)proto::decode_joints(reply); } catch (const handeye::ProtocolError&) {}
-        try { (void)proto::decode_hello(reply); } catch (const handeye::ProtocolError&) {}
-        try { (void)proto::decode_speed(reply); } catch (const handeye::ProtocolError&) {}
+        try {
+          (void)proto::decode_pose(data_lines, reply);
+        } catch (const handeye::ProtocolError&) {
+        }
+        try {
+          (void)proto::decode_joints(reply);
+        } catch (const handeye::ProtocolError&) {
+        }
+        try {
+          (void)proto::decode_hello(reply);
+        } catch (const handeye::ProtocolError&) {
+        }
+        try {
+          (void)proto::decode_speed(reply);
+        } catch (const handeye::ProtocolError&) {
+        }
       }
       data_lines.clear();
     } catch (const handeye::ProtocolError&) {

@@ -10,36 +10,68 @@ namespace go = handeye::gocator;
 
 namespace {
 
-constexpr go::CommandId kCommands[] = {
-    go::CommandId::get_protocol_version, go::CommandId::get_system_info, go::CommandId::get_states,
-    go::CommandId::start, go::CommandId::stop, go::CommandId::trigger, go::CommandId::get_time_stamp,
-    go::CommandId::ping, go::CommandId::read_file, go::CommandId::write_file, go::CommandId::get_loaded_job};
+constexpr go::CommandId kCommands[] = {go::CommandId::get_protocol_version,
+                                       go::CommandId::get_system_info,
+                                       go::CommandId::get_states,
+                                       go::CommandId::start,
+                                       go::CommandId::stop,
+                                       go::CommandId::trigger,
+                                       go::CommandId::get_time_stamp,
+                                       go::CommandId::ping,
+                                       go::CommandId::read_file,
+                                       go::CommandId::write_file,
+                                       go::CommandId::get_loaded_job};
 
 void decode_payload(std::span<const std::uint8_t> payload) {
-  try { go::decode_protocol_version(payload); } catch (const handeye::ProtocolError&) {}
+  try {
+    go::decode_protocol_version(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto info = go::decode_system_info(payload);
     (void)info.model();
     (void)info.firmware_string();
-  } catch (const handeye::ProtocolError&) {}
-  try { go::decode_states(payload); } catch (const handeye::ProtocolError&) {}
-  try { go::decode_time_stamp(payload); } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_states(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_time_stamp(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto file = go::decode_read_file(payload);
     if (file.size() > payload.size()) std::abort();
-  } catch (const handeye::ProtocolError&) {}
-  try { go::decode_loaded_job(payload); } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_loaded_job(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto info = go::decode_system_info_v2(payload);
     (void)info.model();
-  } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto names = go::decode_file_list(payload);
     if (names.size() * go::kFileNameSize > payload.size()) std::abort();
-  } catch (const handeye::ProtocolError&) {}
-  try { go::decode_encoder(payload); } catch (const handeye::ProtocolError&) {}
-  try { go::decode_file_name(payload); } catch (const handeye::ProtocolError&) {}
-  try { go::decode_log_in(payload); } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_encoder(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_file_name(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_log_in(payload);
+  } catch (const handeye::ProtocolError&) {
+  }
   (void)go::is_legacy_probe_reply(payload);
 }
 
@@ -70,7 +102,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       decode_payload(reply.payload);
     } catch (const handeye::ProtocolError&) {
     }
-    try { go::parse_command(frame); } catch (const handeye::ProtocolError&) {}
+    try {
+      go::parse_command(frame);
+    } catch (const handeye::ProtocolError&) {
+    }
     rest = rest.subspan(length);
   }
   decode_payload(std::span<const std::uint8_t>(data, size));

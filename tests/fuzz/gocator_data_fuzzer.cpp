@@ -40,7 +40,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   // The single-message decoders on the whole input, as a message of each known type.
   const std::span<const std::uint8_t> message(data, size);
-  try { go::decode_stamp(message); } catch (const handeye::ProtocolError&) {}
+  try {
+    go::decode_stamp(message);
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto v = go::decode_uniform_profile(message);
     std::vector<std::array<double, 2>> points;
@@ -48,14 +51,25 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       go::uniform_profile_points(v, i, points);
       if (points.size() > v.attributes.width) std::abort();
     }
-  } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
   try {
     const auto v = go::decode_profile_point_cloud(message);
     std::vector<std::array<double, 2>> points;
     if (v.attributes.count > 0) go::point_cloud_points(v, 0, points);
-  } catch (const handeye::ProtocolError&) {}
-  try { go::decode_profile_intensity(message); } catch (const handeye::ProtocolError&) {}
-  try { go::decode_measurement(message); } catch (const handeye::ProtocolError&) {}
-  try { go::decode_health(message); } catch (const handeye::ProtocolError&) {}
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_profile_intensity(message);
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_measurement(message);
+  } catch (const handeye::ProtocolError&) {
+  }
+  try {
+    go::decode_health(message);
+  } catch (const handeye::ProtocolError&) {
+  }
   return 0;
 }

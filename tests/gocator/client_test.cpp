@@ -1,9 +1,9 @@
 // The client against the mock sensor on loopback (ephemeral ports), with each fault the mock can
 // inject. Everything runs on one io_context in this thread.
 
+#include "handeye/gocator/client.h"
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
-#include "handeye/gocator/client.h"
 #include "handeye/gocator/data_codec.h"
 #include "handeye/mock/mock_gocator.h"
 
@@ -265,8 +265,8 @@ TEST(GocatorClient, FaultDropReconnectsWithBackoffAndRehandshakes) {
   rig.client->on_state_change([&](const go::ClientStatus& s) { seen.push_back(s.state); });
 
   rig.sensor->drop_connections();
-  ASSERT_TRUE(rig.until([&] { return rig.client->counters().reconnects >= 1 &&
-                                     rig.client->state() == go::ConnectionState::ready; }));
+  ASSERT_TRUE(rig.until(
+      [&] { return rig.client->counters().reconnects >= 1 && rig.client->state() == go::ConnectionState::ready; }));
   EXPECT_EQ(rig.sensor->connections(), 2u);
   EXPECT_EQ(rig.sensor->commands(go::CommandId::get_protocol_version), 2u);
   ASSERT_FALSE(seen.empty());
@@ -726,5 +726,6 @@ TEST(GocatorClock, GetTimestampCountsInTheUnitsOfTheStamps) {
   ASSERT_EQ(p.size(), 1u);
   const auto now_us = go::stamp_ticks_to_us(now_ticks);
   EXPECT_GE(now_us, p[0].timestamp_us);
-  EXPECT_LT(now_us - p[0].timestamp_us, 5'000'000u) << "stamp " << p[0].timestamp_us << " us, clock " << now_us << " us";
+  EXPECT_LT(now_us - p[0].timestamp_us, 5'000'000u)
+      << "stamp " << p[0].timestamp_us << " us, clock " << now_us << " us";
 }

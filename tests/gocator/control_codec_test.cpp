@@ -42,8 +42,7 @@ TEST(GocatorControlCodec, CommandsMatchTheWireTables) {
   EXPECT_EQ(go::encode_command(go::CommandId::get_time_stamp), (Bytes{0x06, 0, 0, 0, 0x0A, 0x10}));
   EXPECT_EQ(go::encode_command(go::CommandId::get_loaded_job), (Bytes{0x06, 0, 0, 0, 0x12, 0x45}));
   // Ping carries the watchdog in microseconds, u64.
-  EXPECT_EQ(go::encode_ping(5000000),
-            (Bytes{0x0E, 0, 0, 0, 0x0E, 0x10, 0x40, 0x4B, 0x4C, 0x00, 0, 0, 0, 0}));
+  EXPECT_EQ(go::encode_ping(5000000), (Bytes{0x0E, 0, 0, 0, 0x0E, 0x10, 0x40, 0x4B, 0x4C, 0x00, 0, 0, 0, 0}));
 }
 
 TEST(GocatorControlCodec, FileCommandsUseSixtyFourByteNames) {
@@ -84,14 +83,14 @@ TEST(GocatorControlCodec, LongerRepliesAreReadUpToWhatIsKnown) {
 
 TEST(GocatorControlCodec, SystemInfoReply) {
   Bytes p;
-  le32(p, 40123);                          // device id (serial number)
-  p.insert(p.end(), {192, 168, 1, 10});    // ip a.b.c.d
-  text(p, "312340B-3R-R-01-T", 32);        // model (part number)
-  p.insert(p.end(), {4, 8, 2, 93});        // firmware
-  le32(p, 1);                              // state: running
-  le32(p, 0);                              // role: main
-  le32(p, 0);                              // buddy id
-  le32(p, 0);                              // remote sensors
+  le32(p, 40123);                                // device id (serial number)
+  p.insert(p.end(), {192, 168, 1, 10});          // ip a.b.c.d
+  text(p, "312340B-3R-R-01-T", 32);              // model (part number)
+  p.insert(p.end(), {4, 8, 2, 93});              // firmware
+  le32(p, 1);                                    // state: running
+  le32(p, 0);                                    // role: main
+  le32(p, 0);                                    // buddy id
+  le32(p, 0);                                    // remote sensors
   const auto frame = reply_frame(0x4002, 1, p);  // the reply views this frame
   const auto info = go::decode_system_info(go::parse_reply(frame).payload);
   EXPECT_EQ(info.serial_number, 40123u);
@@ -271,7 +270,7 @@ TEST(GocatorControlCodec, NewCommandIdsAndLogIn) {
 Bytes system_info_v2_fixture(std::uint16_t local_size, std::uint32_t buddies) {
   Bytes p;
   le16(p, local_size);
-  le32(p, 40123);                   // id (serial)
+  le32(p, 40123);  // id (serial)
   p.insert(p.end(), {192, 168, 1, 10});
   text(p, "312340B-3R-R-01-T", 32);  // part number
   p.insert(p.end(), {6, 1, 0, 30});  // firmware
@@ -282,8 +281,8 @@ Bytes system_info_v2_fixture(std::uint16_t local_size, std::uint32_t buddies) {
     text(p, "Gocator 2340B", 32);
   }
   for (std::size_t i = p.size(); i < 2u + local_size; ++i) p.push_back(0xEE);  // a newer firmware's extra bytes
-  le32(p, 1);   // one remote sensor
-  le16(p, 64);  // of 64 bytes
+  le32(p, 1);                                                                  // one remote sensor
+  le16(p, 64);                                                                 // of 64 bytes
   for (int i = 0; i < 64; ++i) p.push_back(0xAA);
   le32(p, buddies);
   le16(p, 12);  // buddy entries of 12 bytes: id, state, 4 more

@@ -37,18 +37,20 @@ const Bytes kUniformProfile = {
 
 // A stamp message, stampSize 56: frame 42, time 1000000 us, encoder -1, serial 12345.
 Bytes stamp_fixture(bool last) {
-  Bytes b = {0x46, 0x00, 0x00, 0x00,  // size 70
+  Bytes b = {0x46, 0x00,
+             0x00, 0x00,  // size 70
              0x01, static_cast<std::uint8_t>(last ? 0x80 : 0x00),
-             0x01, 0x00, 0x00, 0x00,  // count 1
-             0x38, 0x00,              // stampSize 56
-             0x00, 0x00};             // source, reserved
-  const Bytes stamp = {0x2A, 0, 0, 0, 0, 0, 0, 0,                          // frameIndex 42
-                       0x40, 0x42, 0x0F, 0, 0, 0, 0, 0,                    // timestamp 1e6 us
-                       0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,     // encoder -1
-                       0, 0, 0, 0, 0, 0, 0, 0,                             // encoderAtZ
-                       0, 0, 0, 0, 0, 0, 0, 0,                             // status
-                       0x39, 0x30, 0, 0,                                   // serial 12345
-                       0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};                // reserved
+             0x01, 0x00,
+             0x00, 0x00,                                                             // count 1
+             0x38, 0x00,                                                             // stampSize 56
+             0x00, 0x00};                                                            // source, reserved
+  const Bytes stamp = {0x2A, 0,    0,    0,    0,    0,    0,    0,                  // frameIndex 42
+                       0x40, 0x42, 0x0F, 0,    0,    0,    0,    0,                  // timestamp 1e6 us
+                       0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,               // encoder -1
+                       0,    0,    0,    0,    0,    0,    0,    0,                  // encoderAtZ
+                       0,    0,    0,    0,    0,    0,    0,    0,                  // status
+                       0x39, 0x30, 0,    0,                                          // serial 12345
+                       0,    0,    0,    0,    0,    0,    0,    0,    0, 0, 0, 0};  // reserved
   b.insert(b.end(), stamp.begin(), stamp.end());
   return b;
 }
@@ -59,9 +61,9 @@ const Bytes kHealth = {
     0x02, 0x00, 0x00, 0x00,                          // count 2
     0x00, 0x00, 0x00, 0x00,                          // source, reserved
     0xD2, 0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // id 2002, instance 0
-    0x2D, 0, 0, 0, 0, 0, 0, 0,                       // 45
+    0x2D, 0,    0,    0,    0,    0,    0,    0,     // 45
     0x21, 0x4E, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // id 20001, instance 0
-    0xE8, 0x03, 0, 0, 0, 0, 0, 0,                    // 1000
+    0xE8, 0x03, 0,    0,    0,    0,    0,    0,     // 1000
 };
 
 Bytes concat(std::initializer_list<Bytes> parts) {
@@ -149,14 +151,14 @@ TEST(GocatorDataCodec, HealthFixture) {
 }
 
 TEST(GocatorDataCodec, MeasurementFixture) {
-  const Bytes m = {0x1E, 0, 0, 0, 0x0A, 0x80,  // size 30, type 10, last
-                   0x02, 0, 0, 0,              // count 2
-                   0, 0,                       // reserved
-                   0x07, 0x00,                 // id 7
-                   0x39, 0x30, 0, 0,           // 12345 -> 12.345
-                   0x05, 0, 0, 0,              // decision: pass, code 2
-                   0, 0, 0, 0x80,              // INT32_MIN: invalid
-                   0x00, 0, 0, 0};
+  const Bytes m = {0x1E, 0,    0, 0,    0x0A, 0x80,  // size 30, type 10, last
+                   0x02, 0,    0, 0,                 // count 2
+                   0,    0,                          // reserved
+                   0x07, 0x00,                       // id 7
+                   0x39, 0x30, 0, 0,                 // 12345 -> 12.345
+                   0x05, 0,    0, 0,                 // decision: pass, code 2
+                   0,    0,    0, 0x80,              // INT32_MIN: invalid
+                   0x00, 0,    0, 0};
   const auto d = go::decode_measurement(m);
   EXPECT_EQ(d.id, 7);
   ASSERT_EQ(d.values.size(), 2u);
@@ -169,11 +171,11 @@ TEST(GocatorDataCodec, MeasurementFixture) {
 
 TEST(GocatorDataCodec, PointCloudFixture) {
   // attrSize 32, count 1, width 2, xScale 1000 nm, zScale 1000 nm, offsets 0, camera index 1.
-  Bytes m = {0x30, 0, 0, 0, 0x05, 0x80, 0x20, 0x00,
-             1, 0, 0, 0,   2, 0, 0, 0,   0xE8, 0x03, 0, 0,   0xE8, 0x03, 0, 0,
-             0, 0, 0, 0,   0, 0, 0, 0,   0x00,   0x0A, 0, 0, 0,   0x01,   0, 0,
-             0xE8, 0x03, 0xD0, 0x07,   // (1000, 2000) -> (1 mm, 2 mm)
-             0x00, 0x80, 0x10, 0x00};  // x invalid
+  Bytes m = {
+      0x30, 0,    0,    0,    0x05, 0x80, 0x20, 0x00, 1, 0, 0,    0,    2,    0,    0,
+      0,    0xE8, 0x03, 0,    0,    0xE8, 0x03, 0,    0, 0, 0,    0,    0,    0,    0,
+      0,    0,    0x00, 0x0A, 0,    0,    0,    0x01, 0, 0, 0xE8, 0x03, 0xD0, 0x07,  // (1000, 2000) -> (1 mm, 2 mm)
+      0x00, 0x80, 0x10, 0x00};                                                       // x invalid
   const auto v = go::decode_profile_point_cloud(m);
   EXPECT_EQ(v.attributes.camera_index, 1);
   std::vector<std::array<double, 2>> points;
@@ -185,8 +187,8 @@ TEST(GocatorDataCodec, PointCloudFixture) {
 
 TEST(GocatorDataCodec, ProfileIntensityFixture) {
   // attrSize 24: count 1, width 3, xScale, xOffset, source, exposure, camera, reserved; then u8 x3.
-  const Bytes m = {0x23, 0, 0, 0, 0x07, 0x80, 0x18, 0x00, 1, 0, 0, 0, 3, 0, 0, 0, 0xA0, 0x86, 0x01, 0,
-                   0, 0, 0, 0, 0, 0xFA, 0, 0, 0, 0, 0, 0, 10, 20, 30};
+  const Bytes m = {0x23, 0, 0, 0, 0x07, 0x80, 0x18, 0x00, 1, 0, 0, 0, 3, 0, 0,  0,  0xA0, 0x86,
+                   0x01, 0, 0, 0, 0,    0,    0,    0xFA, 0, 0, 0, 0, 0, 0, 10, 20, 30};
   const auto v = go::decode_profile_intensity(m);
   EXPECT_EQ(v.attributes.width, 3u);
   ASSERT_EQ(v.intensities.size(), 3u);
@@ -385,7 +387,8 @@ TEST(GocatorDataCodec, AbsurdProfileCountIsBounded) {
 TEST(GocatorDataCodec, DataSetWithoutEndIsBounded) {
   Bytes stream;
   const Bytes unknown = {0x06, 0, 0, 0, 0x63, 0x00};  // type 99, never last
-  for (std::size_t i = 0; i <= go::kMaxMessagesPerDataSet; ++i) stream.insert(stream.end(), unknown.begin(), unknown.end());
+  for (std::size_t i = 0; i <= go::kMaxMessagesPerDataSet; ++i)
+    stream.insert(stream.end(), unknown.begin(), unknown.end());
   EXPECT_THROW(go::decode_data_stream(stream), go::DecodeError);
 }
 

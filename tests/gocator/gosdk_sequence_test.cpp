@@ -62,7 +62,8 @@ struct Reader {
   const Bytes& b;
   std::size_t at = 0;
   std::uint64_t le(int n) {
-    if (at + static_cast<std::size_t>(n) > b.size()) throw std::runtime_error("message ends early at " + std::to_string(at));
+    if (at + static_cast<std::size_t>(n) > b.size())
+      throw std::runtime_error("message ends early at " + std::to_string(at));
     std::uint64_t v = 0;
     for (int i = n - 1; i >= 0; --i) v = (v << 8) | b[at + static_cast<std::size_t>(i)];
     at += static_cast<std::size_t>(n);
@@ -241,7 +242,9 @@ std::string read_file(Control& c, const std::string& name) {
   return std::string(p.begin() + 4, p.end());
 }
 
-bool has(const std::string& text, const std::string& what) { return text.find(what) != std::string::npos; }
+bool has(const std::string& text, const std::string& what) {
+  return text.find(what) != std::string::npos;
+}
 
 // GoSensor_Connect (GoSensor_StartConnection, GoSensor_States, GoSensor_CompleteConnection).
 struct Connected {
@@ -323,7 +326,7 @@ DataSet receive_data_set(tcp::socket& data) {
       EXPECT_GE(attr_size, 32);
       set.count = r.u32();
       set.width = r.u32();
-      r.u32();  // x scale
+      r.u32();                 // x scale
       EXPECT_GT(r.u32(), 0u);  // z scale
       r.at = attrs + attr_size;
       EXPECT_EQ(m.size() - r.at, 2ull * set.count * set.width);
@@ -357,17 +360,17 @@ TEST(GoSdkSequence, ConnectStartReceiveStopAsTheReceiveProfileSample) {
   // GoSensor_ReadConfig: root Configuration version 101 (GO_SENSOR_CONFIG_SCHEMA_VERSION), then
   // GoSetup_ReadConfig, GoOutput_Read, GoEthernet_Read require these elements.
   EXPECT_TRUE(has(con.config, "<Configuration version=\"101\">"));
-  for (const char* element : {"<Setup>", "<TemperatureSafetyEnabled used=", "<ScanMode options=\"0,2,3\">2</ScanMode>",
-                              "<UniformSpacingEnabled used=\"1\" value=\"1\">1<", "<IntensityEnabled",
-                              "<OcclusionReductionEnabled", "<Source options=\"0,1,2,3\">0</Source>", "<FrameRate",
-                              "<XSpacingCount>1280<", "<Output>", "<Ethernet>", "<Protocol>0</Protocol>",
-                              "<Profiles options=\"0\">0</Profiles>", "<Serial", "<Analog", "<Digital0", "<Digital1",
-                              // found missing by running GoSDK's own library against the mock:
-                              "<XGapFilling used=", "<Window min=", "<MaxFrameRateEnabled>", "<EncoderTriggerMode>",
-                              "<GateEnabled used=", "<Layout>", "<TransformedDataRegion>", "<Alignment used=",
-                              "<Device role=\"0\" index=\"0\">", "<ActiveArea>", "<ExposureSteps>", "<SpacingInterval ",
-                              "<Tracking>", "<SurfaceGeneration>", "<PartDetection>", "<Selcom>", "<CurrentInvalid ",
-                              "<PulseWidth "}) {
+  for (const char* element :
+       {"<Setup>", "<TemperatureSafetyEnabled used=", "<ScanMode options=\"0,2,3\">2</ScanMode>",
+        "<UniformSpacingEnabled used=\"1\" value=\"1\">1<", "<IntensityEnabled", "<OcclusionReductionEnabled",
+        "<Source options=\"0,1,2,3\">0</Source>", "<FrameRate", "<XSpacingCount>1280<", "<Output>", "<Ethernet>",
+        "<Protocol>0</Protocol>", "<Profiles options=\"0\">0</Profiles>", "<Serial", "<Analog", "<Digital0",
+        "<Digital1",
+        // found missing by running GoSDK's own library against the mock:
+        "<XGapFilling used=", "<Window min=", "<MaxFrameRateEnabled>", "<EncoderTriggerMode>",
+        "<GateEnabled used=", "<Layout>", "<TransformedDataRegion>",
+        "<Alignment used=", "<Device role=\"0\" index=\"0\">", "<ActiveArea>", "<ExposureSteps>", "<SpacingInterval ",
+        "<Tracking>", "<SurfaceGeneration>", "<PartDetection>", "<Selcom>", "<CurrentInvalid ", "<PulseWidth "}) {
     EXPECT_TRUE(has(con.config, element)) << element;
   }
   // The same file, read by handeye's job parser: what the driver checks.
@@ -399,8 +402,8 @@ TEST(GoSdkSequence, ConnectStartReceiveStopAsTheReceiveProfileSample) {
   c.call(0x1001);
 
   cell.stop();
-  EXPECT_EQ(c.sent, (std::vector<std::uint16_t>{0x4511, 0x4511, 0x4010, 0x4525, 0x4525, 0x4511, 0x4010, 0x4525,
-                                                0x1007, 0x1007, 0x4610, 0x100D, 0x1001}));
+  EXPECT_EQ(c.sent, (std::vector<std::uint16_t>{0x4511, 0x4511, 0x4010, 0x4525, 0x4525, 0x4511, 0x4010, 0x4525, 0x1007,
+                                                0x1007, 0x4610, 0x100D, 0x1001}));
   EXPECT_EQ(cell.sensor.commands(static_cast<go::CommandId>(0)), 1u);  // the probe, read as id 0
   EXPECT_NE(cell.sensor.last_date_time(), 0);
 }

@@ -53,7 +53,8 @@ TEST(GocatorJobConfig, ParsesTheSettingsThatDecideWhatStreams) {
   EXPECT_EQ(job.profile_outputs, (std::vector<std::uint32_t>{0, 1}));
   EXPECT_TRUE(job.surface_outputs.empty());
   EXPECT_TRUE(go::job_problems(job).empty());
-  EXPECT_EQ(go::describe_job_output(job), "Ethernet output: protocol Gocator, Profiles 0,1, Surfaces none; scan mode Profile");
+  EXPECT_EQ(go::describe_job_output(job),
+            "Ethernet output: protocol Gocator, Profiles 0,1, Surfaces none; scan mode Profile");
 }
 
 TEST(GocatorJobConfig, EachProblemSaysWhatToChange) {
@@ -67,7 +68,8 @@ TEST(GocatorJobConfig, EachProblemSaysWhatToChange) {
   EXPECT_TRUE(mentions(problems, "scan mode is Surface (3): set Scan Mode to Profile"));
   EXPECT_TRUE(mentions(problems, "protocol is ASCII (3): set Output > Ethernet > Protocol to Gocator"));
   EXPECT_TRUE(mentions(problems, "select the Profile (Top) output"));
-  EXPECT_TRUE(mentions(problems, "trigger source is Encoder (1): set Trigger > Source to Time (free running) or Software"));
+  EXPECT_TRUE(
+      mentions(problems, "trigger source is Encoder (1): set Trigger > Source to Time (free running) or Software"));
 
   go::JobConfig software = go::parse_job_config(kProfileJob);
   EXPECT_FALSE(go::trigger_mismatch(software, go::TriggerMode::free));
@@ -84,11 +86,12 @@ TEST(GocatorJobConfig, EachProblemSaysWhatToChange) {
 }
 
 TEST(GocatorJobConfig, MalformedFilesAreDecodeErrors) {
-  for (const char* bad : {"", "<Configuration>", "<Configuration></Setup>", "<A><B></A></B>", "text",
-                          "<Configuration a=1/>", "<Configuration>&bogus;</Configuration>", "<C/><D/>",
-                          "<Configuration><Setup><ScanMode>two</ScanMode></Setup></Configuration>",
-                          "<Configuration><Output><Ethernet><Profiles>0,,1</Profiles></Ethernet></Output></Configuration>",
-                          "<Job version=\"101\"/>", "<!-- open"}) {
+  for (const char* bad :
+       {"", "<Configuration>", "<Configuration></Setup>", "<A><B></A></B>", "text", "<Configuration a=1/>",
+        "<Configuration>&bogus;</Configuration>", "<C/><D/>",
+        "<Configuration><Setup><ScanMode>two</ScanMode></Setup></Configuration>",
+        "<Configuration><Output><Ethernet><Profiles>0,,1</Profiles></Ethernet></Output></Configuration>",
+        "<Job version=\"101\"/>", "<!-- open"}) {
     EXPECT_THROW(go::parse_job_config(bad), go::DecodeError) << bad;
   }
   std::string deep;

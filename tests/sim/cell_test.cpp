@@ -1,13 +1,13 @@
 // The simulated cell over loopback, through the real drivers: the robot moves where it is told,
 // the sensor streams what the renderer sees from the robot's true pose, and the scene file is
 // read strictly.
+#include "handeye/sim/cell.h"
 #include "handeye/abb/client.h"
 #include "handeye/common/run_blocking.h"
+#include "handeye/gocator/client.h"
 #include "handeye/io/config.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/run/pose_plan.h"
-#include "handeye/gocator/client.h"
-#include "handeye/sim/cell.h"
 #include "handeye/sim/profile_renderer.h"
 #include "handeye/sim/scene_file.h"
 #include "handeye/sim/truth_check.h"
@@ -29,9 +29,13 @@ using ::testing::HasSubstr;
 
 const std::filesystem::path kSource(HANDEYE_SOURCE_DIR);
 
-Config sim_config() { return load_config_file(kSource / "config/sim.json"); }
+Config sim_config() {
+  return load_config_file(kSource / "config/sim.json");
+}
 
-Eigen::Isometry3d iso(const abb::FlangePose& p) { return to_isometry({p.position_mm, p.quaternion}); }
+Eigen::Isometry3d iso(const abb::FlangePose& p) {
+  return to_isometry({p.position_mm, p.quaternion});
+}
 
 struct CellFixture : ::testing::Test {
   boost::asio::io_context io;
@@ -72,7 +76,8 @@ TEST(SceneFile, GroundTruthDiffersFromTheNominalHandEyeByAFewMmAndDegrees) {
   EXPECT_GT(deg, 1.0);
   EXPECT_LT(deg, 4.0);
   const double centre_error = (Eigen::Vector3d(scene.sphere.center_base_mm.data()) -
-                               Eigen::Vector3d(c.calibration.sphere_center_base_mm.data())).norm();
+                               Eigen::Vector3d(c.calibration.sphere_center_base_mm.data()))
+                                  .norm();
   EXPECT_GT(centre_error, 1.0);
   EXPECT_LT(centre_error, 5.0);
 }
@@ -99,13 +104,14 @@ TEST(SceneFile, BadScenesAreRefusedWithTheKeyPath) {
 
 nlohmann::json result_with(const Eigen::Isometry3d& x, double sigma_mm, double sigma_deg) {
   const Pose p = to_rigid_pose(x);
-  return {{"method", "bundle"},
-          {"hand_eye", {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}}},
-          {"sphere_center_base_mm", Scene{}.sphere.center_base_mm},
-          {"center_consistency", {{"rms_mm", 0.04}}},
-          {"residuals", {{"rms_mm", 0.02}}},
-          {"uncertainty", {{"position_std_mm", {sigma_mm, sigma_mm, sigma_mm}},
-                           {"rotation_std_deg", {sigma_deg, sigma_deg, sigma_deg}}}}};
+  return {
+      {"method", "bundle"},
+      {"hand_eye", {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}}},
+      {"sphere_center_base_mm", Scene{}.sphere.center_base_mm},
+      {"center_consistency", {{"rms_mm", 0.04}}},
+      {"residuals", {{"rms_mm", 0.02}}},
+      {"uncertainty",
+       {{"position_std_mm", {sigma_mm, sigma_mm, sigma_mm}}, {"rotation_std_deg", {sigma_deg, sigma_deg, sigma_deg}}}}};
 }
 
 TEST(TruthCheck, ErrorsAreInTheFlangeFrameAndJudgedAgainstTheClaimedSigma) {

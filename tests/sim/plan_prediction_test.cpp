@@ -1,9 +1,9 @@
 // The predicted 1-sigma of a plan against the solve of simulated captures of it, the candidate
 // filters, and the chosen plan against the fixed recipe.
+#include "handeye/run/plan_prediction.h"
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/calibration.h"
 #include "handeye/io/config.h"
-#include "handeye/run/plan_prediction.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/sim/profile_renderer.h"
 
@@ -21,11 +21,17 @@ namespace {
 
 using ::testing::HasSubstr;
 
-Config sim_config() { return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json"); }
+Config sim_config() {
+  return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
+}
 
-double largest(const std::array<double, 3>& v) { return *std::max_element(v.begin(), v.end()); }
+double largest(const std::array<double, 3>& v) {
+  return *std::max_element(v.begin(), v.end());
+}
 
-Eigen::Isometry3d iso(const Pose& p) { return calib::isometry_from_abb(p.position_mm, p.quaternion); }
+Eigen::Isometry3d iso(const Pose& p) {
+  return calib::isometry_from_abb(p.position_mm, p.quaternion);
+}
 
 // A capture of the plan in the simulated cell (its sphere and X a few mm and degrees off the
 // configured ones, as a real cell is): the simulated Gocator's noise model, a robot that reaches
@@ -49,7 +55,8 @@ calib::Dataset simulated_capture(const PosePlan& plan, const Config& c, std::uin
       const sim::SimProfile profile = sim::render_profile(scene, reached, &rng);
       std::vector<Eigen::Vector2d> points;
       for (std::size_t i = 0; i < profile.z_mm.size(); ++i) {
-        if (!std::isnan(profile.z_mm[i])) points.emplace_back(profile.x_start_mm + static_cast<double>(i) * profile.x_step_mm, profile.z_mm[i]);
+        if (!std::isnan(profile.z_mm[i]))
+          points.emplace_back(profile.x_start_mm + static_cast<double>(i) * profile.x_step_mm, profile.z_mm[i]);
       }
       recorded.profiles.push_back(std::move(points));
     }
@@ -125,7 +132,8 @@ TEST(PlanPrediction, CandidatesOutsideTheWorkspaceNearTheTableOrWithoutAnArcAreF
 
   // Designs whose arc would leave the view or be too short to fit are dropped, not planned.
   EXPECT_GT(open.candidates.no_usable_arc, 0u);
-  for (const auto& pose : predict_plan(open.plan, c, configured_noise(c)).poses) EXPECT_TRUE(pose.unusable.empty()) << pose.label;
+  for (const auto& pose : predict_plan(open.plan, c, configured_noise(c)).poses)
+    EXPECT_TRUE(pose.unusable.empty()) << pose.label;
 
   Config out_of_range = c;
   out_of_range.calibration.standoff_mm = 150.0;  // nearer than the Gocator 2340's 190 mm clearance
@@ -174,9 +182,9 @@ TEST(PlanPrediction, AChosenPlansFirstStageKeepsTheMiddleCutOffsetAndItsDesignsA
   // the coarse X, the sphere sits where the design puts it in the sensor frame.
   Pose coarse = c.calibration.nominal_hand_eye;
   coarse.position_mm[0] += 2.0;
-  const Eigen::Quaterniond turned = Eigen::Quaterniond(coarse.quaternion[0], coarse.quaternion[1], coarse.quaternion[2],
-                                                       coarse.quaternion[3]) *
-                                    Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d::UnitY()));
+  const Eigen::Quaterniond turned =
+      Eigen::Quaterniond(coarse.quaternion[0], coarse.quaternion[1], coarse.quaternion[2], coarse.quaternion[3]) *
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d::UnitY()));
   coarse.quaternion = {turned.w(), turned.x(), turned.y(), turned.z()};
   std::array<double, 3> centre = c.calibration.sphere_center_base_mm;
   centre[1] += 1.5;
@@ -186,12 +194,13 @@ TEST(PlanPrediction, AChosenPlansFirstStageKeepsTheMiddleCutOffsetAndItsDesignsA
   for (std::size_t k = 0; k < tail.size(); ++k) {
     EXPECT_EQ(placed.poses[k].index, tail[k].index);
     EXPECT_EQ(placed.poses[k].label, tail[k].label);
-    const Eigen::Vector3d seen =
-        (iso(placed.poses[k].flange) * iso(coarse)).inverse() * Eigen::Vector3d(centre.data());
+    const Eigen::Vector3d seen = (iso(placed.poses[k].flange) * iso(coarse)).inverse() * Eigen::Vector3d(centre.data());
     const Eigen::Vector3d designed(tail[k].sphere_center_sensor_mm->data());
     EXPECT_LT((seen - designed).norm(), 1e-6) << tail[k].label;
     EXPECT_GT((Eigen::Vector3d(placed.poses[k].flange.position_mm.data()) -
-               Eigen::Vector3d(tail[k].flange.position_mm.data())).norm(), 0.5);
+               Eigen::Vector3d(tail[k].flange.position_mm.data()))
+                  .norm(),
+              0.5);
   }
   std::vector<PlannedPose> undesigned = tail;
   undesigned[1].design.reset();

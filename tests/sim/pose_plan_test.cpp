@@ -1,10 +1,10 @@
 // The calibration pose planner: the plan's geometry against what calibration-method.md asks for,
 // the workspace check, re-planning with a coarse X, and plan files. The renderer checks that
 // each planned pose really shows the sphere.
-#include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/gocator/sensor_geometry.h"
+#include "handeye/io/config.h"
+#include "handeye/io/json_reader.h"
 #include "handeye/sim/profile_renderer.h"
 #include "sim_test_support.h"
 
@@ -13,10 +13,10 @@
 
 #include <Eigen/Geometry>
 
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 namespace handeye {
 namespace {
@@ -24,11 +24,14 @@ namespace {
 namespace g2340 = gocator::g2340;
 using ::testing::HasSubstr;
 
-Config sim_config() { return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json"); }
+Config sim_config() {
+  return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
+}
 
 Eigen::Isometry3d iso(const Pose& p) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = Eigen::Quaterniond(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]).toRotationMatrix();
+  t.linear() =
+      Eigen::Quaterniond(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]).toRotationMatrix();
   t.translation() = Eigen::Vector3d(p.position_mm.data());
   return t;
 }
@@ -207,9 +210,11 @@ TEST(PosePlan, ReplanWithTheNominalHandEyeIsTheNominalTail) {
   const PosePlan tail = replan_with_coarse_hand_eye(cal, c.robot, cal.nominal_hand_eye, cal.sphere_center_base_mm, 6);
   ASSERT_EQ(tail.poses.size(), nominal.poses.size() - 6);
   for (std::size_t k = 0; k < tail.poses.size(); ++k) {
-    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(tail.poses[k].flange.position_mm[i], nominal.poses[k + 6].flange.position_mm[i]);
+    for (int i = 0; i < 3; ++i)
+      EXPECT_DOUBLE_EQ(tail.poses[k].flange.position_mm[i], nominal.poses[k + 6].flange.position_mm[i]);
   }
-  EXPECT_THROW(replan_with_coarse_hand_eye(cal, c.robot, cal.nominal_hand_eye, cal.sphere_center_base_mm, 16), PlanError);
+  EXPECT_THROW(replan_with_coarse_hand_eye(cal, c.robot, cal.nominal_hand_eye, cal.sphere_center_base_mm, 16),
+               PlanError);
 }
 
 TEST(PosePlan, PoseOutsideTheWorkspaceIsAnErrorNamingThePose) {
@@ -261,8 +266,10 @@ TEST(PosePlanFile, RoundTripsThroughJson) {
   for (std::size_t k = 0; k < plan.poses.size(); ++k) {
     EXPECT_EQ(back.poses[k].label, plan.poses[k].label);
     EXPECT_EQ(back.poses[k].index, plan.poses[k].index);
-    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(back.poses[k].flange.position_mm[i], plan.poses[k].flange.position_mm[i]);
-    for (int i = 0; i < 4; ++i) EXPECT_NEAR(back.poses[k].flange.quaternion[i], plan.poses[k].flange.quaternion[i], 1e-15);
+    for (int i = 0; i < 3; ++i)
+      EXPECT_DOUBLE_EQ(back.poses[k].flange.position_mm[i], plan.poses[k].flange.position_mm[i]);
+    for (int i = 0; i < 4; ++i)
+      EXPECT_NEAR(back.poses[k].flange.quaternion[i], plan.poses[k].flange.quaternion[i], 1e-15);
     ASSERT_TRUE(back.poses[k].design.has_value());
     EXPECT_DOUBLE_EQ(back.poses[k].design->yaw_deg, plan.poses[k].design->yaw_deg);
   }
@@ -305,15 +312,18 @@ TEST(PosePlanFile, BadFilesAreRefusedNamingThePoseAndField) {
   EXPECT_THAT(plan_file_error(R"({"poses": [{"flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}},
                                             {"flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1.1, 0]}}]})"),
               HasSubstr("poses[1].flange.quaternion: expected a unit quaternion"));
-  EXPECT_THAT(plan_file_error(R"({"poses": [{"flange": {"position_mm": [400, "0", 430], "quaternion": [0, 0, 1, 0]}}]})"),
-              HasSubstr("poses[0].flange.position_mm"));
+  EXPECT_THAT(
+      plan_file_error(R"({"poses": [{"flange": {"position_mm": [400, "0", 430], "quaternion": [0, 0, 1, 0]}}]})"),
+      HasSubstr("poses[0].flange.position_mm"));
   EXPECT_THAT(plan_file_error(R"({"poses": [{"flange": {"quaternion": [0, 0, 1, 0]}}]})"),
               HasSubstr("poses[0].flange.position_mm: missing"));
-  EXPECT_THAT(plan_file_error(R"({"poses": [{"flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}, "speed": 3}]})"),
+  EXPECT_THAT(plan_file_error(
+                  R"({"poses": [{"flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}, "speed": 3}]})"),
               HasSubstr("poses[0].speed"));
-  EXPECT_THAT(plan_file_error(R"({"poses": [{"index": 3, "flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}},
+  EXPECT_THAT(
+      plan_file_error(R"({"poses": [{"index": 3, "flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}},
                                             {"index": 2, "flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}}]})"),
-              HasSubstr("poses[1].index"));
+      HasSubstr("poses[1].index"));
   const std::string outside =
       plan_file_error(R"({"poses": [{"flange": {"position_mm": [400, 0, 430], "quaternion": [0, 0, 1, 0]}},
                                    {"label": "low", "flange": {"position_mm": [400, 0, 50], "quaternion": [0, 0, 1, 0]}}]})");

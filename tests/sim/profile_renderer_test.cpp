@@ -31,7 +31,7 @@ struct CircleResiduals {
   std::size_t count = 0;
   double max_abs = 0.0;
   double rms = 0.0;
-  double min_dz = 1e9;  // lowest point relative to the circle centre
+  double min_dz = 1e9;     // lowest point relative to the circle centre
   double max_abs_x = 0.0;  // farthest point from the circle centre along x
 };
 
@@ -169,7 +169,8 @@ TEST(ProfileRenderer, TiltedTableIsCutWhereItLeavesTheRange) {
     const bool measurable = g2340::in_measurement_area(x, z_line);
     if (std::isnan(p.z_mm[i])) {
       // A bin may stay empty only right at the boundary of the measurement area.
-      EXPECT_FALSE(measurable && g2340::in_measurement_area(x, z_line + 0.2) && g2340::in_measurement_area(x, z_line - 0.2))
+      EXPECT_FALSE(measurable && g2340::in_measurement_area(x, z_line + 0.2) &&
+                   g2340::in_measurement_area(x, z_line - 0.2))
           << "hole at x " << x;
       continue;
     }
@@ -236,7 +237,8 @@ TEST(ProfileRenderer, SameSeedSameProfileOtherSeedOther) {
   const Scene scene;
   const Eigen::Isometry3d sensor = sensor_seeing(scene, upright_sensor(10, 5), {4, 6, 0});
   std::mt19937_64 a(7), b(7), c(8);
-  const SimProfile pa = render_at(scene, sensor, &a), pb = render_at(scene, sensor, &b), pc = render_at(scene, sensor, &c);
+  const SimProfile pa = render_at(scene, sensor, &a), pb = render_at(scene, sensor, &b),
+                   pc = render_at(scene, sensor, &c);
   ASSERT_EQ(pa.z_mm.size(), pb.z_mm.size());
   bool differs = false;
   for (std::size_t i = 0; i < pa.z_mm.size(); ++i) {

@@ -12,8 +12,8 @@ using namespace handeye::sim;
 void render(benchmark::State& state, bool noise, double tilt_deg) {
   Scene scene;
   scene.noise.enabled = noise;
-  const Eigen::Isometry3d flange =
-      testing::flange_for(scene, testing::sensor_seeing(scene, testing::upright_sensor(tilt_deg, tilt_deg / 2), {10, 6, 0}));
+  const Eigen::Isometry3d flange = testing::flange_for(
+      scene, testing::sensor_seeing(scene, testing::upright_sensor(tilt_deg, tilt_deg / 2), {10, 6, 0}));
   std::mt19937_64 rng(1);
   std::size_t points = 0;
   for (auto _ : state) {
@@ -25,9 +25,15 @@ void render(benchmark::State& state, bool noise, double tilt_deg) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
 }
 
-void BM_RenderExactUpright(benchmark::State& s) { render(s, false, 0.0); }
-void BM_RenderNoisyUpright(benchmark::State& s) { render(s, true, 0.0); }
-void BM_RenderNoisyTilted(benchmark::State& s) { render(s, true, 22.0); }
+void BM_RenderExactUpright(benchmark::State& s) {
+  render(s, false, 0.0);
+}
+void BM_RenderNoisyUpright(benchmark::State& s) {
+  render(s, true, 0.0);
+}
+void BM_RenderNoisyTilted(benchmark::State& s) {
+  render(s, true, 22.0);
+}
 BENCHMARK(BM_RenderExactUpright)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_RenderNoisyUpright)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_RenderNoisyTilted)->Unit(benchmark::kMicrosecond);

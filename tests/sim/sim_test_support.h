@@ -33,6 +33,8 @@ inline Eigen::Isometry3d flange_for(const Scene& scene, const Eigen::Isometry3d&
   return sensor * to_isometry(scene.true_hand_eye).inverse();
 }
 
-inline double bin_x(const SimProfile& p, std::size_t i) { return p.x_start_mm + p.x_step_mm * static_cast<double>(i); }
+inline double bin_x(const SimProfile& p, std::size_t i) {
+  return p.x_start_mm + p.x_step_mm * static_cast<double>(i);
+}
 
 }  // namespace handeye::sim::testing

@@ -8,10 +8,14 @@ namespace handeye::check {
 
 const char* to_string(Verdict verdict) {
   switch (verdict) {
-    case Verdict::pass: return "pass";
-    case Verdict::warn: return "warn";
-    case Verdict::fail: return "fail";
-    case Verdict::skipped: return "skipped";
+    case Verdict::pass:
+      return "pass";
+    case Verdict::warn:
+      return "warn";
+    case Verdict::fail:
+      return "fail";
+    case Verdict::skipped:
+      return "skipped";
   }
   return "?";
 }
@@ -48,7 +52,8 @@ std::string format_table(const CheckReport& report) {
   std::string out = fmt::format("check of the {}\n", report.device);
   for (const auto& l : report.lines) {
     std::string tag = to_string(l.verdict);
-    std::transform(tag.begin(), tag.end(), tag.begin(), [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+    std::transform(tag.begin(), tag.end(), tag.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
     out += fmt::format("{:<7} {:<{}}  {}\n", tag, l.name, width, l.found);
     if (!l.change.empty()) out += fmt::format("{:<7} {:<{}}  -> {}\n", "", "", width, l.change);
   }

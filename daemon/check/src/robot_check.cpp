@@ -48,15 +48,20 @@ constexpr std::array kSessionSteps{kPing, kPose, kPlan};
 // move that ended somewhere else.
 constexpr double kArrivedMm = 0.5;
 
-double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+double ms(Clock::duration d) {
+  return std::chrono::duration<double, std::milli>(d).count();
+}
 
-std::string where_of(const abb::ClientOptions& o) { return fmt::format("{}:{}", o.host, o.port); }
+std::string where_of(const abb::ClientOptions& o) {
+  return fmt::format("{}:{}", o.host, o.port);
+}
 
 // ---- one raw session: the few steps that must say what the driver never says -------------------
 // (an 80-character line, silence). Bytes are framed and parsed by the driver's codec.
 class RawSession {
  public:
-  explicit RawSession(asio::any_io_executor executor) : executor_(executor), socket_(std::make_shared<tcp::socket>(executor)) {}
+  explicit RawSession(asio::any_io_executor executor)
+      : executor_(executor), socket_(std::make_shared<tcp::socket>(executor)) {}
   ~RawSession() { close(); }
 
   asio::awaitable<void> connect(const abb::ClientOptions& o) {
@@ -89,7 +94,8 @@ class RawSession {
     while (lines_.empty()) {
       std::array<char, 256> buffer;
       boost::system::error_code ec;
-      const auto n = co_await socket_->async_read_some(asio::buffer(buffer), asio::redirect_error(asio::use_awaitable, ec));
+      const auto n =
+          co_await socket_->async_read_some(asio::buffer(buffer), asio::redirect_error(asio::use_awaitable, ec));
       if (deadline.expired()) throw TimeoutError(fmt::format("no line from the robot within {:.0f} ms", ms(timeout)));
       if (ec == asio::error::eof || ec == asio::error::connection_reset) co_return std::nullopt;
       if (ec) throw NetworkError("reading from the robot failed: " + ec.message());
@@ -131,7 +137,8 @@ class RawSession {
 // A target move_distance_mm from `start` along the first of +z, -z, +x, -x, +y, -y that keeps it
 // inside the workspace; nullopt when none does.
 std::optional<abb::FlangePose> nearby_target(const abb::FlangePose& start, const abb::Workspace& box, double d) {
-  const std::array<std::array<double, 3>, 6> directions{{{0, 0, 1}, {0, 0, -1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}}};
+  const std::array<std::array<double, 3>, 6> directions{
+      {{0, 0, 1}, {0, 0, -1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}}};
   for (const auto& dir : directions) {
     abb::FlangePose t = start;
     bool inside = true;
@@ -153,7 +160,8 @@ struct PendingMove {
   std::exception_ptr failure;
 };
 
-asio::awaitable<void> run_move(std::shared_ptr<PendingMove> state, abb::Client& robot, abb::FlangePose target, double speed) {
+asio::awaitable<void> run_move(std::shared_ptr<PendingMove> state, abb::Client& robot, abb::FlangePose target,
+                               double speed) {
   try {
     auto move = robot.move(target, abb::MoveKind::linear, speed);
     state->reached = co_await std::move(move);
@@ -217,8 +225,9 @@ asio::awaitable<bool> step_connect(Context& c, abb::Client& robot) {
                     hello.orientation_speed_deg_s, hello.move_slack_s,
                     hello.tool_mass_kg ? fmt::format(", LOAD {} kg", *hello.tool_mass_kg) : std::string());
     if (!hello.tool_mass_kg) {
-      c.report.warn(kHello, found, "the module does not say its tool load: load HandEyeServer.mod from this "
-                                   "repository and set the sensor's mass in its PERS handeyeTool");
+      c.report.warn(kHello, found,
+                    "the module does not say its tool load: load HandEyeServer.mod from this "
+                    "repository and set the sensor's mass in its PERS handeyeTool");
     } else {
       c.report.pass(kHello, found);
     }
@@ -284,15 +293,17 @@ asio::awaitable<std::optional<abb::FlangePose>> step_pose(Context& c, abb::Clien
       pose.configuration.cfx, j[0], j[1], j[2], j[3], j[4], j[5]);
   const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   if (std::abs(norm - 1.0) > 1e-3 || !std::all_of(j.begin(), j.end(), [](double v) { return std::isfinite(v); })) {
-    c.report.fail(kPose, found, "the module reports a pose that is not a rotation or joints that are not numbers: "
-                                "reload HandEyeServer.mod");
+    c.report.fail(kPose, found,
+                  "the module reports a pose that is not a rotation or joints that are not numbers: "
+                  "reload HandEyeServer.mod");
     co_return std::nullopt;
   }
   try {
     abb::check_workspace(c.options.client.limits.workspace, pose.flange);
   } catch (const abb::LimitError& e) {
-    c.report.warn(kPose, found, std::string("the robot stands outside the configured workspace (") + e.what() +
-                                    "): jog it into robot.workspace before a calibration or --move");
+    c.report.warn(kPose, found,
+                  std::string("the robot stands outside the configured workspace (") + e.what() +
+                      "): jog it into robot.workspace before a calibration or --move");
     co_return pose.flange;
   }
   c.report.pass(kPose, found);
@@ -309,7 +320,8 @@ asio::awaitable<void> step_plan(Context& c, abb::Client& robot) {
   for (const auto& t : plan) {
     try {
       auto reach = robot.reachable(t.flange);
-      if (!(co_await std::move(reach))) refused.push_back(t.label + ": CalcJointT found no joints in the arm's present configuration");
+      if (!(co_await std::move(reach)))
+        refused.push_back(t.label + ": CalcJointT found no joints in the arm's present configuration");
     } catch (const abb::LimitError& e) {
       refused.push_back(t.label + ": " + e.what());
     }
@@ -337,12 +349,12 @@ asio::awaitable<bool> step_short_move(Context& c, abb::Client& robot, const abb:
     const double off = abb::distance_mm(reached, target);
     auto back = robot.move(start, abb::MoveKind::linear, speed);
     const auto home = co_await std::move(back);
-    const std::string found =
-        fmt::format("{:.1f} mm at {:.0f} mm/s and back: {:.3f} mm and {:.3f} mm from the targets",
-                    c.options.move_distance_mm, speed, off, abb::distance_mm(home, start));
+    const std::string found = fmt::format("{:.1f} mm at {:.0f} mm/s and back: {:.3f} mm and {:.3f} mm from the targets",
+                                          c.options.move_distance_mm, speed, off, abb::distance_mm(home, start));
     if (off > kArrivedMm || abb::distance_mm(home, start) > kArrivedMm) {
-      c.report.fail(kMove, found, "the robot reports a pose away from the target it said it reached: check the "
-                                  "module's tooldata (tool0 frame) and work object (wobj0)");
+      c.report.fail(kMove, found,
+                    "the robot reports a pose away from the target it said it reached: check the "
+                    "module's tooldata (tool0 frame) and work object (wobj0)");
       co_return false;
     }
     c.report.pass(kMove, found);
@@ -387,7 +399,8 @@ asio::awaitable<bool> step_stop(Context& c, abb::Client& robot, const abb::Flang
   } catch (const std::exception& e) {
     stop_error = e.what();
   }
-  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(planned * 2) + c.options.client.request_timeout;
+  const auto until =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(planned * 2) + c.options.client.request_timeout;
   while (!state->finished && Clock::now() < until) {
     auto wait = state->done.wait_for(until - Clock::now());
     co_await std::move(wait);
@@ -398,9 +411,11 @@ asio::awaitable<bool> step_stop(Context& c, abb::Client& robot, const abb::Flang
   } else if (!stop_error.empty()) {
     c.report.fail(kStop, "STOP refused: " + stop_error, "reload HandEyeServer.mod (DoStop)");
   } else if (state->reached) {
-    c.report.fail(kStop, fmt::format("the move went on to its target after STOP ({:.3f} mm from it)",
-                                     abb::distance_mm(*state->reached, target)),
-                  "STOP must end a move at once (StopMove \\Quick + ClearPath): load HandEyeServer.mod of this release");
+    c.report.fail(
+        kStop,
+        fmt::format("the move went on to its target after STOP ({:.3f} mm from it)",
+                    abb::distance_mm(*state->reached, target)),
+        "STOP must end a move at once (StopMove \\Quick + ClearPath): load HandEyeServer.mod of this release");
   } else {
     const std::string why = error_message(state->failure);
     auto read_pose = robot.pose();
@@ -457,10 +472,11 @@ asio::awaitable<void> step_raw(Context& c, const abb::FlangePose& target) {
                          r.error_code == static_cast<int>(abb::ErrorCode::bad_request) &&
                          r.error_text.find("too long") != std::string::npos;
     if (!refused) {
-      c.report.fail(kLongLine,
-                    fmt::format("a line of {} characters was answered as a request (id {})", proto::kMaxLineBytes, r.id),
-                    "the module must refuse lines over 79 characters (\"0 ERR 1 bad request: line too long\"): load "
-                    "HandEyeServer.mod of this release");
+      c.report.fail(
+          kLongLine,
+          fmt::format("a line of {} characters was answered as a request (id {})", proto::kMaxLineBytes, r.id),
+          "the module must refuse lines over 79 characters (\"0 ERR 1 bad request: line too long\"): load "
+          "HandEyeServer.mod of this release");
     } else if (p.kind != proto::ReplyLine::Kind::ok) {
       c.report.fail(kLongLine, "the line was refused but the next PING failed: " + p.error_text,
                     "the module must go on after a bad line: load HandEyeServer.mod of this release");
@@ -545,7 +561,8 @@ asio::awaitable<void> after_heartbeat(Context& c, const abb::FlangePose& start, 
       co_await std::move(back);
     }
   } catch (const std::exception& e) {
-    if (!c.stopped()) c.report.fail("return to the start", e.what(), "jog the robot back and check the FlexPendant's event log");
+    if (!c.stopped())
+      c.report.fail("return to the start", e.what(), "jog the robot back and check the FlexPendant's event log");
   }
   robot.close();
 }
@@ -576,8 +593,8 @@ asio::awaitable<void> run_steps(Context& c) {
     c.report.skip_all(kMoveSteps, "not run: pass --move (the robot moves)");
     co_return;
   }
-  const auto target = start ? nearby_target(*start, c.options.client.limits.workspace, c.options.move_distance_mm)
-                            : std::nullopt;
+  const auto target =
+      start ? nearby_target(*start, c.options.client.limits.workspace, c.options.move_distance_mm) : std::nullopt;
   if (!target) {
     c.report.fail(kMove, "no target within the workspace near the robot's pose",
                   fmt::format("jog the robot at least {:.0f} mm inside robot.workspace", c.options.move_distance_mm));
@@ -615,8 +632,8 @@ asio::awaitable<CheckReport> check_robot(asio::any_io_executor executor, RobotCh
   CheckReport report;
   report.device = "robot " + where_of(options.client);
   // The check's own client keeps the session alive with PINGs well inside the heartbeat it assumes.
-  options.client.ping_interval =
-      std::min(options.client.ping_interval, std::chrono::duration_cast<std::chrono::milliseconds>(options.heartbeat / 3));
+  options.client.ping_interval = std::min(options.client.ping_interval,
+                                          std::chrono::duration_cast<std::chrono::milliseconds>(options.heartbeat / 3));
   Context c{executor, options, report};
   try {
     auto steps = run_steps(c);
@@ -624,13 +641,16 @@ asio::awaitable<CheckReport> check_robot(asio::any_io_executor executor, RobotCh
   } catch (const std::exception& e) {
     // A step that lost the connection midway: the report says so rather than ending without one.
     if (!c.stopped()) {
-      report.fail("session", e.what(), "the connection to the module failed during the check: see the lines above "
-                                       "and the FlexPendant's event log");
+      report.fail("session", e.what(),
+                  "the connection to the module failed during the check: see the lines above "
+                  "and the FlexPendant's event log");
     }
   }
   if (c.stopped()) {
-    report.fail("stopped", options.stop->reason() + ": the check's connection was closed, so the module stopped the "
-                                                   "robot, and nothing moved after that",
+    report.fail("stopped",
+                options.stop->reason() +
+                    ": the check's connection was closed, so the module stopped the "
+                    "robot, and nothing moved after that",
                 "the robot stands where it stopped; run the check again when the cell is clear");
   }
   co_return report;

@@ -53,16 +53,18 @@ void report_connect_failure(CheckReport& report, const std::string& where, const
   if (what.find("security") != std::string::npos || what.find("log in") != std::string::npos) {
     report.pass(kProtocol, "the handshake reached the states");
     report.skip(kModel, "not read: the handshake stopped at the security state");
-    report.fail(kStates, what, "set sensor.login_user and sensor.login_password to a user of the sensor, or turn "
-                               "security off (web interface, Manage > Security)");
+    report.fail(kStates, what,
+                "set sensor.login_user and sensor.login_password to a user of the sensor, or turn "
+                "security off (web interface, Manage > Security)");
     report.skip(kJob, skipped);
     report.skip_all(kAfterJob, skipped);
     return;
   }
-  report.fail(kProtocol, what, dynamic_cast<const go::SetupError*>(&e) != nullptr
-                                   ? "change the sensor as the message says"
-                                   : "use a sensor with firmware 4.x to 6.x (protocol 101), as handeye's driver "
-                                     "speaks; update the firmware with LMI's upgrade tool");
+  report.fail(kProtocol, what,
+              dynamic_cast<const go::SetupError*>(&e) != nullptr
+                  ? "change the sensor as the message says"
+                  : "use a sensor with firmware 4.x to 6.x (protocol 101), as handeye's driver "
+                    "speaks; update the firmware with LMI's upgrade tool");
   report.skip_all(kAfterConnect, skipped);
 }
 
@@ -89,9 +91,9 @@ void check_states(CheckReport& report, const go::SensorStates& st, const std::ve
                 "switch Replay off in the web interface so that the sensor measures live");
     return;
   }
-  const std::string found = fmt::format("{}, security {}{}, up {} s", st.running() ? "running" : "ready",
-                                        st.security == 0 ? "off" : "on", st.security == 0 ? "" : " (logged in)",
-                                        st.uptime_s);
+  const std::string found =
+      fmt::format("{}, security {}{}, up {} s", st.running() ? "running" : "ready", st.security == 0 ? "off" : "on",
+                  st.security == 0 ? "" : " (logged in)", st.uptime_s);
   if (!warnings.empty()) {
     report.warn(kStates, found, joined(warnings, "; "));
   } else {
@@ -109,7 +111,8 @@ struct Capture {
 void check_rate(CheckReport& report, const Capture& c, const go::JobConfig& job, double min_fraction) {
   const auto& p = c.profiles;
   const double span_s =
-      p.size() < 2 ? 0.0 : (static_cast<double>(p.back().timestamp_us) - static_cast<double>(p.front().timestamp_us)) * 1e-6;
+      p.size() < 2 ? 0.0
+                   : (static_cast<double>(p.back().timestamp_us) - static_cast<double>(p.front().timestamp_us)) * 1e-6;
   const auto frames = p.back().frame_index - p.front().frame_index;
   if (span_s <= 0.0) {
     report.fail(kRate, "the profiles' stamps do not advance", "check the sensor's clock (see the clock line)");
@@ -151,11 +154,13 @@ void check_clock(CheckReport& report, const Capture& c, const SensorCheckOptions
   const double sensor_s = static_cast<double>(c.sensor_after_us - c.sensor_before_us) * 1e-6;
   const double tol_s = std::chrono::duration<double>(o.clock_offset_tolerance).count();
   // Each profile was stamped between the two Get Timestamp replies.
-  const double early_s = (static_cast<double>(c.sensor_before_us) - static_cast<double>(c.profiles.front().timestamp_us)) * 1e-6;
-  const double late_s = (static_cast<double>(c.profiles.back().timestamp_us) - static_cast<double>(c.sensor_after_us)) * 1e-6;
-  const std::string found = fmt::format(
-      "sensor clock advanced {:.3f} s over {:.3f} s of host time; last stamp {:+.3f} s from Get Timestamp", sensor_s,
-      host_s, -late_s);
+  const double early_s =
+      (static_cast<double>(c.sensor_before_us) - static_cast<double>(c.profiles.front().timestamp_us)) * 1e-6;
+  const double late_s =
+      (static_cast<double>(c.profiles.back().timestamp_us) - static_cast<double>(c.sensor_after_us)) * 1e-6;
+  const std::string found =
+      fmt::format("sensor clock advanced {:.3f} s over {:.3f} s of host time; last stamp {:+.3f} s from Get Timestamp",
+                  sensor_s, host_s, -late_s);
   const std::string change =
       "the stamps and the sensor's clock disagree: check the sensor's firmware and its time source (PTP, "
       "Manage > Networking); the calibration pairs profiles with poses by these stamps";

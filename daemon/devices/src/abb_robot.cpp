@@ -4,11 +4,11 @@
 #include "handeye/devices/devices.h"
 #include "handeye/io/logging.h"
 
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/use_awaitable.hpp>
-#include <spdlog/spdlog.h>
 
 namespace handeye::devices {
 namespace {
@@ -35,11 +35,21 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
   Status status() const override {
     Status s;
     switch (client_.state()) {
-      case abb::ClientState::disconnected: s.state = State::disconnected; break;
-      case abb::ClientState::connecting: s.state = State::connecting; break;
-      case abb::ClientState::ready: s.state = State::ready; break;
-      case abb::ClientState::busy: s.state = State::busy; break;
-      case abb::ClientState::fault: s.state = State::fault; break;
+      case abb::ClientState::disconnected:
+        s.state = State::disconnected;
+        break;
+      case abb::ClientState::connecting:
+        s.state = State::connecting;
+        break;
+      case abb::ClientState::ready:
+        s.state = State::ready;
+        break;
+      case abb::ClientState::busy:
+        s.state = State::busy;
+        break;
+      case abb::ClientState::fault:
+        s.state = State::fault;
+        break;
     }
     if (!s.usable()) s.reason = client_.state_reason();
     return s;
@@ -59,9 +69,8 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
                    {"max_speed_mm_s", limits.max_speed_mm_s}};
     if (pose_) {
       j["pose"] = to_json(*pose_);
-      j["pose_age_ms"] = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() -
-                                                                               pose_time_)
-                             .count();
+      j["pose_age_ms"] =
+          std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - pose_time_).count();
     }
     j["connects"] = client_.connects();
     j["disconnects"] = client_.disconnects();
@@ -101,7 +110,6 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
   void on_state_change(StateCallback callback) override { publisher_.on_change(std::move(callback)); }
 
  private:
-
   void remember(const abb::FlangePose& p) {
     pose_ = p;
     pose_time_ = std::chrono::steady_clock::now();
@@ -111,7 +119,8 @@ class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobo
 
   // Holds the robot only while it asks for the pose, weakly while it sleeps: a robot that is
   // closed or destroyed ends the loop at its next wake-up.
-  static boost::asio::awaitable<void> refresh_pose(std::weak_ptr<AbbRobot> weak, boost::asio::any_io_executor executor) {
+  static boost::asio::awaitable<void> refresh_pose(std::weak_ptr<AbbRobot> weak,
+                                                   boost::asio::any_io_executor executor) {
     boost::asio::steady_timer timer(executor);
     while (true) {
       if (auto self = weak.lock()) {

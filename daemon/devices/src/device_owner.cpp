@@ -7,16 +7,24 @@
 
 namespace handeye::devices {
 
-const char* to_string(Device device) { return device == Device::sensor ? "sensor" : "robot"; }
+const char* to_string(Device device) {
+  return device == Device::sensor ? "sensor" : "robot";
+}
 
 const char* to_string(Use use) {
   switch (use) {
-    case Use::calibration_run: return "calibration run";
-    case Use::verify_run: return "verify run";
-    case Use::manual_move: return "manual move";
-    case Use::capture: return "capture";
-    case Use::commissioning_check: return "commissioning check";
-    case Use::tool_write: return "tool write";
+    case Use::calibration_run:
+      return "calibration run";
+    case Use::verify_run:
+      return "verify run";
+    case Use::manual_move:
+      return "manual move";
+    case Use::capture:
+      return "capture";
+    case Use::commissioning_check:
+      return "commissioning check";
+    case Use::tool_write:
+      return "tool write";
   }
   return "use";
 }
@@ -29,7 +37,10 @@ DeviceFactory production_devices() {
 
 struct DeviceOwner::Impl : std::enable_shared_from_this<Impl> {
   Impl(boost::asio::any_io_executor ex, SensorConfig s, RobotConfig r, DeviceFactory f)
-      : executor(std::move(ex)), sensor_config(std::move(s)), robot_config(std::move(r)), factory(std::move(f)),
+      : executor(std::move(ex)),
+        sensor_config(std::move(s)),
+        robot_config(std::move(r)),
+        factory(std::move(f)),
         changed(executor) {}
 
   boost::asio::any_io_executor executor;
@@ -86,7 +97,7 @@ struct DeviceOwner::Impl : std::enable_shared_from_this<Impl> {
   }
 
   static boost::asio::awaitable<void> wait_connecting(std::shared_ptr<Impl> self, bool sensor, bool robot,
-                                                     std::chrono::milliseconds timeout) {
+                                                      std::chrono::milliseconds timeout) {
     auto on_its_way = [](const auto& device) {
       if (!device) return false;
       const auto state = device->status().state;
@@ -121,7 +132,9 @@ DeviceOwner::Lease& DeviceOwner::Lease::operator=(Lease&& other) noexcept {
   return *this;
 }
 
-DeviceOwner::Lease::~Lease() { release(); }
+DeviceOwner::Lease::~Lease() {
+  release();
+}
 
 void DeviceOwner::Lease::release() {
   // Let go of the devices first: the owner may rebuild them now, and the old ones must be able
@@ -141,7 +154,9 @@ DeviceOwner::DeviceOwner(boost::asio::any_io_executor executor, SensorConfig sen
                          DeviceFactory factory)
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(sensor), std::move(robot), std::move(factory))) {}
 
-DeviceOwner::~DeviceOwner() { close(); }
+DeviceOwner::~DeviceOwner() {
+  close();
+}
 
 void DeviceOwner::start() {
   impl_->closed = false;
@@ -162,8 +177,12 @@ DeviceOwner::Lease DeviceOwner::acquire(Use use, std::string holder) {
   return Lease(impl_, impl_->current);
 }
 
-std::optional<std::string> DeviceOwner::holder() const { return impl_->holder; }
-std::optional<Use> DeviceOwner::holder_use() const { return impl_->holder_use; }
+std::optional<std::string> DeviceOwner::holder() const {
+  return impl_->holder;
+}
+std::optional<Use> DeviceOwner::holder_use() const {
+  return impl_->holder_use;
+}
 
 bool DeviceOwner::reconfigure(const SensorConfig& sensor, const RobotConfig& robot) {
   impl_->sensor_config = sensor;
@@ -176,12 +195,20 @@ bool DeviceOwner::reconfigure(const SensorConfig& sensor, const RobotConfig& rob
   return true;
 }
 
-bool DeviceOwner::reconfigure_pending() const { return impl_->pending; }
+bool DeviceOwner::reconfigure_pending() const {
+  return impl_->pending;
+}
 
-std::shared_ptr<Sensor> DeviceOwner::sensor() const { return impl_->current.sensor; }
-std::shared_ptr<Robot> DeviceOwner::robot() const { return impl_->current.robot; }
+std::shared_ptr<Sensor> DeviceOwner::sensor() const {
+  return impl_->current.sensor;
+}
+std::shared_ptr<Robot> DeviceOwner::robot() const {
+  return impl_->current.robot;
+}
 
-void DeviceOwner::on_state_change(StateCallback callback) { impl_->callback = std::move(callback); }
+void DeviceOwner::on_state_change(StateCallback callback) {
+  impl_->callback = std::move(callback);
+}
 
 boost::asio::awaitable<bool> DeviceOwner::wait_usable(std::chrono::milliseconds timeout) {
   return Impl::wait_usable(impl_, impl_->current, timeout, {});

@@ -4,11 +4,16 @@ namespace handeye::devices {
 
 const char* to_string(State state) {
   switch (state) {
-    case State::disconnected: return "disconnected";
-    case State::connecting: return "connecting";
-    case State::ready: return "ready";
-    case State::busy: return "busy";
-    case State::fault: return "fault";
+    case State::disconnected:
+      return "disconnected";
+    case State::connecting:
+      return "connecting";
+    case State::ready:
+      return "ready";
+    case State::busy:
+      return "busy";
+    case State::fault:
+      return "fault";
   }
   return "unknown";
 }

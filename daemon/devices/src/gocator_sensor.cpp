@@ -4,9 +4,9 @@
 
 #include "handeye/io/logging.h"
 
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/steady_timer.hpp>
-#include <spdlog/spdlog.h>
 
 namespace handeye::devices {
 namespace {
@@ -41,10 +41,18 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     Status out;
     out.reason = s.reason;
     switch (s.state) {
-      case gocator::ConnectionState::disconnected: out.state = State::disconnected; break;
-      case gocator::ConnectionState::connecting: out.state = State::connecting; break;
-      case gocator::ConnectionState::ready: out.state = capturing_ ? State::busy : State::ready; break;
-      case gocator::ConnectionState::fault: out.state = State::fault; break;
+      case gocator::ConnectionState::disconnected:
+        out.state = State::disconnected;
+        break;
+      case gocator::ConnectionState::connecting:
+        out.state = State::connecting;
+        break;
+      case gocator::ConnectionState::ready:
+        out.state = capturing_ ? State::busy : State::ready;
+        break;
+      case gocator::ConnectionState::fault:
+        out.state = State::fault;
+        break;
     }
     if (out.state == State::ready || out.state == State::busy) out.reason.clear();
     return out;
@@ -65,7 +73,7 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
       j["protocol_version"] = std::to_string(v.major) + "." + std::to_string(v.minor);
     }
     const auto c = client_.counters();
-    j["counters"] = {{"profiles", c.profiles},         {"frames_lost", c.frames_lost},
+    j["counters"] = {{"profiles", c.profiles},           {"frames_lost", c.frames_lost},
                      {"queue_dropped", c.queue_dropped}, {"decode_errors", c.decode_errors},
                      {"reconnects", c.reconnects},       {"bytes", c.bytes}};
     const auto h = client_.health();

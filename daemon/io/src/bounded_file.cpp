@@ -65,9 +65,12 @@ std::string read_regular_file(const std::filesystem::path& file, std::size_t max
   std::string content;
   if (const auto problem = read_bounded(fd.get(), max_bytes, content)) {
     switch (*problem) {
-      case ReadProblem::not_regular: throw refuse("the " + what + " is not a regular file");
-      case ReadProblem::too_large: throw refuse("the " + what + " is larger than " + std::to_string(max_bytes) + " bytes");
-      case ReadProblem::read_failed: throw refuse("cannot read the " + what);
+      case ReadProblem::not_regular:
+        throw refuse("the " + what + " is not a regular file");
+      case ReadProblem::too_large:
+        throw refuse("the " + what + " is larger than " + std::to_string(max_bytes) + " bytes");
+      case ReadProblem::read_failed:
+        throw refuse("cannot read the " + what);
     }
   }
   return content;

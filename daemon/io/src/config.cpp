@@ -3,8 +3,8 @@
 #include "handeye/io/json_reader.h"
 
 #include <chrono>
-#include <filesystem>
 #include <cmath>
+#include <filesystem>
 
 namespace handeye {
 namespace {
@@ -63,14 +63,15 @@ void read_robot(JsonObjectReader r, RobotConfig& c) {
     w.finish();
     for (int i = 0; i < 3; ++i) {
       if (c.workspace.min[i] >= c.workspace.max[i]) {
-        throw JsonError(w.path_of("max") + "[" + std::to_string(i) + "]", "must be greater than min[" +
-                                                                              std::to_string(i) + "]");
+        throw JsonError(w.path_of("max") + "[" + std::to_string(i) + "]",
+                        "must be greater than min[" + std::to_string(i) + "]");
       }
     }
   }
   r.read("max_speed_mm_s", c.max_speed_mm_s, 0.1, 2000.0);
   r.read("min_speed_mm_s", c.min_speed_mm_s, 0.01, 2000.0);
-  if (c.min_speed_mm_s > c.max_speed_mm_s) throw JsonError(r.path_of("min_speed_mm_s"), "must not exceed max_speed_mm_s");
+  if (c.min_speed_mm_s > c.max_speed_mm_s)
+    throw JsonError(r.path_of("min_speed_mm_s"), "must not exceed max_speed_mm_s");
   r.read("default_speed_mm_s", c.default_speed_mm_s, 0.1, 2000.0);
   if (c.default_speed_mm_s > c.max_speed_mm_s) {
     throw JsonError(r.path_of("default_speed_mm_s"), "must not exceed max_speed_mm_s");
@@ -93,7 +94,8 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("stem_radius_mm", c.stem_radius_mm, 0.0, 1000.0);
   r.read("table_top_z_mm", c.table_top_z_mm, -10000.0, 10000.0);
   if (c.table_top_z_mm >= c.sphere_center_base_mm[2] - c.sphere_radius_mm) {
-    throw JsonError(r.path_of("table_top_z_mm"), "must be below the sphere (sphere_center_base_mm z - sphere_radius_mm)");
+    throw JsonError(r.path_of("table_top_z_mm"),
+                    "must be below the sphere (sphere_center_base_mm z - sphere_radius_mm)");
   }
   r.read("range_noise_mm", c.range_noise_mm, 1e-4, 10.0);
   r.read("pose_count", c.pose_count, 4, 1000);
@@ -110,18 +112,21 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("two_stage", c.two_stage);
   r.read("coarse_pose_count", c.coarse_pose_count, 4, 1000);
   r.read("speed_mm_s", c.speed_mm_s, 0.1, 2000.0);
-  if (c.speed_mm_s > robot.max_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
-  if (c.speed_mm_s < robot.min_speed_mm_s) throw JsonError(r.path_of("speed_mm_s"), "must not be below robot.min_speed_mm_s");
+  if (c.speed_mm_s > robot.max_speed_mm_s)
+    throw JsonError(r.path_of("speed_mm_s"), "must not exceed robot.max_speed_mm_s");
+  if (c.speed_mm_s < robot.min_speed_mm_s)
+    throw JsonError(r.path_of("speed_mm_s"), "must not be below robot.min_speed_mm_s");
   r.read("target_sigma", c.target_sigma);
   check_target_sigma(c.target_sigma, r.path_of("target_sigma"));
   r.read("target_max_poses", c.target_max_poses, 5, 1000);
   if (c.target_max_poses < c.min_good_poses) {
-    throw JsonError(r.path_of("target_max_poses"), "must not be below min_good_poses (" + std::to_string(c.min_good_poses) + ")");
+    throw JsonError(r.path_of("target_max_poses"),
+                    "must not be below min_good_poses (" + std::to_string(c.min_good_poses) + ")");
   }
   r.read("plan_file", c.plan_file);
   if (c.plan_file.empty() && c.min_good_poses > c.pose_count) {
     throw JsonError(r.path_of("min_good_poses"), "must not exceed pose_count (" + std::to_string(c.pose_count) +
-                                                      " poses are planned): such a run could never succeed");
+                                                     " poses are planned): such a run could never succeed");
   }
   r.read("plan_dir", c.plan_dir);
   if (!c.plan_dir.empty() && !std::filesystem::path(c.plan_dir).is_absolute()) {
@@ -138,7 +143,8 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
 void read_daemon(JsonObjectReader r, DaemonConfig& d) {
   r.read("socket_path", d.socket_path);
   if (d.socket_path.empty()) throw JsonError(r.path_of("socket_path"), "must not be empty");
-  if (d.socket_path.size() >= 108) throw JsonError(r.path_of("socket_path"), "longer than a Unix socket path may be (107)");
+  if (d.socket_path.size() >= 108)
+    throw JsonError(r.path_of("socket_path"), "longer than a Unix socket path may be (107)");
   r.read("state_dir", d.state_dir);
   if (d.state_dir.empty()) throw JsonError(r.path_of("state_dir"), "must not be empty");
   r.read("max_clients", d.max_clients, 1, 4096);
@@ -149,7 +155,9 @@ void read_daemon(JsonObjectReader r, DaemonConfig& d) {
   r.finish();
 }
 
-nlohmann::json reconnect_json(const ReconnectConfig& c) { return {{"initial_ms", c.initial_ms}, {"max_ms", c.max_ms}}; }
+nlohmann::json reconnect_json(const ReconnectConfig& c) {
+  return {{"initial_ms", c.initial_ms}, {"max_ms", c.max_ms}};
+}
 
 }  // namespace
 
@@ -162,7 +170,8 @@ void check_target_sigma(const std::array<double, 2>& target, const std::string& 
 
 ToolLoad tool_load_of(const nlohmann::json& config) {
   ToolLoad load;
-  if (config.is_object() && config.contains("robot") && config["robot"].is_object() && config["robot"].contains("tool_load")) {
+  if (config.is_object() && config.contains("robot") && config["robot"].is_object() &&
+      config["robot"].contains("tool_load")) {
     read_tool_load(JsonObjectReader(config["robot"]["tool_load"], "robot.tool_load"), load);
   }
   return load;

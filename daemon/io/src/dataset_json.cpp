@@ -6,10 +6,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iterator>
-#include <limits>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -24,7 +24,6 @@ const char* const kSensorFrameNote =
 namespace {
 
 using nlohmann::json;
-
 
 void refuse_unknown_keys(const json& object, const std::string& path, const std::set<std::string>& allowed) {
   for (auto it = object.begin(); it != object.end(); ++it) {
@@ -53,24 +52,30 @@ Eigen::Vector2d read_point(const json& value, const std::string& path) {
   return p;
 }
 
-constexpr calib::ArcFitStatus kArcStatuses[] = {
-    calib::ArcFitStatus::ok,           calib::ArcFitStatus::too_few_points, calib::ArcFitStatus::no_arc_found,
-    calib::ArcFitStatus::too_few_inliers, calib::ArcFitStatus::arc_too_short, calib::ArcFitStatus::radius_too_large,
-    calib::ArcFitStatus::offset_ill_conditioned};
+constexpr calib::ArcFitStatus kArcStatuses[] = {calib::ArcFitStatus::ok,
+                                                calib::ArcFitStatus::too_few_points,
+                                                calib::ArcFitStatus::no_arc_found,
+                                                calib::ArcFitStatus::too_few_inliers,
+                                                calib::ArcFitStatus::arc_too_short,
+                                                calib::ArcFitStatus::radius_too_large,
+                                                calib::ArcFitStatus::offset_ill_conditioned};
 
 // The recorded fit_pose of a pose; its inliers index the pose's profiles merged in order.
 calib::PoseFit parse_fit(const json& value, const std::string& path, std::size_t point_count) {
   JsonObjectReader reader(value, path);
-  refuse_unknown_keys(value, path, {"sphere_radius_mm", "status", "reason", "circle_center_mm", "circle_radius_mm",
-                                    "covariance", "inliers", "rms_mm", "arc_deg", "offset_mm", "offset_std_mm"});
-  for (const char* key : {"sphere_radius_mm", "status", "circle_center_mm", "circle_radius_mm", "inliers"}) require(reader, key);
+  refuse_unknown_keys(value, path,
+                      {"sphere_radius_mm", "status", "reason", "circle_center_mm", "circle_radius_mm", "covariance",
+                       "inliers", "rms_mm", "arc_deg", "offset_mm", "offset_std_mm"});
+  for (const char* key : {"sphere_radius_mm", "status", "circle_center_mm", "circle_radius_mm", "inliers"})
+    require(reader, key);
   calib::PoseFit fit;
   reader.read("sphere_radius_mm", fit.sphere_radius_mm, 0.1, 1000.0);
   std::string status;
   reader.read("status", status);
   const auto* found = std::find_if(std::begin(kArcStatuses), std::end(kArcStatuses),
                                    [&](calib::ArcFitStatus s) { return status == calib::to_string(s); });
-  if (found == std::end(kArcStatuses)) throw JsonError(reader.path_of("status"), "unknown arc fit status \"" + status + "\"");
+  if (found == std::end(kArcStatuses))
+    throw JsonError(reader.path_of("status"), "unknown arc fit status \"" + status + "\"");
   auto& arc = fit.arc;
   arc.status = *found;
   reader.read("reason", arc.reason);
@@ -89,8 +94,8 @@ calib::PoseFit parse_fit(const json& value, const std::string& path, std::size_t
   for (std::size_t k = 0; k < inliers.size(); ++k) {
     const json& e = inliers[k];
     if (!e.is_number_integer() || e.get<std::int64_t>() < 0 || e.get<std::uint64_t>() >= point_count) {
-      throw JsonError(ipath + "[" + std::to_string(k) + "]",
-                      "expected an index below " + std::to_string(point_count) + " (the points of the pose's profiles)");
+      throw JsonError(ipath + "[" + std::to_string(k) + "]", "expected an index below " + std::to_string(point_count) +
+                                                                 " (the points of the pose's profiles)");
     }
     arc.inliers.push_back(e.get<std::size_t>());
   }
@@ -98,7 +103,8 @@ calib::PoseFit parse_fit(const json& value, const std::string& path, std::size_t
   reader.read("arc_deg", arc.arc_angle_deg);
   reader.read("offset_mm", arc.offset_mm, 0.0);
   arc.offset_std_mm = std::numeric_limits<double>::infinity();  // null: not defined
-  if (reader.has("offset_std_mm") && !value.at("offset_std_mm").is_null()) reader.read("offset_std_mm", arc.offset_std_mm, 0.0);
+  if (reader.has("offset_std_mm") && !value.at("offset_std_mm").is_null())
+    reader.read("offset_std_mm", arc.offset_std_mm, 0.0);
   return fit;
 }
 
@@ -137,10 +143,12 @@ calib::DatasetPose parse_pose(const json& value, const std::string& path) {
     for (std::size_t k = 0; k < profiles.size(); ++k) {
       const std::string kpath = ppath + "[" + std::to_string(k) + "]";
       const json& profile = profiles[k];
-      if (!profile.is_array()) throw JsonError(kpath, "expected an array of [x, z] points, got " + json_type_name(profile));
+      if (!profile.is_array())
+        throw JsonError(kpath, "expected an array of [x, z] points, got " + json_type_name(profile));
       std::vector<Eigen::Vector2d> points;
       points.reserve(profile.size());
-      for (std::size_t j = 0; j < profile.size(); ++j) points.push_back(read_point(profile[j], kpath + "[" + std::to_string(j) + "]"));
+      for (std::size_t j = 0; j < profile.size(); ++j)
+        points.push_back(read_point(profile[j], kpath + "[" + std::to_string(j) + "]"));
       pose.profiles.push_back(std::move(points));
     }
   }
@@ -160,11 +168,17 @@ calib::DatasetPose parse_pose(const json& value, const std::string& path) {
   return pose;
 }
 
-json vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+json vec(const Eigen::Vector3d& v) {
+  return json::array({v.x(), v.y(), v.z()});
+}
 
-json optional_number(const std::optional<double>& v) { return v && std::isfinite(*v) ? json(*v) : json(nullptr); }
+json optional_number(const std::optional<double>& v) {
+  return v && std::isfinite(*v) ? json(*v) : json(nullptr);
+}
 
-json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json number_or_null(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
 
 json pose_reports(const calib::CalibrationResult& result) {
   json poses = json::array();
@@ -264,7 +278,8 @@ json jackknife_json(const calib::JackknifeResult& k) {
 
 // The claimed 1-sigma under the names readers have always taken as the 1-sigma of X; the
 // covariance's and the jackknife's beside it.
-json uncertainty_json(const calib::HandEyeUncertainty& u, const calib::JackknifeResult& k, const calib::ClaimedUncertainty& c) {
+json uncertainty_json(const calib::HandEyeUncertainty& u, const calib::JackknifeResult& k,
+                      const calib::ClaimedUncertainty& c) {
   return json{{"position_std_mm", c.valid ? json(c.position_std_mm) : json(nullptr)},
               {"rotation_std_deg", c.valid ? json(c.rotation_std_deg) : json(nullptr)},
               {"claim", "per axis the larger of the covariance's and the jackknife's 1-sigma"},
@@ -298,7 +313,8 @@ calib::Dataset parse_dataset(const json& value) {
   const json& poses = value.at("poses");
   if (!poses.is_array()) throw JsonError("poses", "expected an array, got " + json_type_name(poses));
   if (poses.empty()) throw JsonError("poses", "empty");
-  for (std::size_t i = 0; i < poses.size(); ++i) dataset.poses.push_back(parse_pose(poses[i], "poses[" + std::to_string(i) + "]"));
+  for (std::size_t i = 0; i < poses.size(); ++i)
+    dataset.poses.push_back(parse_pose(poses[i], "poses[" + std::to_string(i) + "]"));
   if (reader.has("meta")) reader.object("meta");
   return dataset;
 }
@@ -406,43 +422,48 @@ json result_to_json(const calib::CalibrationResult& r, const ToolLoad& load) {
   uncertainty["robot_sigma"] = robot_sigma_json(r.robot);  // stated; robot_noise has the one used
   if (r.radius_fitted) uncertainty["sphere_radius_std_mm"] = r.sphere_radius_std_mm;
   const auto& s = r.sign_search;
-  json j{
-      {"status", "ok"},
-      {"method", calib::to_string(r.method)},
-      {"hand_eye",
-       {{"position_mm", calib::abb_position(r.hand_eye)}, {"quaternion", calib::abb_quaternion(r.hand_eye)}, {"matrix", matrix}}},
-      {"sphere_center_base_mm", vec(r.sphere_centre_base)},
-      {"sphere_radius_mm", r.sphere_radius_mm},
-      {"sphere_radius_fitted", r.radius_fitted},
-      {"center_consistency",
-       {{"rms_mm", r.centre_rms_mm}, {"max_mm", r.centre_max_mm}, {"per_pose_mm", per_pose_centre},
-        {"outlier_above_mm", r.centre_outlier_above_mm}}},
-      {"residuals",
-       {{"rms_mm", r.residual_rms_mm}, {"max_mm", r.residual_max_mm}, {"per_pose_rms_mm", per_pose_rms},
-        {"outlier_above_mm", r.residual_outlier_above_mm}}},
-      {"uncertainty", uncertainty},
-      {"observability",
-       {{"condition_number", number_or_null(r.observability.condition_number)},
-        {"weakest_direction", r.observability.weakest_direction},
-        {"level", calib::to_string(r.observability.level)}}},
-      {"y_signs", signs},
-      {"sign_search",
-       {{"best_cost_mm2", s.best_cost_mm2},
-        {"next_best_cost_mm2", number_or_null(s.next_best_cost_mm2)},
-        {"next_best_ratio", number_or_null(s.next_best_cost_mm2 / std::max(s.best_cost_mm2, 1e-300))},
-        {"exhaustive", s.exhaustive},
-        {"assignments_evaluated", s.assignments_evaluated}}},
-      {"plausibility", plausibility_json(r.plausibility)},
-      {"tolerance", tolerance_json(r.verdict)},
-      {"range_noise_mm", r.range_noise_mm},
-      {"robot_noise", robot_noise_json(r.robot_noise)},
-      {"pose_structure", pose_structure_json(r.pose_structure, r.structured_error)},
-      {"variance_factor", number_or_null(r.variance_factor)},
-      {"converged", r.converged},
-      {"warnings", r.warnings},
-      {"poses", pose_reports(r)},
-      {"rapid_tooldata", rapid_tooldata(r.hand_eye, "tGocator", load)},
-      {"frame_note", kSensorFrameNote}};
+  json j{{"status", "ok"},
+         {"method", calib::to_string(r.method)},
+         {"hand_eye",
+          {{"position_mm", calib::abb_position(r.hand_eye)},
+           {"quaternion", calib::abb_quaternion(r.hand_eye)},
+           {"matrix", matrix}}},
+         {"sphere_center_base_mm", vec(r.sphere_centre_base)},
+         {"sphere_radius_mm", r.sphere_radius_mm},
+         {"sphere_radius_fitted", r.radius_fitted},
+         {"center_consistency",
+          {{"rms_mm", r.centre_rms_mm},
+           {"max_mm", r.centre_max_mm},
+           {"per_pose_mm", per_pose_centre},
+           {"outlier_above_mm", r.centre_outlier_above_mm}}},
+         {"residuals",
+          {{"rms_mm", r.residual_rms_mm},
+           {"max_mm", r.residual_max_mm},
+           {"per_pose_rms_mm", per_pose_rms},
+           {"outlier_above_mm", r.residual_outlier_above_mm}}},
+         {"uncertainty", uncertainty},
+         {"observability",
+          {{"condition_number", number_or_null(r.observability.condition_number)},
+           {"weakest_direction", r.observability.weakest_direction},
+           {"level", calib::to_string(r.observability.level)}}},
+         {"y_signs", signs},
+         {"sign_search",
+          {{"best_cost_mm2", s.best_cost_mm2},
+           {"next_best_cost_mm2", number_or_null(s.next_best_cost_mm2)},
+           {"next_best_ratio", number_or_null(s.next_best_cost_mm2 / std::max(s.best_cost_mm2, 1e-300))},
+           {"exhaustive", s.exhaustive},
+           {"assignments_evaluated", s.assignments_evaluated}}},
+         {"plausibility", plausibility_json(r.plausibility)},
+         {"tolerance", tolerance_json(r.verdict)},
+         {"range_noise_mm", r.range_noise_mm},
+         {"robot_noise", robot_noise_json(r.robot_noise)},
+         {"pose_structure", pose_structure_json(r.pose_structure, r.structured_error)},
+         {"variance_factor", number_or_null(r.variance_factor)},
+         {"converged", r.converged},
+         {"warnings", r.warnings},
+         {"poses", pose_reports(r)},
+         {"rapid_tooldata", rapid_tooldata(r.hand_eye, "tGocator", load)},
+         {"frame_note", kSensorFrameNote}};
   if (const std::string note = load_warning(load); !note.empty()) j["rapid_tooldata_note"] = note;
   return j;
 }

@@ -22,20 +22,26 @@ std::string range_text(T min, T max) {
 
 std::string json_type_name(const nlohmann::json& value) {
   switch (value.type()) {
-    case nlohmann::json::value_t::null: return "null";
-    case nlohmann::json::value_t::boolean: return "a boolean";
-    case nlohmann::json::value_t::string: return "a string";
-    case nlohmann::json::value_t::array: return "an array";
-    case nlohmann::json::value_t::object: return "an object";
+    case nlohmann::json::value_t::null:
+      return "null";
+    case nlohmann::json::value_t::boolean:
+      return "a boolean";
+    case nlohmann::json::value_t::string:
+      return "a string";
+    case nlohmann::json::value_t::array:
+      return "an array";
+    case nlohmann::json::value_t::object:
+      return "an object";
     case nlohmann::json::value_t::number_float:
     case nlohmann::json::value_t::number_integer:
-    case nlohmann::json::value_t::number_unsigned: return "a number";
-    default: return "an unsupported value";
+    case nlohmann::json::value_t::number_unsigned:
+      return "a number";
+    default:
+      return "an unsupported value";
   }
 }
 
-JsonObjectReader::JsonObjectReader(const nlohmann::json& json, std::string path)
-    : json_(json), path_(std::move(path)) {
+JsonObjectReader::JsonObjectReader(const nlohmann::json& json, std::string path) : json_(json), path_(std::move(path)) {
   if (!json_.is_object()) throw JsonError(path_, "expected an object, got " + json_type_name(json_));
 }
 
@@ -43,7 +49,9 @@ std::string JsonObjectReader::path_of(std::string_view key) const {
   return path_.empty() ? std::string(key) : path_ + "." + std::string(key);
 }
 
-bool JsonObjectReader::has(std::string_view key) const { return json_.contains(key); }
+bool JsonObjectReader::has(std::string_view key) const {
+  return json_.contains(key);
+}
 
 const nlohmann::json* JsonObjectReader::find(std::string_view key) {
   seen_.emplace(key);
@@ -122,8 +130,7 @@ void JsonObjectReader::read_numbers(std::string_view key, double* out, std::size
   if (v == nullptr) return;
   if (!v->is_array()) throw JsonError(path_of(key), "expected an array of " + std::to_string(n) + " numbers");
   if (v->size() != n) {
-    throw JsonError(path_of(key),
-                    "expected " + std::to_string(n) + " numbers, got " + std::to_string(v->size()));
+    throw JsonError(path_of(key), "expected " + std::to_string(n) + " numbers, got " + std::to_string(v->size()));
   }
   for (std::size_t i = 0; i < n; ++i) {
     const auto& e = (*v)[i];

@@ -20,13 +20,14 @@ constexpr int kMetreDecimals = 9;
 constexpr int kRadianDecimals = 9;
 constexpr int kQuaternionDecimals = 9;
 
-const ToolLoad& effective_load(const ToolLoad& load) { return load.set() ? load : kPlaceholderLoad; }
+const ToolLoad& effective_load(const ToolLoad& load) {
+  return load.set() ? load : kPlaceholderLoad;
+}
 
 const char* frame_description(ToolFrame frame) {
   return frame == ToolFrame::beam ? "beam frame: z along the laser, away from the sensor"
                                   : "sensor frame: z the range axis, pointing back at the flange";
 }
-
 
 }  // namespace
 
@@ -46,7 +47,9 @@ std::optional<ToolFrame> parse_tool_frame(std::string_view name) {
   return std::nullopt;
 }
 
-const char* to_string(ToolFrame frame) { return frame == ToolFrame::beam ? "beam" : "sensor"; }
+const char* to_string(ToolFrame frame) {
+  return frame == ToolFrame::beam ? "beam" : "sensor";
+}
 
 Eigen::Matrix3d sensor_from_tool(ToolFrame frame) {
   if (frame == ToolFrame::sensor) return Eigen::Matrix3d::Identity();
@@ -85,13 +88,13 @@ namespace {
 // RAPID's reserved words (the kernel's list), and the system's own data a module must not
 // declare again. RAPID names ignore case.
 constexpr std::string_view kRapidReserved[] = {
-    "ALIAS",   "AND",     "BACKWARD", "CASE",     "CONNECT",   "CONST",  "DEFAULT",  "DIV",      "DO",
-    "ELSE",    "ELSEIF",  "ENDFOR",   "ENDFUNC",  "ENDIF",     "ENDMODULE", "ENDPROC", "ENDRECORD", "ENDTEST",
-    "ENDTRAP", "ENDWHILE", "ERROR",   "EXIT",     "FALSE",     "FOR",    "FROM",     "FUNC",     "GOTO",
-    "IF",      "INOUT",   "LOCAL",    "MOD",      "MODULE",    "NOSTEPIN", "NOT",    "NOVIEW",   "OR",
-    "PERS",    "PROC",    "RAISE",    "READONLY", "RECORD",    "RETRY",  "RETURN",   "STEP",     "SYSMODULE",
-    "TEST",    "THEN",    "TO",       "TRAP",     "TRUE",      "TRYNEXT", "UNDO",    "VAR",      "VIEWONLY",
-    "WHILE",   "WITH",    "XOR",      "TOOL0",    "WOBJ0",     "LOAD0",  "HANDEYETOOL", "HANDEYESERVER"};
+    "ALIAS",   "AND",      "BACKWARD", "CASE",     "CONNECT", "CONST",     "DEFAULT",     "DIV",          "DO",
+    "ELSE",    "ELSEIF",   "ENDFOR",   "ENDFUNC",  "ENDIF",   "ENDMODULE", "ENDPROC",     "ENDRECORD",    "ENDTEST",
+    "ENDTRAP", "ENDWHILE", "ERROR",    "EXIT",     "FALSE",   "FOR",       "FROM",        "FUNC",         "GOTO",
+    "IF",      "INOUT",    "LOCAL",    "MOD",      "MODULE",  "NOSTEPIN",  "NOT",         "NOVIEW",       "OR",
+    "PERS",    "PROC",     "RAISE",    "READONLY", "RECORD",  "RETRY",     "RETURN",      "STEP",         "SYSMODULE",
+    "TEST",    "THEN",     "TO",       "TRAP",     "TRUE",    "TRYNEXT",   "UNDO",        "VAR",          "VIEWONLY",
+    "WHILE",   "WITH",     "XOR",      "TOOL0",    "WOBJ0",   "LOAD0",     "HANDEYETOOL", "HANDEYESERVER"};
 
 bool same_ignoring_case(std::string_view a, std::string_view b) {
   return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
@@ -114,7 +117,8 @@ void check_rapid_name(std::string_view name, std::string_view what) {
     }
   }
   for (const std::string_view word : kRapidReserved) {
-    if (same_ignoring_case(name, word)) fail(fmt::format("{} is a reserved word or the system's own (names ignore case)", word));
+    if (same_ignoring_case(name, word))
+      fail(fmt::format("{} is a reserved word or the system's own (names ignore case)", word));
   }
 }
 
@@ -131,27 +135,31 @@ std::string rapid_tooldata(const Eigen::Isometry3d& flange_tool, std::string_vie
   const auto t = calib::abb_position(flange_tool);
   const auto q = calib::abb_quaternion(flange_tool);
   const ToolLoad& l = effective_load(load);
-  return fmt::format("PERS tooldata {} := [TRUE,[[{:.3f},{:.3f},{:.3f}],[{:.7f},{:.7f},{:.7f},{:.7f}]],"
-                     "[{:.6g},[{:.6g},{:.6g},{:.6g}],[1,0,0,0],0,0,0]];",
-                     name, t[0], t[1], t[2], q[0], q[1], q[2], q[3], l.mass_kg, l.cog_mm[0], l.cog_mm[1], l.cog_mm[2]);
+  return fmt::format(
+      "PERS tooldata {} := [TRUE,[[{:.3f},{:.3f},{:.3f}],[{:.7f},{:.7f},{:.7f},{:.7f}]],"
+      "[{:.6g},[{:.6g},{:.6g},{:.6g}],[1,0,0,0],0,0,0]];",
+      name, t[0], t[1], t[2], q[0], q[1], q[2], q[3], l.mass_kg, l.cog_mm[0], l.cog_mm[1], l.cog_mm[2]);
 }
 
 std::string load_warning(const ToolLoad& load) {
   if (load.set()) return {};
   const ToolLoad& p = kPlaceholderLoad;
-  return fmt::format("the load [{:.6g} kg at ({:.6g},{:.6g},{:.6g}) mm] is a placeholder: set robot.tool_load "
-                     "(mass_kg, cog_mm in tool0) in the configuration, or identify it (LoadIdentify), before use",
-                     p.mass_kg, p.cog_mm[0], p.cog_mm[1], p.cog_mm[2]);
+  return fmt::format(
+      "the load [{:.6g} kg at ({:.6g},{:.6g},{:.6g}) mm] is a placeholder: set robot.tool_load "
+      "(mass_kg, cog_mm in tool0) in the configuration, or identify it (LoadIdentify), before use",
+      p.mass_kg, p.cog_mm[0], p.cog_mm[1], p.cog_mm[2]);
 }
 
 std::string rapid_module_text(const ToolText& tool) {
   check_rapid_name(tool.tool_name);
   const Eigen::Isometry3d x = flange_from_tool(tool.flange_sensor, tool.frame);
   std::string text = "MODULE HandEyeTool\n";
-  text += fmt::format("  ! Hand-eye X from handeye: tool0 <- {} ({}).\n", tool.tool_name, frame_description(tool.frame));
+  text +=
+      fmt::format("  ! Hand-eye X from handeye: tool0 <- {} ({}).\n", tool.tool_name, frame_description(tool.frame));
   if (tool.load.set()) {
-    text += fmt::format("  ! Load from robot.tool_load: {:.6g} kg, centre of gravity ({:.6g},{:.6g},{:.6g}) mm in tool0.\n",
-                        tool.load.mass_kg, tool.load.cog_mm[0], tool.load.cog_mm[1], tool.load.cog_mm[2]);
+    text +=
+        fmt::format("  ! Load from robot.tool_load: {:.6g} kg, centre of gravity ({:.6g},{:.6g},{:.6g}) mm in tool0.\n",
+                    tool.load.mass_kg, tool.load.cog_mm[0], tool.load.cog_mm[1], tool.load.cog_mm[2]);
   } else {
     text += "  ! WARNING: " + load_warning(tool.load) + ".\n";
   }
@@ -177,8 +185,8 @@ std::string ros_text(const ToolText& tool) {
       "header:\n  frame_id: tool0\nchild_frame_id: {}\ntransform:\n"
       "  translation:\n    x: {:.{}f}\n    y: {:.{}f}\n    z: {:.{}f}\n"
       "  rotation:\n    x: {:.{}f}\n    y: {:.{}f}\n    z: {:.{}f}\n    w: {:.{}f}\n",
-      tool.child_frame, frame_description(tool.frame), tool.child_frame, t.x(), m, t.y(), m, t.z(), m, q.x(), k, q.y(), k,
-      q.z(), k, q.w(), k);
+      tool.child_frame, frame_description(tool.frame), tool.child_frame, t.x(), m, t.y(), m, t.z(), m, q.x(), k, q.y(),
+      k, q.z(), k, q.w(), k);
   return text;
 }
 
@@ -194,13 +202,14 @@ std::string urdf_text(const ToolText& tool) {
       "  <parent link=\"tool0\"/>\n  <child link=\"{}\"/>\n"
       "  <origin xyz=\"{:.{}f} {:.{}f} {:.{}f}\" rpy=\"{:.{}f} {:.{}f} {:.{}f}\"/>\n"
       "</joint>\n",
-      tool.child_frame, frame_description(tool.frame), tool.child_frame, tool.child_frame, t.x(), m, t.y(), m, t.z(), m, e.x,
-      r, e.y, r, e.z, r);
+      tool.child_frame, frame_description(tool.frame), tool.child_frame, tool.child_frame, t.x(), m, t.y(), m, t.z(), m,
+      e.x, r, e.y, r, e.z, r);
 }
 
 std::string matrix_text(const ToolText& tool) {
   const Eigen::Matrix4d x = flange_from_tool(tool.flange_sensor, tool.frame).matrix();
-  std::string text = fmt::format("# tool0 <- {} ({}), 4x4, translation in mm\n", tool.tool_name, frame_description(tool.frame));
+  std::string text =
+      fmt::format("# tool0 <- {} ({}), 4x4, translation in mm\n", tool.tool_name, frame_description(tool.frame));
   for (int row = 0; row < 4; ++row) {
     text += fmt::format("{:13.9f} {:13.9f} {:13.9f} {:13.6f}\n", x(row, 0), x(row, 1), x(row, 2), x(row, 3));
   }

@@ -69,7 +69,6 @@ std::vector<double> numbers_at(const json& j, std::initializer_list<const char*>
   return out;
 }
 
-
 std::string row(std::string_view name, std::string_view value) {
   return fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(name), html_escape(value));
 }
@@ -82,13 +81,14 @@ std::string header(const RunReportInput& in, bool ok) {
   const std::string status = text_at(r, "status");
   if (ok) {
     h += R"(<p class="verdict ok">X solved: status ok)";
-    if (const auto within = r.contains("tolerance") && r["tolerance"].is_object() ? r["tolerance"].value("within", true) : true;
+    if (const auto within =
+            r.contains("tolerance") && r["tolerance"].is_object() ? r["tolerance"].value("within", true) : true;
         !within)
       h += ", 1-sigma beyond the tolerance (accepted with a warning)";
     h += "</p>\n";
   } else {
-    h += fmt::format(R"(<p class="verdict refused">No X: {} &mdash; {}</p>)", html_escape(status.empty() ? "refused" : status),
-                     html_escape(text_at(r, "reason")));
+    h += fmt::format(R"(<p class="verdict refused">No X: {} &mdash; {}</p>)",
+                     html_escape(status.empty() ? "refused" : status), html_escape(text_at(r, "reason")));
     h += "\n";
   }
   h += "<table>\n";
@@ -99,7 +99,8 @@ std::string header(const RunReportInput& in, bool ok) {
     if (prov.is_object()) {
       if (prov.contains("software") && prov["software"].is_object())
         h += row("software", text_at(prov["software"], "name") + " " + text_at(prov["software"], "version"));
-      if (prov.contains("operator") && prov["operator"].is_object()) h += row("operator", text_at(prov["operator"], "client"));
+      if (prov.contains("operator") && prov["operator"].is_object())
+        h += row("operator", text_at(prov["operator"], "client"));
     }
   }
   if (!text_at(r, "method").empty()) h += row("method", text_at(r, "method"));
@@ -119,10 +120,12 @@ std::string result_table(const json& r) {
   const auto ps = numbers_at(r, {"uncertainty", "position_std_mm"});
   const auto rs = numbers_at(r, {"uncertainty", "rotation_std_deg"});
   if (p.size() == 3) h += row("position (mm)", fmt::format("{:.3f}, {:.3f}, {:.3f}", p[0], p[1], p[2]));
-  if (q.size() == 4) h += row("quaternion (w x y z)", fmt::format("{:.7f}, {:.7f}, {:.7f}, {:.7f}", q[0], q[1], q[2], q[3]));
+  if (q.size() == 4)
+    h += row("quaternion (w x y z)", fmt::format("{:.7f}, {:.7f}, {:.7f}, {:.7f}", q[0], q[1], q[2], q[3]));
   if (ps.size() == 3) h += row("1-sigma translation (mm)", fmt::format("{:.4f}, {:.4f}, {:.4f}", ps[0], ps[1], ps[2]));
   if (rs.size() == 3) h += row("1-sigma rotation (deg)", fmt::format("{:.4f}, {:.4f}, {:.4f}", rs[0], rs[1], rs[2]));
-  if (const auto c = text_at(r.value("uncertainty", json::object()), "claim"); !c.empty()) h += row("the 1-sigma is", c);
+  if (const auto c = text_at(r.value("uncertainty", json::object()), "claim"); !c.empty())
+    h += row("the 1-sigma is", c);
   h += "</table>\n";
   return h;
 }
@@ -134,7 +137,8 @@ std::string sigma_plots(const json& r) {
   const auto rs = numbers_at(r, {"uncertainty", "rotation_std_deg"});
   const auto tol_mm = number_at(r, {"tolerance", "position_mm"});
   const auto tol_deg = number_at(r, {"tolerance", "rotation_deg"});
-  const auto plot = [](const std::vector<double>& s, std::optional<double> tolerance, const char* title, const char* unit) {
+  const auto plot = [](const std::vector<double>& s, std::optional<double> tolerance, const char* title,
+                       const char* unit) {
     std::vector<double> values = s;
     if (tolerance) values.push_back(*tolerance * 1.15);
     SvgPlot plot(300, 200, {-0.5, 2.5}, range_of(values, 0.05, true));
@@ -157,10 +161,10 @@ std::string judgement(const json& r) {
   std::string h = "<h2>Observability, plausibility and warnings</h2>\n<table>\n";
   if (r.contains("observability") && r["observability"].is_object()) {
     const auto& o = r["observability"];
-    h += row("observability", text_at(o, "level") +
-                                  (o.contains("condition_number") && o["condition_number"].is_number()
-                                       ? fmt::format(" (condition number {:.1f})", o["condition_number"].get<double>())
-                                       : std::string()));
+    h += row("observability",
+             text_at(o, "level") + (o.contains("condition_number") && o["condition_number"].is_number()
+                                        ? fmt::format(" (condition number {:.1f})", o["condition_number"].get<double>())
+                                        : std::string()));
     if (!text_at(o, "weakest_direction").empty()) h += row("weakest direction", text_at(o, "weakest_direction"));
   }
   if (r.contains("plausibility") && r["plausibility"].is_object()) {
@@ -169,14 +173,16 @@ std::string judgement(const json& r) {
     if (const auto c = number_at(p, {"center_ratio"}), s = number_at(p, {"residual_ratio"}); c && s)
       h += row("observed / predicted by the noise model", fmt::format("centres {:.2f}, residuals {:.2f}", *c, *s));
   }
-  if (const auto n = number_at(r, {"range_noise_mm"})) h += row("range noise (estimated)", fmt::format("{:.4f} mm", *n));
+  if (const auto n = number_at(r, {"range_noise_mm"}))
+    h += row("range noise (estimated)", fmt::format("{:.4f} mm", *n));
   if (r.contains("robot_noise") && r["robot_noise"].is_object()) {
     const auto& n = r["robot_noise"];
     const auto part = [&](const char* which) {
       const auto mm = number_at(n, {which, "position_mm"}), deg = number_at(n, {which, "rotation_deg"});
       return mm && deg ? fmt::format("{:.4f} mm, {:.4f} deg", *mm, *deg) : std::string("-");
     };
-    h += row("robot pose noise", "stated " + part("stated") + "; estimated " + part("estimated") + "; used " + part("used"));
+    h += row("robot pose noise",
+             "stated " + part("stated") + "; estimated " + part("estimated") + "; used " + part("used"));
   }
   if (r.contains("pose_structure") && r["pose_structure"].is_object()) {
     const auto& p = r["pose_structure"];
@@ -185,16 +191,18 @@ std::string judgement(const json& r) {
       return f && explained ? fmt::format("F {:.1f}, {:.0f} % explained", *f, 100.0 * *explained) : std::string("-");
     };
     if (p.value("tested", false)) {
-      h += row("pose corrections against the pose",
-               "position " + f_of("position") + "; rotation " + f_of("rotation") +
-                   (p.value("modelled", false) ? "; modelled: X solved with the structure in the model" : "; not modelled"));
+      h += row(
+          "pose corrections against the pose",
+          "position " + f_of("position") + "; rotation " + f_of("rotation") +
+              (p.value("modelled", false) ? "; modelled: X solved with the structure in the model" : "; not modelled"));
     }
   }
   h += "</table>\n";
   const json warnings = r.value("warnings", json::array());
   if (warnings.is_array() && !warnings.empty()) {
     h += "<p>Warnings:</p>\n<ul>\n";
-    for (const auto& w : warnings) h += "<li>" + html_escape(w.is_string() ? w.get<std::string>() : w.dump()) + "</li>\n";
+    for (const auto& w : warnings)
+      h += "<li>" + html_escape(w.is_string() ? w.get<std::string>() : w.dump()) + "</li>\n";
     h += "</ul>\n";
   } else {
     h += "<p>Warnings: none.</p>\n";

@@ -13,11 +13,20 @@ std::string html_escape(std::string_view text) {
   out.reserve(text.size());
   for (const char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -75,8 +84,12 @@ SvgPlot::SvgPlot(double width, double height, Range x, Range y, bool equal_scale
   }
 }
 
-double SvgPlot::px(double x) const { return left_ + (x - x_.min) / (x_.max - x_.min) * (width_ - left_ - right_); }
-double SvgPlot::py(double y) const { return top_ + (y_.max - y) / (y_.max - y_.min) * (height_ - top_ - bottom_); }
+double SvgPlot::px(double x) const {
+  return left_ + (x - x_.min) / (x_.max - x_.min) * (width_ - left_ - right_);
+}
+double SvgPlot::py(double y) const {
+  return top_ + (y_.max - y) / (y_.max - y_.min) * (height_ - top_ - bottom_);
+}
 
 void SvgPlot::axes(std::string_view x_label, std::string_view y_label) {
   const double x0 = left_, x1 = width_ - right_, y0 = top_, y1 = height_ - bottom_;
@@ -84,19 +97,22 @@ void SvgPlot::axes(std::string_view x_label, std::string_view y_label) {
                        y1 - y0);
   const double xs = tick_step(x_.max - x_.min), ys = tick_step(y_.max - y_.min);
   for (double t = std::ceil(x_.min / xs) * xs; t <= x_.max + 1e-9 * xs; t += xs) {
-    body_ += fmt::format(R"(<line class="tick" x1="{0:.1f}" y1="{1:.1f}" x2="{0:.1f}" y2="{2:.1f}"/>)", px(t), y1, y1 + 4);
-    body_ += fmt::format(R"(<text class="ticklabel" x="{:.1f}" y="{:.1f}" text-anchor="middle">{}</text>)", px(t), y1 + 15,
-                         number(t, xs));
+    body_ +=
+        fmt::format(R"(<line class="tick" x1="{0:.1f}" y1="{1:.1f}" x2="{0:.1f}" y2="{2:.1f}"/>)", px(t), y1, y1 + 4);
+    body_ += fmt::format(R"(<text class="ticklabel" x="{:.1f}" y="{:.1f}" text-anchor="middle">{}</text>)", px(t),
+                         y1 + 15, number(t, xs));
   }
   for (double t = std::ceil(y_.min / ys) * ys; t <= y_.max + 1e-9 * ys; t += ys) {
-    body_ += fmt::format(R"(<line class="tick" x1="{0:.1f}" y1="{2:.1f}" x2="{1:.1f}" y2="{2:.1f}"/>)", x0 - 4, x0, py(t));
-    body_ += fmt::format(R"(<text class="ticklabel" x="{:.1f}" y="{:.1f}" text-anchor="end">{}</text>)", x0 - 6, py(t) + 4,
-                         number(t, ys));
+    body_ +=
+        fmt::format(R"(<line class="tick" x1="{0:.1f}" y1="{2:.1f}" x2="{1:.1f}" y2="{2:.1f}"/>)", x0 - 4, x0, py(t));
+    body_ += fmt::format(R"(<text class="ticklabel" x="{:.1f}" y="{:.1f}" text-anchor="end">{}</text>)", x0 - 6,
+                         py(t) + 4, number(t, ys));
   }
   body_ += fmt::format(R"(<text class="label" x="{:.1f}" y="{:.1f}" text-anchor="middle">{}</text>)", 0.5 * (x0 + x1),
                        height_ - 6, html_escape(x_label));
-  body_ += fmt::format(R"svg(<text class="label" x="12" y="{0:.1f}" text-anchor="middle" transform="rotate(-90 12 {0:.1f})">{1}</text>)svg",
-                       0.5 * (y0 + y1), html_escape(y_label));
+  body_ += fmt::format(
+      R"svg(<text class="label" x="12" y="{0:.1f}" text-anchor="middle" transform="rotate(-90 12 {0:.1f})">{1}</text>)svg",
+      0.5 * (y0 + y1), html_escape(y_label));
 }
 
 void SvgPlot::title(std::string_view text) {
@@ -104,17 +120,19 @@ void SvgPlot::title(std::string_view text) {
 }
 
 void SvgPlot::point(double x, double y, double radius_px, std::string_view css_class) {
-  body_ += fmt::format(R"(<circle class="{}" cx="{:.1f}" cy="{:.1f}" r="{:.1f}"/>)", css_class, px(x), py(y), radius_px);
+  body_ +=
+      fmt::format(R"(<circle class="{}" cx="{:.1f}" cy="{:.1f}" r="{:.1f}"/>)", css_class, px(x), py(y), radius_px);
 }
 
 void SvgPlot::line(double x0, double y0, double x1, double y1, std::string_view css_class) {
-  body_ += fmt::format(R"(<line class="{}" x1="{:.1f}" y1="{:.1f}" x2="{:.1f}" y2="{:.1f}"/>)", css_class, px(x0), py(y0),
-                       px(x1), py(y1));
+  body_ += fmt::format(R"(<line class="{}" x1="{:.1f}" y1="{:.1f}" x2="{:.1f}" y2="{:.1f}"/>)", css_class, px(x0),
+                       py(y0), px(x1), py(y1));
 }
 
 void SvgPlot::polyline(const std::vector<double>& xs, const std::vector<double>& ys, std::string_view css_class) {
   std::string points;
-  for (std::size_t i = 0; i < std::min(xs.size(), ys.size()); ++i) points += fmt::format("{:.1f},{:.1f} ", px(xs[i]), py(ys[i]));
+  for (std::size_t i = 0; i < std::min(xs.size(), ys.size()); ++i)
+    points += fmt::format("{:.1f},{:.1f} ", px(xs[i]), py(ys[i]));
   body_ += fmt::format(R"(<polyline class="{}" points="{}"/>)", css_class, points);
 }
 
@@ -131,19 +149,22 @@ void SvgPlot::bar(double x_centre, double half_width, double y, std::string_view
 }
 
 void SvgPlot::text(double x, double y, std::string_view text, std::string_view css_class) {
-  body_ += fmt::format(R"(<text class="{}" x="{:.1f}" y="{:.1f}">{}</text>)", css_class, px(x), py(y), html_escape(text));
+  body_ +=
+      fmt::format(R"(<text class="{}" x="{:.1f}" y="{:.1f}">{}</text>)", css_class, px(x), py(y), html_escape(text));
 }
 
 void SvgPlot::threshold(double y, std::string_view label) {
   const double x0 = left_, x1 = width_ - right_;
-  body_ += fmt::format(R"(<line class="threshold" x1="{0:.1f}" y1="{2:.1f}" x2="{1:.1f}" y2="{2:.1f}"/>)", x0, x1, py(y));
+  body_ +=
+      fmt::format(R"(<line class="threshold" x1="{0:.1f}" y1="{2:.1f}" x2="{1:.1f}" y2="{2:.1f}"/>)", x0, x1, py(y));
   body_ += fmt::format(R"(<text class="thresholdlabel" x="{:.1f}" y="{:.1f}" text-anchor="end">{}</text>)", x1 - 4,
                        py(y) - 4, html_escape(label));
 }
 
 std::string SvgPlot::str() const {
-  return fmt::format(R"(<svg xmlns="http://www.w3.org/2000/svg" width="{0:.0f}" height="{1:.0f}" viewBox="0 0 {0:.0f} {1:.0f}">)",
-                     width_, height_) +
+  return fmt::format(
+             R"(<svg xmlns="http://www.w3.org/2000/svg" width="{0:.0f}" height="{1:.0f}" viewBox="0 0 {0:.0f} {1:.0f}">)",
+             width_, height_) +
          body_ + "</svg>\n";
 }
 

@@ -27,7 +27,7 @@ class SvgPlot {
   void point(double x, double y, double radius_px, std::string_view css_class);
   void line(double x0, double y0, double x1, double y1, std::string_view css_class);
   void polyline(const std::vector<double>& xs, const std::vector<double>& ys, std::string_view css_class);
-  void circle(double cx, double cy, double radius, std::string_view css_class);  // radius in data units
+  void circle(double cx, double cy, double radius, std::string_view css_class);        // radius in data units
   void bar(double x_centre, double half_width, double y, std::string_view css_class);  // from 0 to y
   void text(double x, double y, std::string_view text, std::string_view css_class);
   // A horizontal line across the window at y, labelled at its right end.

@@ -32,7 +32,9 @@ Client::Client(const std::string& socket_path, std::chrono::milliseconds timeout
   }
 }
 
-bool NoDaemonError::permission_denied() const { return errno_ == EACCES || errno_ == EPERM; }
+bool NoDaemonError::permission_denied() const {
+  return errno_ == EACCES || errno_ == EPERM;
+}
 
 Client::~Client() {
   if (fd_ >= 0) ::close(fd_);
@@ -105,8 +107,8 @@ json Client::call(const std::string& method, const json& params) {
   for (;;) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now());
     auto line = left.count() >= 0 ? next_line(left) : std::nullopt;
-    if (!line) throw TimeoutError("handeyed did not answer " + method + " within " +
-                                        std::to_string(timeout_.count()) + " ms");
+    if (!line)
+      throw TimeoutError("handeyed did not answer " + method + " within " + std::to_string(timeout_.count()) + " ms");
     json reply = json::parse(*line, nullptr, false);
     if (reply.is_discarded()) throw ProtocolError("handeyed sent a line that is not JSON");
     if (!reply.is_object() || !reply.contains("id")) {
@@ -119,7 +121,8 @@ json Client::call(const std::string& method, const json& params) {
     }
     if (reply.contains("error")) {
       const auto& e = reply["error"];
-      throw CallError(e.value("code", kInternalError), e.value("message", std::string("error")), e.value("data", json()));
+      throw CallError(e.value("code", kInternalError), e.value("message", std::string("error")),
+                      e.value("data", json()));
     }
     return reply.value("result", json());
   }

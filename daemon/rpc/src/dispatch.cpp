@@ -13,7 +13,9 @@ std::string Caller::describe() const {
          " gid " + std::to_string(gid) + ")";
 }
 
-void Dispatcher::add(std::string method, Handler handler) { handlers_[std::move(method)] = std::move(handler); }
+void Dispatcher::add(std::string method, Handler handler) {
+  handlers_[std::move(method)] = std::move(handler);
+}
 
 std::vector<std::string> Dispatcher::methods() const {
   std::vector<std::string> names;
@@ -33,7 +35,8 @@ boost::asio::awaitable<std::optional<json>> Dispatcher::handle(const Request& re
   json result;
   const auto it = handlers_.find(request.method);
   if (it == handlers_.end()) {
-    error = Error{kMethodNotFound, "unknown method \"" + request.method + "\"",
+    error = Error{kMethodNotFound,
+                  "unknown method \"" + request.method + "\"",
                   {{"kind", "method_not_found"}, {"method", request.method}}};
   } else {
     try {

@@ -22,42 +22,63 @@ int max_depth(std::string_view text) {
   bool in_string = false, escaped = false;
   for (char c : text) {
     if (in_string) {
-      if (escaped) escaped = false;
-      else if (c == '\\') escaped = true;
-      else if (c == '"') in_string = false;
+      if (escaped)
+        escaped = false;
+      else if (c == '\\')
+        escaped = true;
+      else if (c == '"')
+        in_string = false;
       continue;
     }
-    if (c == '"') in_string = true;
-    else if (c == '[' || c == '{') deepest = std::max(deepest, ++depth);
-    else if (c == ']' || c == '}') --depth;
+    if (c == '"')
+      in_string = true;
+    else if (c == '[' || c == '{')
+      deepest = std::max(deepest, ++depth);
+    else if (c == ']' || c == '}')
+      --depth;
   }
   return deepest;
 }
 
-bool valid_id(const json& id) { return id.is_string() || id.is_number() || id.is_null(); }
+bool valid_id(const json& id) {
+  return id.is_string() || id.is_number() || id.is_null();
+}
 
 }  // namespace
 
 std::string kind_name(ServerError e) {
   switch (e) {
-    case ServerError::busy: return "busy";
-    case ServerError::device_unavailable: return "device_unavailable";
-    case ServerError::motion_not_allowed: return "motion_not_allowed";
-    case ServerError::outside_limits: return "outside_limits";
-    case ServerError::not_found: return "not_found";
-    case ServerError::device_error: return "device_error";
-    case ServerError::timeout: return "timeout";
-    case ServerError::run_failed: return "run_failed";
-    case ServerError::too_many_clients: return "too_many_clients";
-    case ServerError::shutting_down: return "shutting_down";
-    case ServerError::plan_error: return "plan_error";
-    case ServerError::stopped: return "stopped";
+    case ServerError::busy:
+      return "busy";
+    case ServerError::device_unavailable:
+      return "device_unavailable";
+    case ServerError::motion_not_allowed:
+      return "motion_not_allowed";
+    case ServerError::outside_limits:
+      return "outside_limits";
+    case ServerError::not_found:
+      return "not_found";
+    case ServerError::device_error:
+      return "device_error";
+    case ServerError::timeout:
+      return "timeout";
+    case ServerError::run_failed:
+      return "run_failed";
+    case ServerError::too_many_clients:
+      return "too_many_clients";
+    case ServerError::shutting_down:
+      return "shutting_down";
+    case ServerError::plan_error:
+      return "plan_error";
+    case ServerError::stopped:
+      return "stopped";
   }
   return "server_error";
 }
 
 RpcException invalid_params(const std::string& field, const std::string& message) {
-  return RpcException(Error{kInvalidParams, field.empty() ? message : field + ": " + message,
+  return RpcException(Error{kInvalidParams,
+                            field.empty() ? message : field + ": " + message,
                             {{"kind", "invalid_params"}, {"field", field}}});
 }
 
@@ -128,9 +149,8 @@ ParsedLine parse_line(std::string_view line) {
       return parsed;
     }
     if (value.size() > kMaxBatch) {
-      parsed.entries.emplace_back(
-          invalid_request(nullptr, "batch of " + std::to_string(value.size()) + " requests; at most " +
-                                       std::to_string(kMaxBatch)));
+      parsed.entries.emplace_back(invalid_request(
+          nullptr, "batch of " + std::to_string(value.size()) + " requests; at most " + std::to_string(kMaxBatch)));
       return parsed;
     }
     parsed.batch = true;
@@ -170,6 +190,8 @@ std::optional<std::string> assemble_reply(bool batch, const std::vector<std::opt
   return to_line(array);
 }
 
-std::string to_line(const json& value) { return value.dump(-1, ' ', false, json::error_handler_t::replace); }
+std::string to_line(const json& value) {
+  return value.dump(-1, ' ', false, json::error_handler_t::replace);
+}
 
 }  // namespace handeye::rpc

@@ -4,13 +4,13 @@
 #include "handeye/common/deadline.h"
 #include "handeye/io/logging.h"
 
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/read_until.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/asio/write.hpp>
-#include <spdlog/spdlog.h>
 
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -36,8 +36,8 @@ struct Session {
   Caller caller;
   std::set<std::string> topics;
   std::chrono::steady_clock::time_point last_request = std::chrono::steady_clock::now();
-  bool handling = false;      // a request of this client is being handled
-  bool closing = false;       // no more reads; the writer flushes and closes
+  bool handling = false;  // a request of this client is being handled
+  bool closing = false;   // no more reads; the writer flushes and closes
   bool reader_done = false;
   bool writer_done = false;
 };
@@ -96,7 +96,6 @@ struct Server::Impl {
   int over_limit_reading = 0;  // clients over the limit whose first request is being read
   ServerStats stats;
 };
-
 
 void Server::Impl::bind(const std::string& file) {
   namespace fs = std::filesystem;
@@ -229,8 +228,10 @@ asio::awaitable<void> Server::Impl::serve_over_limit(std::shared_ptr<Impl> self,
   --self->over_limit_reading;
   if (self->stopped) co_return;
   std::string line;
-  if (!ec) line = buffer.substr(0, n - 1);
-  else if (ec == asio::error::eof) line = buffer;
+  if (!ec)
+    line = buffer.substr(0, n - 1);
+  else if (ec == asio::error::eof)
+    line = buffer;
   if (!line.empty() && line.back() == '\r') line.pop_back();
   std::string reply;
   json id = nullptr;
@@ -256,7 +257,8 @@ asio::awaitable<void> Server::Impl::serve_over_limit(std::shared_ptr<Impl> self,
     boost::system::error_code ignored;
     socket.close(ignored);
   });
-  if (!reply.empty()) co_await asio::async_write(socket, asio::buffer(reply), asio::redirect_error(asio::use_awaitable, ec));
+  if (!reply.empty())
+    co_await asio::async_write(socket, asio::buffer(reply), asio::redirect_error(asio::use_awaitable, ec));
   socket.shutdown(local::socket::shutdown_send, ec);
   // Until the client closes (or the deadline): a bounded buffer, reused.
   std::array<char, 4096> sink{};
@@ -313,12 +315,13 @@ asio::awaitable<void> Server::Impl::read_loop(std::shared_ptr<Impl> self, std::s
     if (self->stopped) co_return;
     session->last_request = std::chrono::steady_clock::now();
     if (ec == asio::error::not_found) {
-      spdlog::warn("control socket: {} sent a line longer than {} bytes; closing it", session->caller.describe(), limit);
+      spdlog::warn("control socket: {} sent a line longer than {} bytes; closing it", session->caller.describe(),
+                   limit);
       self->push(*session, to_line(make_error(nullptr, Error{kInvalidRequest,
-                                                        "request line longer than " + std::to_string(limit) +
-                                                            " bytes; closing the connection",
-                                                        {{"kind", "line_too_long"}, {"limit", limit}}})) +
-                         "\n");
+                                                             "request line longer than " + std::to_string(limit) +
+                                                                 " bytes; closing the connection",
+                                                             {{"kind", "line_too_long"}, {"limit", limit}}})) +
+                               "\n");
       session->closing = true;  // the writer flushes the error, then closes
       session->wake.cancel();
       break;
@@ -431,18 +434,38 @@ ServerStats Server::Impl::current_stats() const {
 
 Server::Server(asio::io_context& io, const Dispatcher& dispatcher, ServerOptions options)
     : impl_(std::make_shared<Impl>(io, dispatcher, options)) {}
-Server::~Server() { impl_->stop(); }
-void Server::bind(const std::string& path) { impl_->bind(path); }
-void Server::adopt(int listening_fd) { impl_->adopt(listening_fd); }
-std::string Server::path() const { return impl_->path; }
-void Server::start() { Impl::start(impl_); }
-void Server::stop() { impl_->stop(); }
-void Server::notify(const std::string& method, const json& params) { impl_->notify(method, params); }
+Server::~Server() {
+  impl_->stop();
+}
+void Server::bind(const std::string& path) {
+  impl_->bind(path);
+}
+void Server::adopt(int listening_fd) {
+  impl_->adopt(listening_fd);
+}
+std::string Server::path() const {
+  return impl_->path;
+}
+void Server::start() {
+  Impl::start(impl_);
+}
+void Server::stop() {
+  impl_->stop();
+}
+void Server::notify(const std::string& method, const json& params) {
+  impl_->notify(method, params);
+}
 std::vector<std::string> Server::subscribe(std::uint64_t client_id, const std::vector<std::string>& topics) {
   return impl_->subscribe(client_id, topics);
 }
-void Server::unsubscribe(std::uint64_t client_id) { impl_->unsubscribe(client_id); }
-ServerStats Server::stats() const { return impl_->current_stats(); }
-void Server::set_options(const ServerOptions& options) { impl_->options = options; }
+void Server::unsubscribe(std::uint64_t client_id) {
+  impl_->unsubscribe(client_id);
+}
+ServerStats Server::stats() const {
+  return impl_->current_stats();
+}
+void Server::set_options(const ServerOptions& options) {
+  impl_->options = options;
+}
 
 }  // namespace handeye::rpc

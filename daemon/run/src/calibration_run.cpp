@@ -12,11 +12,11 @@
 #include "handeye/io/logging.h"
 #include "handeye/report/run_report.h"
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/use_awaitable.hpp>
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
@@ -36,7 +36,9 @@ struct RobotLinkLost {
   std::string reason;
 };
 
-double seconds(std::chrono::steady_clock::duration d) { return std::chrono::duration<double>(d).count(); }
+double seconds(std::chrono::steady_clock::duration d) {
+  return std::chrono::duration<double>(d).count();
+}
 
 calib::CalibrationOptions solve_options(const Config& config) {
   calib::CalibrationOptions o;
@@ -113,9 +115,12 @@ void CalibrationRun::log(const std::string& level, const std::string& message) {
   } catch (const std::exception& e) {
     spdlog::error("run {}: cannot write run.log: {}", setup_.id, e.what());
   }
-  if (level == "warning") spdlog::warn("run {}: {}", setup_.id, message);
-  else if (level == "error") spdlog::error("run {}: {}", setup_.id, message);
-  else spdlog::info("run {}: {}", setup_.id, message);
+  if (level == "warning")
+    spdlog::warn("run {}: {}", setup_.id, message);
+  else if (level == "error")
+    spdlog::error("run {}: {}", setup_.id, message);
+  else
+    spdlog::info("run {}: {}", setup_.id, message);
 }
 
 void CalibrationRun::warn(const std::string& message) {
@@ -157,9 +162,10 @@ void CalibrationRun::check_robot_link(const std::string& what_failed) const {
                                            status.reason.empty() ? "" : ": " + status.reason)
                              : std::string("the robot's connection was lost and made again");
   if (!what_failed.empty()) how += "; " + what_failed;
-  throw RobotLinkLost{fmt::format("the robot link was lost during the run ({}); the run does not resume motion after a "
-                                  "reconnect (calibration.resume_after_robot_reconnect is false)",
-                                  how)};
+  throw RobotLinkLost{
+      fmt::format("the robot link was lost during the run ({}); the run does not resume motion after a "
+                  "reconnect (calibration.resume_after_robot_reconnect is false)",
+                  how)};
 }
 
 void CalibrationRun::cancel(const std::string& reason) {
@@ -195,8 +201,9 @@ asio::awaitable<void> CalibrationRun::wait_devices() {
   // woken by their state changes (and by cancel()). The robot only when the run may resume.
   check_robot_link("");
   if (robot_.status().usable() && sensor_.status().usable()) co_return;
-  report("waiting for devices", !robot_.status().usable() ? "robot " + std::string(devices::to_string(robot_.status().state))
-                                                           : "sensor " + std::string(devices::to_string(sensor_.status().state)));
+  report("waiting for devices", !robot_.status().usable()
+                                    ? "robot " + std::string(devices::to_string(robot_.status().state))
+                                    : "sensor " + std::string(devices::to_string(sensor_.status().state)));
   // Named, not a temporary of the co_await: GCC 12 destroys those twice.
   auto back_in_time = lease_.wait_usable(setup_.reconnect_wait, [this] { return cancelled_; });
   const bool back = co_await std::move(back_in_time);
@@ -204,8 +211,8 @@ asio::awaitable<void> CalibrationRun::wait_devices() {
   if (!back) {
     const auto which = !robot_.status().usable() ? std::string("robot: ") + robot_.status().reason
                                                  : std::string("sensor: ") + sensor_.status().reason;
-    throw NetworkError(fmt::format("devices did not come back within {} s ({})",
-                                   setup_.reconnect_wait.count() / 1000, which));
+    throw NetworkError(
+        fmt::format("devices did not come back within {} s ({})", setup_.reconnect_wait.count() / 1000, which));
   }
 }
 
@@ -275,19 +282,18 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
       co_await std::move(fit_task);
       check_cancelled();
       if (!fit->usable()) {
-        co_return PoseOutcome{PoseOutcome::Kind::bad,
-                              fmt::format("the sphere's arc is not usable in the {} profiles merged ({})",
-                                          profiles.size(),
-                                          fit->arc.reason.empty() ? calib::to_string(fit->arc.status) : fit->arc.reason)};
+        co_return PoseOutcome{
+            PoseOutcome::Kind::bad,
+            fmt::format("the sphere's arc is not usable in the {} profiles merged ({})", profiles.size(),
+                        fit->arc.reason.empty() ? calib::to_string(fit->arc.status) : fit->arc.reason)};
       }
       const std::size_t inliers = fit->arc.inliers.size();
       recorded.fit = *fit;
       dataset_.poses.push_back(std::move(recorded));
       recorded_plan_index_.push_back(pose.index);
       co_await save_dataset();
-      co_return PoseOutcome{PoseOutcome::Kind::recorded,
-                            fmt::format("{} profiles, {} arc points, rms {:.3f} mm", profiles.size(), inliers,
-                                        fit->arc.rms_mm)};
+      co_return PoseOutcome{PoseOutcome::Kind::recorded, fmt::format("{} profiles, {} arc points, rms {:.3f} mm",
+                                                                     profiles.size(), inliers, fit->arc.rms_mm)};
     } catch (const abb::LimitError& e) {
       co_return PoseOutcome{PoseOutcome::Kind::skipped, e.what()};
     } catch (const CommandError& e) {
@@ -413,7 +419,8 @@ asio::awaitable<bool> CalibrationRun::target_reached() {
   const auto solved = co_await std::move(solving);
   check_cancelled();
   if (!solved->ok()) {
-    log("info", fmt::format("target check after {} poses: no solution yet ({})", record_.recorded_poses, solved->reason));
+    log("info",
+        fmt::format("target check after {} poses: no solution yet ({})", record_.recorded_poses, solved->reason));
     co_return false;
   }
   const double pos = solved->verdict.position_std_mm;  // the claim's largest axis
@@ -422,9 +429,10 @@ asio::awaitable<bool> CalibrationRun::target_reached() {
   // solve's own tolerance verdict must pass too (its options accept beyond it only for the claim).
   const bool within_tolerance = cal.accept_beyond_tolerance || solved->verdict.within;
   const bool met = pos <= cal.target_sigma[0] && rot <= cal.target_sigma[1] && within_tolerance;
-  log("info", fmt::format("target check after {} poses: claimed 1-sigma {:.4f} mm, {:.4f} deg (target {:g} mm, {:g} deg{}){}",
-                          record_.recorded_poses, pos, rot, cal.target_sigma[0], cal.target_sigma[1],
-                          within_tolerance ? "" : "; beyond the tolerance", met ? ": reached" : ""));
+  log("info",
+      fmt::format("target check after {} poses: claimed 1-sigma {:.4f} mm, {:.4f} deg (target {:g} mm, {:g} deg{}){}",
+                  record_.recorded_poses, pos, rot, cal.target_sigma[0], cal.target_sigma[1],
+                  within_tolerance ? "" : "; beyond the tolerance", met ? ": reached" : ""));
   co_return met;
 }
 
@@ -449,13 +457,14 @@ asio::awaitable<void> CalibrationRun::solve() {
   calibration_result_ = written;
   auto written_off_loop = write_off_loop([this, written] { files_.write_result(*written); });
   co_await std::move(written_off_loop);
-  record_.summary = {{"hand_eye", {{"position_mm", r["hand_eye"]["position_mm"]},
-                                   {"quaternion", r["hand_eye"]["quaternion"]}}},
-                     {"method", r.value("method", cal.method)}};
+  record_.summary = {
+      {"hand_eye", {{"position_mm", r["hand_eye"]["position_mm"]}, {"quaternion", r["hand_eye"]["quaternion"]}}},
+      {"method", r.value("method", cal.method)}};
   if (r.contains("uncertainty")) record_.summary["uncertainty"] = r["uncertainty"];
   record_.summary["run"] = r["run"];
   if (r.contains("robot_noise")) record_.summary["robot_noise"] = r["robot_noise"];
-  if (r.contains("center_consistency")) record_.summary["center_consistency_rms_mm"] = r["center_consistency"].value("rms_mm", 0.0);
+  if (r.contains("center_consistency"))
+    record_.summary["center_consistency_rms_mm"] = r["center_consistency"].value("rms_mm", 0.0);
   if (r.contains("residuals")) record_.summary["residual_rms_mm"] = r["residuals"].value("rms_mm", 0.0);
   if (r.contains("warnings")) {
     for (const auto& w : r["warnings"]) record_.warnings.push_back("solve: " + w.get<std::string>());
@@ -509,7 +518,8 @@ asio::awaitable<void> CalibrationRun::execute() {
   auto plan = std::make_shared<const json>(to_json(setup_.plan));
   auto written_off_loop = write_off_loop([this, plan] { files_.write_plan(*plan); });
   co_await std::move(written_off_loop);
-  log("info", std::string(to_string(setup_.kind)) + " run with " + std::to_string(setup_.plan.poses.size()) + " poses (" + setup_.plan.source + ")");
+  log("info", std::string(to_string(setup_.kind)) + " run with " + std::to_string(setup_.plan.poses.size()) +
+                  " poses (" + setup_.plan.source + ")");
   std::vector<std::string> bad_reasons;
   for (current_ = 0; current_ < setup_.plan.poses.size(); ++current_) {
     check_cancelled();
@@ -574,11 +584,15 @@ asio::awaitable<void> CalibrationRun::run() {
   } catch (const Cancelled&) {
     finish(RunState::cancelled, cancel_reason_);
   } catch (const RobotLinkLost& e) {
-    if (cancelled_) finish(RunState::cancelled, cancel_reason_);
-    else finish(RunState::failed, e.reason);
+    if (cancelled_)
+      finish(RunState::cancelled, cancel_reason_);
+    else
+      finish(RunState::failed, e.reason);
   } catch (const std::exception& e) {
-    if (cancelled_) finish(RunState::cancelled, cancel_reason_);
-    else finish(RunState::failed, e.what());
+    if (cancelled_)
+      finish(RunState::cancelled, cancel_reason_);
+    else
+      finish(RunState::failed, e.what());
   }
   if (!decided_) finish(RunState::failed, "the run ended without a result");
   co_await close_out();

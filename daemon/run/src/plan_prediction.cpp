@@ -21,7 +21,9 @@ namespace g2340 = gocator::g2340;
 // Points whose sphere normal is flatter than this to the sensor's view are not counted on.
 constexpr double kGrazingCos = 0.35;
 
-Eigen::Isometry3d to_isometry(const Pose& pose) { return calib::isometry_from_abb(pose.position_mm, pose.quaternion); }
+Eigen::Isometry3d to_isometry(const Pose& pose) {
+  return calib::isometry_from_abb(pose.position_mm, pose.quaternion);
+}
 
 // The configured cell as the renderer's scene: the nominal X stands for the true one, no noise.
 sim::Scene nominal_scene(const CalibrationConfig& c) {
@@ -57,7 +59,8 @@ ExpectedArc expected_arc(const sim::Scene& scene, const Eigen::Isometry3d& flang
   pose.profiles.push_back(std::move(points));
   const calib::PoseFit fit = calib::fit_pose(pose, radius);
   if (!fit.usable()) {
-    out.unusable = "no usable arc: " + (fit.arc.reason.empty() ? std::string(calib::to_string(fit.arc.status)) : fit.arc.reason);
+    out.unusable =
+        "no usable arc: " + (fit.arc.reason.empty() ? std::string(calib::to_string(fit.arc.status)) : fit.arc.reason);
     return out;
   }
   // A real sensor loses or spikes the points it sees at a grazing angle; the prediction counts on
@@ -255,7 +258,8 @@ ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const
   {
     std::vector<Eigen::Isometry3d> flanges;
     for (std::size_t k = 0; k < split; ++k) flanges.push_back(flange_of(k));
-    for (std::size_t k : calib::order_for_travel(flanges, 0, c.speed_mm_s, time_model.orientation_speed_deg_s)) order.push_back(k);
+    for (std::size_t k : calib::order_for_travel(flanges, 0, c.speed_mm_s, time_model.orientation_speed_deg_s))
+      order.push_back(k);
   }
   if (chosen.chosen.size() > split) {
     std::vector<Eigen::Isometry3d> flanges;
@@ -295,7 +299,10 @@ nlohmann::json to_json(const PlanPrediction& p) {
               {"usable_poses", p.usable_poses},
               {"poses", std::move(poses)},
               {"cell_time_s",
-               {{"moves", p.time.moves_s}, {"settle", p.time.settle_s}, {"capture", p.time.capture_s}, {"total", p.time.total_s}}}};
+               {{"moves", p.time.moves_s},
+                {"settle", p.time.settle_s},
+                {"capture", p.time.capture_s},
+                {"total", p.time.total_s}}}};
   if (p.predicted.determined) {
     out["position_std_mm"] = p.predicted.uncertainty.position_std_mm;
     out["rotation_std_deg"] = p.predicted.uncertainty.rotation_std_deg;

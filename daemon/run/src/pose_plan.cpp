@@ -42,7 +42,9 @@ double radical_inverse(std::size_t k, unsigned base) {
   return r;
 }
 
-Eigen::Quaterniond to_eigen(const std::array<double, 4>& q) { return {q[0], q[1], q[2], q[3]}; }
+Eigen::Quaterniond to_eigen(const std::array<double, 4>& q) {
+  return {q[0], q[1], q[2], q[3]};
+}
 
 std::array<double, 4> to_abb(Eigen::Quaterniond q) {
   q.normalize();
@@ -50,7 +52,9 @@ std::array<double, 4> to_abb(Eigen::Quaterniond q) {
   return {q.w(), q.x(), q.y(), q.z()};
 }
 
-std::string describe(const PlannedPose& pose) { return pose.label; }
+std::string describe(const PlannedPose& pose) {
+  return pose.label;
+}
 
 void validate(const PosePlanRequest& r) {
   const auto& c = r.calibration;
@@ -61,7 +65,8 @@ void validate(const PosePlanRequest& r) {
                     std::to_string(c.pose_count) + " poses");
   }
   const auto [lo, hi] = c.cut_offset_fraction;
-  if (!(lo > 0.0 && hi < 1.0 && lo <= hi)) throw PlanError("calibration.cut_offset_fraction: expected 0 < low <= high < 1");
+  if (!(lo > 0.0 && hi < 1.0 && lo <= hi))
+    throw PlanError("calibration.cut_offset_fraction: expected 0 < low <= high < 1");
   if (!(c.max_tilt_deg >= 0.0 && c.max_tilt_deg < 90.0)) throw PlanError("calibration.max_tilt_deg: expected [0, 90)");
   try {
     normalized(r.hand_eye, "the hand-eye to plan with");
@@ -124,11 +129,13 @@ Eigen::Matrix3d reference_sensor_orientation(const Eigen::Quaterniond& hand_eye_
 std::string label_of(std::size_t k, const PoseDesign& d) {
   if (k == 0) return "reference (" + fmt::format("d {:+.2f}R", d.cut_offset_fraction) + ")";
   return "pose " + std::to_string(k) + ": " +
-         fmt::format("tilt {:.1f} deg az {:.0f} deg, yaw {:+.0f} deg, d {:+.2f}R, x {:+.0f} mm", d.tilt_deg, d.tilt_azimuth_deg,
-                d.yaw_deg, d.cut_offset_fraction, d.arc_x_mm);
+         fmt::format("tilt {:.1f} deg az {:.0f} deg, yaw {:+.0f} deg, d {:+.2f}R, x {:+.0f} mm", d.tilt_deg,
+                     d.tilt_azimuth_deg, d.yaw_deg, d.cut_offset_fraction, d.arc_x_mm);
 }
 
-const char* axis_name(int i) { return i == 0 ? "x" : (i == 1 ? "y" : "z"); }
+const char* axis_name(int i) {
+  return i == 0 ? "x" : (i == 1 ? "y" : "z");
+}
 
 }  // namespace
 
@@ -177,12 +184,12 @@ double arc_x_limit_mm(const CalibrationConfig& c) {
     throw PlanError("calibration.standoff_mm " + fmt::format("{:.1f}", c.standoff_mm) +
                     " puts the sphere outside the Gocator 2340's measurement range (" +
                     fmt::format("{:.0f}-{:.0f} mm from the sensor, sphere radius {:.1f} mm)", g2340::kClearanceMm,
-                           g2340::kFarDistanceMm, radius));
+                                g2340::kFarDistanceMm, radius));
   }
   const double arc_x_limit = g2340::fov_half_width_at(zc + radius) - radius - kFovMarginMm;
   if (arc_x_limit < 0) {
-    throw PlanError("the sphere (radius " + fmt::format("{:.1f}", radius) + " mm) does not fit the field of view at standoff " +
-                    fmt::format("{:.1f} mm", c.standoff_mm));
+    throw PlanError("the sphere (radius " + fmt::format("{:.1f}", radius) +
+                    " mm) does not fit the field of view at standoff " + fmt::format("{:.1f} mm", c.standoff_mm));
   }
 
   return arc_x_limit;
@@ -249,8 +256,8 @@ void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& worksp
       if (!below && !above) continue;
       const auto& p = pose.flange.position_mm;
       throw PlanError("pose " + std::to_string(pose.index) + " (" + describe(pose) + "): flange position " +
-                          fmt::format("[{:.1f}, {:.1f}, {:.1f}] mm", p[0], p[1], p[2]) + " leaves the workspace: " +
-                          axis_name(i) +
+                          fmt::format("[{:.1f}, {:.1f}, {:.1f}] mm", p[0], p[1], p[2]) +
+                          " leaves the workspace: " + axis_name(i) +
                           (below ? fmt::format(" {:.1f} < min {:.1f}", v, workspace.min[i])
                                  : fmt::format(" {:.1f} > max {:.1f}", v, workspace.max[i])) +
                           " (robot.workspace)",
@@ -325,7 +332,8 @@ PosePlan load_pose_plan_file(const std::filesystem::path& file, const WorkspaceC
 
 std::string plan_name_rule(const CalibrationConfig& calibration) {
   if (calibration.plan_dir.empty()) {
-    return "refused: no calibration.plan_dir is configured, so no plan can be named; send the plan inline as params.plan";
+    return "refused: no calibration.plan_dir is configured, so no plan can be named; send the plan inline as "
+           "params.plan";
   }
   return "refused: a plan is named by the plain file name (no '/', not '..') of a regular file of at most " +
          std::to_string(kMaxPlanBytes) + " bytes in calibration.plan_dir";
@@ -333,7 +341,8 @@ std::string plan_name_rule(const CalibrationConfig& calibration) {
 
 PosePlan load_plan_from_dir(const CalibrationConfig& calibration, const std::string& name,
                             const WorkspaceConfig& workspace, const std::string& field) {
-  const std::string text = read_client_file(calibration.plan_dir, name, kMaxPlanBytes, field, plan_name_rule(calibration));
+  const std::string text =
+      read_client_file(calibration.plan_dir, name, kMaxPlanBytes, field, plan_name_rule(calibration));
   PosePlan plan;
   try {
     plan = parse_pose_plan(parse_json_text(text, ""), "plan " + name + " of calibration.plan_dir");

@@ -1,10 +1,10 @@
 #include "handeye/run/run_store.h"
 
+#include "handeye/common/errors.h"
 #include "handeye/io/atomic_file.h"
 #include "handeye/io/bounded_file.h"
 #include "handeye/io/dataset_json.h"
 #include "handeye/io/json_reader.h"
-#include "handeye/common/errors.h"
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -45,7 +45,9 @@ constexpr const char* kEndReserve = ".end-reserve";
 constexpr const char* kLockFile = "handeyed.lock";
 
 // The errors of a state dir the daemon may read but not write.
-bool read_only_error(int err) { return err == EROFS || err == EACCES || err == EPERM; }
+bool read_only_error(int err) {
+  return err == EROFS || err == EACCES || err == EPERM;
+}
 
 std::string lock_holder(int fd) {
   char text[32] = {};
@@ -68,25 +70,35 @@ std::string utc_format(const char* format) {
 
 const char* to_string(RunState state) {
   switch (state) {
-    case RunState::running: return "running";
-    case RunState::succeeded: return "succeeded";
-    case RunState::failed: return "failed";
-    case RunState::cancelled: return "cancelled";
-    case RunState::interrupted: return "interrupted";
+    case RunState::running:
+      return "running";
+    case RunState::succeeded:
+      return "succeeded";
+    case RunState::failed:
+      return "failed";
+    case RunState::cancelled:
+      return "cancelled";
+    case RunState::interrupted:
+      return "interrupted";
   }
   return "unknown";
 }
 
 std::optional<RunState> run_state_from_string(const std::string& text) {
-  for (auto s : {RunState::running, RunState::succeeded, RunState::failed, RunState::cancelled, RunState::interrupted}) {
+  for (auto s :
+       {RunState::running, RunState::succeeded, RunState::failed, RunState::cancelled, RunState::interrupted}) {
     if (text == to_string(s)) return s;
   }
   return std::nullopt;
 }
 
-std::string utc_now_iso8601() { return utc_format("%Y-%m-%dT%H:%M:%SZ"); }
+std::string utc_now_iso8601() {
+  return utc_format("%Y-%m-%dT%H:%M:%SZ");
+}
 
-const char* to_string(RunKind kind) { return kind == RunKind::verify ? "verify" : "calibration"; }
+const char* to_string(RunKind kind) {
+  return kind == RunKind::verify ? "verify" : "calibration";
+}
 
 std::optional<RunKind> run_kind_from_string(const std::string& text) {
   if (text == "calibration") return RunKind::calibration;
@@ -110,17 +122,17 @@ json to_json(const RunRecord& r) {
 
 json to_headline_json(const RunRecord& r) {
   json j{{"id", r.id},
-          {"kind", to_string(r.kind)},
-          {"state", to_string(r.state)},
-          {"started_utc", r.started_utc},
-          {"finished_utc", r.finished_utc},
-          {"reason", r.reason},
-          {"plan_source", r.plan_source},
-          {"planned_poses", r.planned_poses},
-          {"recorded_poses", r.recorded_poses},
-          {"skipped_poses", r.skipped_poses},
-          {"warnings", r.warnings},
-          {"summary", r.summary}};
+         {"kind", to_string(r.kind)},
+         {"state", to_string(r.state)},
+         {"started_utc", r.started_utc},
+         {"finished_utc", r.finished_utc},
+         {"reason", r.reason},
+         {"plan_source", r.plan_source},
+         {"planned_poses", r.planned_poses},
+         {"recorded_poses", r.recorded_poses},
+         {"skipped_poses", r.skipped_poses},
+         {"warnings", r.warnings},
+         {"summary", r.summary}};
   if (!r.applied.is_null()) j["applied"] = r.applied;
   return j;
 }
@@ -231,8 +243,10 @@ std::string RunStore::create_run() {
   for (int n = 1; n < 1000 && id.empty(); ++n) {
     const std::string candidate = n == 1 ? base : base + "-" + std::to_string(n);
     std::error_code ec;
-    if (fs::create_directory(runs_dir_ / candidate, ec)) id = candidate;
-    else if (ec) throw StorageError((runs_dir_ / candidate).string() + ": cannot create: " + ec.message());
+    if (fs::create_directory(runs_dir_ / candidate, ec))
+      id = candidate;
+    else if (ec)
+      throw StorageError((runs_dir_ / candidate).string() + ": cannot create: " + ec.message());
   }
   if (id.empty()) throw StorageError("cannot find a free run id under " + runs_dir_.string());
   const fs::path reserve = run_dir(id) / kEndReserve;
@@ -243,7 +257,7 @@ std::string RunStore::create_run() {
     std::error_code ec;
     fs::remove_all(run_dir(id), ec);
     throw StorageError(fmt::format("{}: no room for a run: cannot reserve {} KiB for its record: {}",
-                                         runs_dir_.string(), kEndReserveBytes / 1024, std::strerror(err)));
+                                   runs_dir_.string(), kEndReserveBytes / 1024, std::strerror(err)));
   }
   return id;
 }
@@ -313,7 +327,9 @@ std::optional<RunRecord> RunStore::latest_succeeded(RunKind kind) const {
   return std::nullopt;
 }
 
-json to_json(const AcceptedRun& a) { return {{"run", a.run_id}, {"accepted_utc", a.accepted_utc}, {"by", a.by}}; }
+json to_json(const AcceptedRun& a) {
+  return {{"run", a.run_id}, {"accepted_utc", a.accepted_utc}, {"by", a.by}};
+}
 
 void RunStore::write_accepted(const AcceptedRun& accepted) {
   if (!writable()) {
@@ -386,17 +402,29 @@ RunFiles::~RunFiles() {
   if (log_fd_ >= 0) ::close(log_fd_);
 }
 
-void RunFiles::write_record(const RunRecord& record) { writer_(dir_ / "run.json", to_json(record).dump(2) + "\n"); }
+void RunFiles::write_record(const RunRecord& record) {
+  writer_(dir_ / "run.json", to_json(record).dump(2) + "\n");
+}
 
-void RunFiles::write_dataset(const json& dataset) { writer_(dir_ / "dataset.json", dataset_text(dataset)); }
+void RunFiles::write_dataset(const json& dataset) {
+  writer_(dir_ / "dataset.json", dataset_text(dataset));
+}
 
-void RunFiles::write_result(const json& result) { writer_(dir_ / "result.json", result.dump(2) + "\n"); }
+void RunFiles::write_result(const json& result) {
+  writer_(dir_ / "result.json", result.dump(2) + "\n");
+}
 
-void RunFiles::write_report(const std::string& html) { writer_(dir_ / "report.html", html); }
+void RunFiles::write_report(const std::string& html) {
+  writer_(dir_ / "report.html", html);
+}
 
-void RunFiles::write_plan(const json& plan) { writer_(dir_ / "plan.json", plan.dump(2) + "\n"); }
+void RunFiles::write_plan(const json& plan) {
+  writer_(dir_ / "plan.json", plan.dump(2) + "\n");
+}
 
-bool RunFiles::release_reserve() { return ::unlink((dir_ / kEndReserve).c_str()) == 0; }
+bool RunFiles::release_reserve() {
+  return ::unlink((dir_ / kEndReserve).c_str()) == 0;
+}
 
 OutcomeWrite RunFiles::write_outcome(RunRecord& record, const json* dataset) {
   OutcomeWrite out;

@@ -30,11 +30,16 @@ rpc::RpcException device_error(const char* device, const Error& e) {
   json extra = {{"device", device}};
   if (const auto* command = dynamic_cast<const CommandError*>(&e)) extra["code"] = command->code();
   switch (e.kind()) {
-    case ErrorKind::limit: return rpc::server_error(ServerError::outside_limits, e.what(), extra);
-    case ErrorKind::timeout: return rpc::server_error(ServerError::timeout, e.what(), extra);
-    case ErrorKind::network: return rpc::server_error(ServerError::device_unavailable, e.what(), extra);
-    case ErrorKind::busy: return rpc::server_error(ServerError::busy, e.what(), extra);
-    default: return rpc::server_error(ServerError::device_error, e.what(), extra);
+    case ErrorKind::limit:
+      return rpc::server_error(ServerError::outside_limits, e.what(), extra);
+    case ErrorKind::timeout:
+      return rpc::server_error(ServerError::timeout, e.what(), extra);
+    case ErrorKind::network:
+      return rpc::server_error(ServerError::device_unavailable, e.what(), extra);
+    case ErrorKind::busy:
+      return rpc::server_error(ServerError::busy, e.what(), extra);
+    default:
+      return rpc::server_error(ServerError::device_error, e.what(), extra);
   }
 }
 
@@ -80,10 +85,11 @@ asio::awaitable<T> value_off_loop(ServiceCore& core, std::function<T()> work) {
 asio::awaitable<PosePlan> plan_from_params(ServiceCore& s, JsonObjectReader& r, const json& params,
                                            const Config& config, bool& generated) {
   if (r.has("plan_file")) {
-    throw rpc::invalid_params("params.plan_file",
-                              "not accepted: handeyed opens no file a client names; send the plan inline as params.plan "
-                              "(handeye calibrate --plan FILE does), or name a plan of calibration.plan_dir in "
-                              "params.plan_name");
+    throw rpc::invalid_params(
+        "params.plan_file",
+        "not accepted: handeyed opens no file a client names; send the plan inline as params.plan "
+        "(handeye calibrate --plan FILE does), or name a plan of calibration.plan_dir in "
+        "params.plan_name");
   }
   std::string plan_name;
   r.read("plan_name", plan_name);
@@ -97,7 +103,8 @@ asio::awaitable<PosePlan> plan_from_params(ServiceCore& s, JsonObjectReader& r, 
       try {
         plan = parse_pose_plan(params["plan"], "inline plan");
       } catch (const JsonError& e) {
-        throw JsonError("params.plan." + e.path(), std::string(e.what()).substr(e.path().empty() ? 0 : e.path().size() + 2));
+        throw JsonError("params.plan." + e.path(),
+                        std::string(e.what()).substr(e.path().empty() ? 0 : e.path().size() + 2));
       }
       check_plan_in_workspace(plan, config.robot.workspace);
       co_return plan;
@@ -170,9 +177,10 @@ asio::awaitable<json> sensor_capture(ServiceCore& s, const json& p) {
   r.read("points", points);
   r.read("count", count, 1, kMaxCapture);
   if (points && count > kMaxCaptureWithPoints) {
-    throw JsonError(r.path_of("count"), fmt::format("expected at most {} profiles with points (up to {} with \"points\": "
-                                                    "false), got {}",
-                                                    kMaxCaptureWithPoints, kMaxCapture, count));
+    throw JsonError(r.path_of("count"),
+                    fmt::format("expected at most {} profiles with points (up to {} with \"points\": "
+                                "false), got {}",
+                                kMaxCaptureWithPoints, kMaxCapture, count));
   }
   r.read("timeout_ms", timeout_ms, 0, 600000);
   r.finish();
@@ -180,16 +188,16 @@ asio::awaitable<json> sensor_capture(ServiceCore& s, const json& p) {
   auto connected = s.wait_connecting_devices(true, false);
   co_await std::move(connected);
   s.require_devices(true, false);
-  auto lease = s.acquire(devices::Use::capture, "a sensor.capture of " + std::to_string(count) + " profiles",
-                          "sensor.capture");
+  auto lease =
+      s.acquire(devices::Use::capture, "a sensor.capture of " + std::to_string(count) + " profiles", "sensor.capture");
   if (timeout_ms == 0) timeout_ms = 2000 + 100 * count;
   auto captured = device_call("sensor", [&]() -> asio::awaitable<json> {
-    auto received = co_await lease.sensor().capture(static_cast<std::size_t>(count), std::chrono::milliseconds(timeout_ms));
+    auto received =
+        co_await lease.sensor().capture(static_cast<std::size_t>(count), std::chrono::milliseconds(timeout_ms));
     auto got = std::make_shared<const std::vector<gocator::Profile>>(std::move(received));
     // The arc fits and the JSON of many profiles take long enough to stall every client: off the loop.
-    auto described = value_off_loop<json>(s, [got, radius = cal.sphere_radius_mm, points] {
-      return capture_json(*got, radius, points);
-    });
+    auto described = value_off_loop<json>(
+        s, [got, radius = cal.sphere_radius_mm, points] { return capture_json(*got, radius, points); });
     co_return co_await std::move(described);
   });
   const json profiles = co_await std::move(captured);
@@ -216,17 +224,19 @@ asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Calle
       const std::string field = "params.position_mm[" + std::to_string(i) + "]";
       throw rpc::server_error(ServerError::outside_limits,
                               field + ": " + std::to_string(v) + " mm is outside the workspace [" +
-                                  std::to_string(robot.workspace.min[i]) + ", " + std::to_string(robot.workspace.max[i]) + "]",
+                                  std::to_string(robot.workspace.min[i]) + ", " +
+                                  std::to_string(robot.workspace.max[i]) + "]",
                               {{"field", field}, {"min", robot.workspace.min[i]}, {"max", robot.workspace.max[i]}});
     }
   }
   // Written so that NaN fails too; a denormal or zero speed is not a move anyone means.
   if (!(speed >= robot.min_speed_mm_s && speed <= robot.max_speed_mm_s)) {
-    throw rpc::server_error(ServerError::outside_limits,
-                            fmt::format("params.speed_mm_s: {} mm/s is outside [{}, {}] (robot.min_speed_mm_s, "
-                                        "robot.max_speed_mm_s)",
-                                        speed, robot.min_speed_mm_s, robot.max_speed_mm_s),
-                            {{"field", "params.speed_mm_s"}, {"min", robot.min_speed_mm_s}, {"max", robot.max_speed_mm_s}});
+    throw rpc::server_error(
+        ServerError::outside_limits,
+        fmt::format("params.speed_mm_s: {} mm/s is outside [{}, {}] (robot.min_speed_mm_s, "
+                    "robot.max_speed_mm_s)",
+                    speed, robot.min_speed_mm_s, robot.max_speed_mm_s),
+        {{"field", "params.speed_mm_s"}, {"min", robot.min_speed_mm_s}, {"max", robot.max_speed_mm_s}});
   }
   // The params first: a bad call is told so at once, not after the wait for a device.
   auto connected = s.wait_connecting_devices(false, true);
@@ -249,8 +259,8 @@ asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Calle
     if (!s.manual_move_stopped_by) throw;
     json extra = {{"device", "robot"}, {"stopped_by", *s.manual_move_stopped_by}, {"robot_said", e.what()}};
     if (const auto robot_pose = lease.robot().last_pose()) extra["last_pose"] = devices::to_json(*robot_pose);
-    throw rpc::server_error(ServerError::stopped, "robot.move stopped before it reached its target: " +
-                                                      *s.manual_move_stopped_by, extra);
+    throw rpc::server_error(ServerError::stopped,
+                            "robot.move stopped before it reached its target: " + *s.manual_move_stopped_by, extra);
   }
 }
 
@@ -369,7 +379,8 @@ asio::awaitable<json> calibration_verify(ServiceCore& s, const json& p, const rp
     if (!against) {
       throw rpc::server_error(ServerError::not_found,
                               requested ? "no run " + *requested
-                                        : "the accepted run " + *target_id + " is not in the state dir: accept another (handeye accept RUN)",
+                                        : "the accepted run " + *target_id +
+                                              " is not in the state dir: accept another (handeye accept RUN)",
                               field);
     }
     if (against->kind != RunKind::calibration || against->state != RunState::succeeded) {
@@ -392,8 +403,10 @@ asio::awaitable<json> calibration_verify(ServiceCore& s, const json& p, const rp
   s.require_devices(true, true);
   PosePlan full;
   try {
-    full = replan_with_coarse_hand_eye(s.config.calibration, s.config.robot, Pose{calib::abb_position(stored.hand_eye), calib::abb_quaternion(stored.hand_eye)},
-                                       {stored.sphere_centre_base.x(), stored.sphere_centre_base.y(), stored.sphere_centre_base.z()}, 0);
+    full = replan_with_coarse_hand_eye(
+        s.config.calibration, s.config.robot,
+        Pose{calib::abb_position(stored.hand_eye), calib::abb_quaternion(stored.hand_eye)},
+        {stored.sphere_centre_base.x(), stored.sphere_centre_base.y(), stored.sphere_centre_base.z()}, 0);
   } catch (const PlanError& e) {
     throw rpc::server_error(ServerError::plan_error, e.what());
   }
@@ -416,7 +429,9 @@ asio::awaitable<json> calibration_verify(ServiceCore& s, const json& p, const rp
   co_return json{{"run", id},
                  {"poses", n},
                  {"against_run", against->id},
-                 {"against", requested ? "the run named" : accepted ? "the accepted X" : "the newest succeeded calibration (none accepted)"}};
+                 {"against", requested  ? "the run named"
+                             : accepted ? "the accepted X"
+                                        : "the newest succeeded calibration (none accepted)"}};
 }
 
 // Marks the cell's accepted X: a succeeded calibration run, recorded with who and when.
@@ -424,7 +439,8 @@ asio::awaitable<json> calibration_accept(ServiceCore& s, const json& p, const rp
   JsonObjectReader r(rpc::object_params(p), "params");
   const auto id = read_run_id(r);
   r.finish();
-  if (!id) throw rpc::invalid_params("params.run", "name the calibration run whose X the cell uses (handeye runs lists them)");
+  if (!id)
+    throw rpc::invalid_params("params.run", "name the calibration run whose X the cell uses (handeye runs lists them)");
   s.require_writable_state("calibration.accept");
   const AcceptedRun accepted{*id, utc_now_iso8601(), caller.describe()};
   struct Outcome {
@@ -448,7 +464,8 @@ asio::awaitable<json> calibration_accept(ServiceCore& s, const json& p, const rp
   if (outcome.record->kind != RunKind::calibration || outcome.record->state != RunState::succeeded) {
     throw rpc::server_error(ServerError::not_found,
                             "run " + *id + " is a " + to_string(outcome.record->state) + " " +
-                                to_string(outcome.record->kind) + " run: only a succeeded calibration has an X to accept",
+                                to_string(outcome.record->kind) +
+                                " run: only a succeeded calibration has an X to accept",
                             {{"field", "params.run"}});
   }
   if (!outcome.storage_error.empty()) {
@@ -484,9 +501,12 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
   r.read("confirm", confirm);
   r.finish();
   const ToolFrame frame = *parse_tool_frame(frame_name);
-  const std::optional<std::string> id = requested ? requested : s.accepted ? std::optional(s.accepted->run_id) : std::nullopt;
+  const std::optional<std::string> id = requested    ? requested
+                                        : s.accepted ? std::optional(s.accepted->run_id)
+                                                     : std::nullopt;
   if (!id) {
-    throw rpc::invalid_params("params.run", "name the calibration run whose X to write (none is accepted yet: handeye accept RUN)");
+    throw rpc::invalid_params("params.run",
+                              "name the calibration run whose X to write (none is accepted yet: handeye accept RUN)");
   }
   auto found = value_off_loop<VerifyTarget>(s, [store = &s.store, id] {
     VerifyTarget t;
@@ -500,7 +520,8 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
   if (!target.against) throw rpc::server_error(ServerError::not_found, "no " + named, field);
   if (target.against->kind != RunKind::calibration || target.against->state != RunState::succeeded || !target.result) {
     throw rpc::server_error(ServerError::not_found,
-                            named + " is a " + to_string(target.against->state) + " " + to_string(target.against->kind) +
+                            named + " is a " + to_string(target.against->state) + " " +
+                                to_string(target.against->kind) +
                                 " run: only a succeeded calibration has an X to write",
                             field);
   }
@@ -512,13 +533,14 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
   }
   const Eigen::Isometry3d tool = flange_from_tool(stored.hand_eye, frame);
   const abb::FlangePose sent{calib::abb_position(tool), calib::abb_quaternion(tool)};
-  const std::string what = fmt::format("{} := [{:.3f}, {:.3f}, {:.3f}] [{:.6f}, {:.6f}, {:.6f}, {:.6f}] ({}, X of run {})",
-                                       kModuleToolName, sent.position_mm[0], sent.position_mm[1], sent.position_mm[2],
-                                       sent.quaternion[0], sent.quaternion[1], sent.quaternion[2], sent.quaternion[3],
-                                       frame == ToolFrame::beam ? "beam frame" : "sensor frame", *id);
+  const std::string what = fmt::format(
+      "{} := [{:.3f}, {:.3f}, {:.3f}] [{:.6f}, {:.6f}, {:.6f}, {:.6f}] ({}, X of run {})", kModuleToolName,
+      sent.position_mm[0], sent.position_mm[1], sent.position_mm[2], sent.quaternion[0], sent.quaternion[1],
+      sent.quaternion[2], sent.quaternion[3], frame == ToolFrame::beam ? "beam frame" : "sensor frame", *id);
   if (!confirm) {
-    throw rpc::invalid_params("params.confirm", "calibration.apply would write " + what +
-                                                    " to the controller, whose programs then move with it: pass confirm true");
+    throw rpc::invalid_params("params.confirm",
+                              "calibration.apply would write " + what +
+                                  " to the controller, whose programs then move with it: pass confirm true");
   }
   s.require_writable_state("calibration.apply");  // a write that cannot be recorded is not made
   auto connected = s.wait_connecting_devices(false, true);
@@ -612,7 +634,8 @@ asio::awaitable<json> calibration_result(ServiceCore& s, const json& p) {
   const StoredRun stored = co_await std::move(found);
   if (!stored.id) throw rpc::server_error(ServerError::not_found, "no runs yet");
   if (!live) {
-    if (!stored.record) throw rpc::server_error(ServerError::not_found, "no run " + *stored.id, {{"field", "params.run"}});
+    if (!stored.record)
+      throw rpc::server_error(ServerError::not_found, "no run " + *stored.id, {{"field", "params.run"}});
     j["run"] = to_json(*stored.record);
   }
   j["result"] = stored.result ? *stored.result : json(nullptr);
@@ -739,7 +762,8 @@ void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>
       rest.erase("topics");
       if (!t.is_array()) throw rpc::invalid_params("params.topics", "expected an array of topic names");
       for (std::size_t i = 0; i < t.size(); ++i) {
-        if (!t[i].is_string()) throw rpc::invalid_params("params.topics[" + std::to_string(i) + "]", "expected a string");
+        if (!t[i].is_string())
+          throw rpc::invalid_params("params.topics[" + std::to_string(i) + "]", "expected a string");
         topics.push_back(t[i].get<std::string>());
       }
     }

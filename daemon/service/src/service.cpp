@@ -5,12 +5,12 @@
 #include "handeye/io/logging.h"
 #include "service_core.h"
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/use_awaitable.hpp>
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include <pwd.h>
 #include <unistd.h>
@@ -21,7 +21,9 @@ namespace asio = boost::asio;
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-const char* version() { return HANDEYE_VERSION; }
+const char* version() {
+  return HANDEYE_VERSION;
+}
 
 namespace {
 
@@ -85,15 +87,17 @@ ServiceCore::ServiceCore(asio::io_context& io_context, Config cfg, ServiceOption
 
 void ServiceCore::start() {
   if (!store.writable()) {
-    spdlog::warn("the state dir {} cannot be written ({}): handeyed runs read-only; runs can be read, none can be "
-                 "started, and runs an earlier handeyed left running keep their run.json",
-                 config.daemon.state_dir, store.read_only_reason());
+    spdlog::warn(
+        "the state dir {} cannot be written ({}): handeyed runs read-only; runs can be read, none can be "
+        "started, and runs an earlier handeyed left running keep their run.json",
+        config.daemon.state_dir, store.read_only_reason());
   }
   for (const auto& id : store.recover_interrupted()) {
     spdlog::warn("run {} was left running by an earlier handeyed; its end was not recorded; marked interrupted", id);
   }
   accepted = store.accepted();  // one small file, once, before the loop serves anyone
-  if (accepted) spdlog::info("accepted X: run {} (accepted {} by {})", accepted->run_id, accepted->accepted_utc, accepted->by);
+  if (accepted)
+    spdlog::info("accepted X: run {} (accepted {} by {})", accepted->run_id, accepted->accepted_utc, accepted->by);
   std::optional<int> activated;
   if (options.use_activated_socket) activated = systemd::activated_socket();
   if (activated) {
@@ -121,8 +125,10 @@ void ServiceCore::start() {
 void ServiceCore::broadcast_device_state(devices::Device device, const devices::Status& status) {
   json params = devices::to_json(status);
   params["device"] = devices::to_string(device);
-  if (status.state == devices::State::fault) spdlog::warn("{}: fault: {}", devices::to_string(device), status.reason);
-  else spdlog::info("{}: {}", devices::to_string(device), devices::to_string(status.state));
+  if (status.state == devices::State::fault)
+    spdlog::warn("{}: fault: {}", devices::to_string(device), status.reason);
+  else
+    spdlog::info("{}: {}", devices::to_string(device), devices::to_string(status.state));
   server->notify("device.state", params);
   update_status();
 }
@@ -273,10 +279,11 @@ std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease l
   robot["port"] = setup.config.robot.port;
   setup.provenance = {
       {"software", {{"name", "handeyed"}, {"version", version()}}},
-      {"sensor", identity_of(devices.sensor()->info(), {"model", "part_number", "serial", "firmware", "protocol_version",
-                                                        "host"})},
+      {"sensor", identity_of(devices.sensor()->info(),
+                             {"model", "part_number", "serial", "firmware", "protocol_version", "host"})},
       {"robot", robot},
-      {"operator", {{"uid", caller.uid}, {"user", user_name(caller.uid)}, {"pid", caller.pid}, {"client", caller.describe()}}},
+      {"operator",
+       {{"uid", caller.uid}, {"user", user_name(caller.uid)}, {"pid", caller.pid}, {"client", caller.describe()}}},
       {"started_utc", utc_now_iso8601()},
       {"plan_source", setup.plan.source},
       {"config_file", options.config_file.string()},
@@ -347,10 +354,10 @@ std::string ServiceCore::create_run(const std::string& what) {
 
 void ServiceCore::require_writable_state(const std::string& what) const {
   if (store.writable()) return;
-  throw rpc::server_error(rpc::ServerError::run_failed,
-                          what + " refused: the state dir cannot be written (" + store.read_only_reason() +
-                              "); handeyed runs read-only",
-                          {{"state_dir", config.daemon.state_dir}});
+  throw rpc::server_error(
+      rpc::ServerError::run_failed,
+      what + " refused: the state dir cannot be written (" + store.read_only_reason() + "); handeyed runs read-only",
+      {{"state_dir", config.daemon.state_dir}});
 }
 
 json ServiceCore::status_json() const {
@@ -360,7 +367,10 @@ json ServiceCore::status_json() const {
              {{"version", version()},
               {"pid", ::getpid()},
               {"uptime_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count()},
-              {"state", stopping ? "stopping" : running_run() ? "running" : holder ? "busy" : "idle"},
+              {"state", stopping        ? "stopping"
+                        : running_run() ? "running"
+                        : holder        ? "busy"
+                                        : "idle"},
               {"devices_held_by", holder ? json(*holder) : json(nullptr)},
               {"socket", server->path()},
               {"state_dir", config.daemon.state_dir},
@@ -395,14 +405,32 @@ Service::~Service() {
   core_->solver.join();
 }
 
-void Service::start() { core_->start(); }
-void Service::request_stop(const std::string& reason) { core_->request_stop(reason); }
-std::optional<std::string> Service::reload() { return core_->reload(); }
-void Service::on_stopped(std::function<void()> callback) { core_->on_stopped = std::move(callback); }
-const Config& Service::config() const { return core_->config; }
-const rpc::Server& Service::server() const { return *core_->server; }
-std::string Service::socket_path() const { return core_->server->path(); }
-bool Service::running_run() const { return core_->running_run(); }
-devices::DeviceOwner& Service::devices() { return core_->devices; }
+void Service::start() {
+  core_->start();
+}
+void Service::request_stop(const std::string& reason) {
+  core_->request_stop(reason);
+}
+std::optional<std::string> Service::reload() {
+  return core_->reload();
+}
+void Service::on_stopped(std::function<void()> callback) {
+  core_->on_stopped = std::move(callback);
+}
+const Config& Service::config() const {
+  return core_->config;
+}
+const rpc::Server& Service::server() const {
+  return *core_->server;
+}
+std::string Service::socket_path() const {
+  return core_->server->path();
+}
+bool Service::running_run() const {
+  return core_->running_run();
+}
+devices::DeviceOwner& Service::devices() {
+  return core_->devices;
+}
 
 }  // namespace handeye

@@ -28,7 +28,7 @@ asio::awaitable<json> ServiceCore::stop_motion(std::string reason) {
                !result["run"].is_null() ? fmt::format(": cancelling run {}", result["run"].get<std::string>())
                : result["manual_move"].get<bool>() ? std::string(": stopping the manual move")
                : result["robot_check"].get<bool>() ? std::string(": ending the robot check's moves")
-                                                    : std::string());
+                                                   : std::string());
   // STOP goes out even when nothing of the daemon's moves: it costs nothing and the operator
   // asked for a stopped robot, not for the daemon's opinion of whether it moves.
   auto robot = self->devices.robot();
@@ -45,10 +45,12 @@ asio::awaitable<json> ServiceCore::stop_motion(std::string reason) {
     }
   } else {
     result["stop_sent"] = false;
-    result["stop_error"] = fmt::format("the robot is {}{}; the controller stops the robot when its client goes away",
-                                       devices::to_string(status.state), status.reason.empty() ? "" : ": " + status.reason);
+    result["stop_error"] =
+        fmt::format("the robot is {}{}; the controller stops the robot when its client goes away",
+                    devices::to_string(status.state), status.reason.empty() ? "" : ": " + status.reason);
   }
-  if (!result["stop_sent"].get<bool>()) spdlog::warn("robot stop: STOP not sent: {}", result["stop_error"].get<std::string>());
+  if (!result["stop_sent"].get<bool>())
+    spdlog::warn("robot stop: STOP not sent: {}", result["stop_error"].get<std::string>());
   co_return result;
 }
 

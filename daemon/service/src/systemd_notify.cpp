@@ -43,9 +43,13 @@ void Notifier::status(const std::string& status) {
   send("STATUS=" + status);
 }
 
-void Notifier::watchdog() { send("WATCHDOG=1"); }
+void Notifier::watchdog() {
+  send("WATCHDOG=1");
+}
 
-void Notifier::reloading() { send("RELOADING=1"); }
+void Notifier::reloading() {
+  send("RELOADING=1");
+}
 
 void Notifier::stopping(const std::string& status) {
   last_status_ = status;

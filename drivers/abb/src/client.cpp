@@ -60,11 +60,16 @@ struct Completed {
 
 const char* to_string(ClientState state) {
   switch (state) {
-    case ClientState::disconnected: return "disconnected";
-    case ClientState::connecting: return "connecting";
-    case ClientState::ready: return "ready";
-    case ClientState::busy: return "busy";
-    case ClientState::fault: return "fault";
+    case ClientState::disconnected:
+      return "disconnected";
+    case ClientState::connecting:
+      return "connecting";
+    case ClientState::ready:
+      return "ready";
+    case ClientState::busy:
+      return "busy";
+    case ClientState::fault:
+      return "fault";
   }
   return "unknown";
 }
@@ -175,14 +180,13 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
       }
     }
     if (p->timed_out)
-      throw TimeoutError("robot did not answer " + what + " within " + ms_text(timeout) +
-                         "; connection closed");
+      throw TimeoutError("robot did not answer " + what + " within " + ms_text(timeout) + "; connection closed");
     if (p->error) std::rethrow_exception(p->error);
     const auto& final_line = *p->final_line;
     if (final_line.kind == protocol::ReplyLine::Kind::error)
-      throw CommandError(final_line.error_code, "robot refused " + what + ": ERR " +
-                                                    std::to_string(final_line.error_code) + " " +
-                                                    final_line.error_text);
+      throw CommandError(
+          final_line.error_code,
+          "robot refused " + what + ": ERR " + std::to_string(final_line.error_code) + " " + final_line.error_text);
     co_return Completed{std::move(p->data), *p->final_line};
   }
 
@@ -219,8 +223,8 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
           co_await sock->async_read_some(asio::buffer(buffer), asio::redirect_error(asio::use_awaitable, ec));
       if (gen != self->generation) co_return;
       if (ec) {
-        self->lose_connection(gen, ec == asio::error::eof ? "connection closed by the robot"
-                                                          : "connection lost: " + ec.message());
+        self->lose_connection(
+            gen, ec == asio::error::eof ? "connection closed by the robot" : "connection lost: " + ec.message());
         co_return;
       }
       lines.clear();
@@ -301,9 +305,8 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
           sock->close(ignored);
         });
         boost::system::error_code ec;
-        const auto endpoints =
-            co_await resolver.async_resolve(self->options.host, std::to_string(self->options.port),
-                                            asio::redirect_error(asio::use_awaitable, ec));
+        const auto endpoints = co_await resolver.async_resolve(self->options.host, std::to_string(self->options.port),
+                                                               asio::redirect_error(asio::use_awaitable, ec));
         if (deadline.expired()) throw TimeoutError("resolving " + self->options.host + " timed out");
         if (ec) throw NetworkError("cannot resolve robot host " + self->options.host + ": " + ec.message());
         co_await asio::async_connect(*sock, endpoints, asio::redirect_error(asio::use_awaitable, ec));
@@ -379,7 +382,7 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
     self->maintaining = false;
   }
 
-// Marks the one outstanding command; a second one is refused, not queued.
+  // Marks the one outstanding command; a second one is refused, not queued.
   class CommandGuard {
    public:
     CommandGuard(Impl& impl, const std::string& what) : impl_(impl) {
@@ -397,7 +400,7 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
     }
     CommandGuard(const CommandGuard&) = delete;
     CommandGuard& operator=(const CommandGuard&) = delete;
-  
+
    private:
     Impl& impl_;
   };
@@ -432,8 +435,7 @@ Clock::duration move_deadline(const protocol::HelloInfo& server, double distance
   // The module's own limit is 2 x max(distance / v, angle / VORI) + SLACK (a MoveJ's TCP path is
   // longer than the straight line, hence the factor 2); the client waits request_timeout beyond
   // it, so that the module's "not in position in time" arrives before the client gives up.
-  const double seconds =
-      std::max(distance_mm / speed_mm_s, angle_deg / std::max(1.0, server.orientation_speed_deg_s));
+  const double seconds = std::max(distance_mm / speed_mm_s, angle_deg / std::max(1.0, server.orientation_speed_deg_s));
   return request_timeout + std::chrono::duration_cast<Clock::duration>(
                                std::chrono::duration<double>(2.0 * seconds + server.move_slack_s));
 }
@@ -447,7 +449,9 @@ Client::~Client() {
   impl_->close();
 }
 
-asio::awaitable<protocol::HelloInfo> Client::connect() { return Impl::connect_once(impl_); }
+asio::awaitable<protocol::HelloInfo> Client::connect() {
+  return Impl::connect_once(impl_);
+}
 
 void Client::start() {
   if (impl_->maintaining || impl_->closed) return;
@@ -467,7 +471,9 @@ asio::awaitable<void> Client::wait_ready(std::chrono::milliseconds timeout) {
   }
 }
 
-void Client::close() { impl_->close(); }
+void Client::close() {
+  impl_->close();
+}
 
 asio::awaitable<void> Client::ping() {
   co_await Impl::request(impl_, protocol::ping_request, impl_->options.request_timeout, "PING");
@@ -479,12 +485,13 @@ asio::awaitable<RobotPose> Client::pose_with_configuration() {
   co_return protocol::decode_pose(reply.data, reply.final_line);
 }
 
-asio::awaitable<FlangePose> Client::pose() { co_return (co_await pose_with_configuration()).flange; }
+asio::awaitable<FlangePose> Client::pose() {
+  co_return (co_await pose_with_configuration()).flange;
+}
 
 asio::awaitable<JointAngles> Client::joints() {
   auto self = impl_;
-  const auto reply =
-      co_await Impl::request(self, protocol::joints_request, self->options.request_timeout, "JOINTS");
+  const auto reply = co_await Impl::request(self, protocol::joints_request, self->options.request_timeout, "JOINTS");
   co_return protocol::decode_joints(reply.final_line);
 }
 
@@ -493,7 +500,8 @@ asio::awaitable<std::optional<JointAngles>> Client::reachable(FlangePose target)
   const FlangePose pose = checked_target(target, self->limits());
   Impl::CommandGuard guard(*self, "REACH");
   const auto timeout = self->options.request_timeout;
-  co_await Impl::request(self, [&pose](int id) { return protocol::target_request(id, pose); }, timeout, "TARGET");
+  co_await Impl::request(
+      self, [&pose](int id) { return protocol::target_request(id, pose); }, timeout, "TARGET");
   std::optional<JointAngles> joints;
   try {
     const auto reply = co_await Impl::request(self, protocol::reach_request, timeout, "REACH");
@@ -504,8 +512,7 @@ asio::awaitable<std::optional<JointAngles>> Client::reachable(FlangePose target)
   co_return joints;
 }
 
-asio::awaitable<RobotPose> Client::move_with_configuration(FlangePose target, MoveKind kind,
-                                                           double speed_mm_s) {
+asio::awaitable<RobotPose> Client::move_with_configuration(FlangePose target, MoveKind kind, double speed_mm_s) {
   auto self = impl_;
   const MotionLimits limits = self->limits();
   const FlangePose pose = checked_target(target, limits);
@@ -514,12 +521,12 @@ asio::awaitable<RobotPose> Client::move_with_configuration(FlangePose target, Mo
   const auto timeout = self->options.request_timeout;
   const auto here = co_await Impl::request(self, protocol::pose_request, timeout, "POSE");
   const FlangePose start = protocol::decode_pose(here.data, here.final_line).flange;
-  co_await Impl::request(self, [&pose](int id) { return protocol::target_request(id, pose); }, timeout, "TARGET");
+  co_await Impl::request(
+      self, [&pose](int id) { return protocol::target_request(id, pose); }, timeout, "TARGET");
   const auto move_timeout = move_deadline(self->hello, distance_mm(start, pose),
                                           rotation_angle_deg(start.quaternion, pose.quaternion), speed_mm_s, timeout);
   const auto reply = co_await Impl::request(
-      self, [kind, speed_mm_s](int id) { return protocol::move_request(id, kind, speed_mm_s); }, move_timeout,
-      "MOVE");
+      self, [kind, speed_mm_s](int id) { return protocol::move_request(id, kind, speed_mm_s); }, move_timeout, "MOVE");
   co_return protocol::decode_pose(reply.data, reply.final_line);
 }
 
@@ -562,12 +569,26 @@ asio::awaitable<void> Client::stop() {
   co_await Impl::request(impl_, protocol::stop_request, impl_->options.request_timeout, "STOP");
 }
 
-ClientState Client::state() const { return impl_->state; }
-std::string Client::state_reason() const { return impl_->reason; }
-void Client::on_state_change(StateCallback callback) { impl_->callback = std::move(callback); }
-protocol::HelloInfo Client::server() const { return impl_->hello; }
-MotionLimits Client::limits() const { return impl_->limits(); }
-std::uint64_t Client::connects() const { return impl_->connects; }
-std::uint64_t Client::disconnects() const { return impl_->disconnects; }
+ClientState Client::state() const {
+  return impl_->state;
+}
+std::string Client::state_reason() const {
+  return impl_->reason;
+}
+void Client::on_state_change(StateCallback callback) {
+  impl_->callback = std::move(callback);
+}
+protocol::HelloInfo Client::server() const {
+  return impl_->hello;
+}
+MotionLimits Client::limits() const {
+  return impl_->limits();
+}
+std::uint64_t Client::connects() const {
+  return impl_->connects;
+}
+std::uint64_t Client::disconnects() const {
+  return impl_->disconnects;
+}
 
 }  // namespace handeye::abb

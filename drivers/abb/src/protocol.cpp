@@ -10,7 +10,9 @@ namespace {
 
 constexpr std::size_t kMaxText = kMaxLineBytes - 1;  // the LF takes the 80th byte
 
-bool is_printable(unsigned char c) { return c >= 0x20 && c < 0x7f; }
+bool is_printable(unsigned char c) {
+  return c >= 0x20 && c < 0x7f;
+}
 
 // A line as it may appear in an error message: at most 60 characters, control bytes escaped.
 std::string quoted(std::string_view line) {
@@ -80,8 +82,8 @@ double number_field(const ReplyLine& line, std::size_t index, const char* what) 
     throw ProtocolError(std::string("reply ") + std::to_string(line.id) + " lacks " + what);
   const auto v = parse_number(line.fields[index]);
   if (!v)
-    throw ProtocolError(std::string("reply ") + std::to_string(line.id) + ": " + what + " is not a number: " +
-                        quoted(line.fields[index]));
+    throw ProtocolError(std::string("reply ") + std::to_string(line.id) + ": " + what +
+                        " is not a number: " + quoted(line.fields[index]));
   return *v;
 }
 
@@ -90,8 +92,8 @@ int integer_field(const ReplyLine& line, std::size_t index, const char* what) {
     throw ProtocolError(std::string("reply ") + std::to_string(line.id) + " lacks " + what);
   const auto v = parse_integer(line.fields[index]);
   if (!v)
-    throw ProtocolError(std::string("reply ") + std::to_string(line.id) + ": " + what + " is not an integer: " +
-                        quoted(line.fields[index]));
+    throw ProtocolError(std::string("reply ") + std::to_string(line.id) + ": " + what +
+                        " is not an integer: " + quoted(line.fields[index]));
   return *v;
 }
 
@@ -184,12 +186,24 @@ std::string format_number(double value, int decimals) {
 
 // ---- requests -----------------------------------------------------------------------------------
 
-std::string hello_request(int id) { return simple_request(id, "HELLO " + std::to_string(kVersion)); }
-std::string ping_request(int id) { return simple_request(id, "PING"); }
-std::string pose_request(int id) { return simple_request(id, "POSE"); }
-std::string joints_request(int id) { return simple_request(id, "JOINTS"); }
-std::string reach_request(int id) { return simple_request(id, "REACH"); }
-std::string stop_request(int id) { return simple_request(id, "STOP"); }
+std::string hello_request(int id) {
+  return simple_request(id, "HELLO " + std::to_string(kVersion));
+}
+std::string ping_request(int id) {
+  return simple_request(id, "PING");
+}
+std::string pose_request(int id) {
+  return simple_request(id, "POSE");
+}
+std::string joints_request(int id) {
+  return simple_request(id, "JOINTS");
+}
+std::string reach_request(int id) {
+  return simple_request(id, "REACH");
+}
+std::string stop_request(int id) {
+  return simple_request(id, "STOP");
+}
 
 namespace {
 // " X Y Z Q1 Q2 Q3 Q4": mm to 3 decimals, the quaternion to 6 (TARGET, TOOL and TOOL's reply).
@@ -201,12 +215,16 @@ std::string pose_fields(const FlangePose& pose) {
 }
 }  // namespace
 
-std::string target_request(int id, const FlangePose& pose) { return simple_request(id, "TARGET" + pose_fields(pose)); }
-std::string tool_request(int id, const FlangePose& frame) { return simple_request(id, "TOOL" + pose_fields(frame)); }
+std::string target_request(int id, const FlangePose& pose) {
+  return simple_request(id, "TARGET" + pose_fields(pose));
+}
+std::string tool_request(int id, const FlangePose& frame) {
+  return simple_request(id, "TOOL" + pose_fields(frame));
+}
 
 std::string move_request(int id, MoveKind kind, double speed_mm_s) {
-  return simple_request(id, std::string("MOVE ") + (kind == MoveKind::linear ? "L " : "J ") +
-                                format_number(speed_mm_s, 1));
+  return simple_request(id,
+                        std::string("MOVE ") + (kind == MoveKind::linear ? "L " : "J ") + format_number(speed_mm_s, 1));
 }
 
 std::string speed_request(int id, double speed_mm_s) {
@@ -336,8 +354,8 @@ HelloInfo decode_hello(const ReplyLine& final_line) {
 RobotPose decode_pose(const std::vector<ReplyLine>& data_lines, const ReplyLine& final_line) {
   expect_ok(final_line, "pose");
   if (data_lines.size() != 1)
-    throw ProtocolError("pose reply " + std::to_string(final_line.id) + " has " +
-                        std::to_string(data_lines.size()) + " data lines, expected 1");
+    throw ProtocolError("pose reply " + std::to_string(final_line.id) + " has " + std::to_string(data_lines.size()) +
+                        " data lines, expected 1");
   const ReplyLine& data = data_lines.front();
   if (data.fields.size() != 7)
     throw ProtocolError("pose reply " + std::to_string(data.id) + ": expected X Y Z CF1 CF4 CF6 CFX, got " +
@@ -349,8 +367,8 @@ RobotPose decode_pose(const std::vector<ReplyLine>& data_lines, const ReplyLine&
   static constexpr const char* kQ[] = {"Q1", "Q2", "Q3", "Q4"};
   RobotPose pose;
   for (std::size_t i = 0; i < 3; ++i) pose.flange.position_mm[i] = number_field(data, i, kPos[i]);
-  pose.configuration = {integer_field(data, 3, "CF1"), integer_field(data, 4, "CF4"),
-                        integer_field(data, 5, "CF6"), integer_field(data, 6, "CFX")};
+  pose.configuration = {integer_field(data, 3, "CF1"), integer_field(data, 4, "CF4"), integer_field(data, 5, "CF6"),
+                        integer_field(data, 6, "CFX")};
   for (std::size_t i = 0; i < 4; ++i) pose.flange.quaternion[i] = number_field(final_line, i, kQ[i]);
   // 6 decimals of a unit quaternion: the norm is 1 within a few 1e-6; far off means a bad reply.
   try {

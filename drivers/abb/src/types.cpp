@@ -8,13 +8,20 @@ namespace handeye::abb {
 
 std::string_view error_text(int code) {
   switch (static_cast<ErrorCode>(code)) {
-    case ErrorCode::bad_request: return "bad request";
-    case ErrorCode::busy: return "busy";
-    case ErrorCode::unreachable: return "unreachable";
-    case ErrorCode::outside_workspace: return "outside workspace";
-    case ErrorCode::speed_limit: return "speed limit";
-    case ErrorCode::motion: return "motion error";
-    case ErrorCode::version: return "version";
+    case ErrorCode::bad_request:
+      return "bad request";
+    case ErrorCode::busy:
+      return "busy";
+    case ErrorCode::unreachable:
+      return "unreachable";
+    case ErrorCode::outside_workspace:
+      return "outside workspace";
+    case ErrorCode::speed_limit:
+      return "speed limit";
+    case ErrorCode::motion:
+      return "motion error";
+    case ErrorCode::version:
+      return "version";
   }
   return "error";
 }
@@ -26,20 +33,19 @@ void check_workspace(const Workspace& workspace, const FlangePose& pose) {
     if (!std::isfinite(v))
       throw LimitError(ErrorCode::outside_workspace, std::string("target ") + kAxis[i] + " is not finite");
     if (v < workspace.min_mm[i] || v > workspace.max_mm[i])
-      throw LimitError(ErrorCode::outside_workspace,
-                       std::string("target outside workspace: ") + kAxis[i] + " = " + std::to_string(v) +
-                           " mm, allowed " + std::to_string(workspace.min_mm[i]) + " .. " +
-                           std::to_string(workspace.max_mm[i]));
+      throw LimitError(ErrorCode::outside_workspace, std::string("target outside workspace: ") + kAxis[i] + " = " +
+                                                         std::to_string(v) + " mm, allowed " +
+                                                         std::to_string(workspace.min_mm[i]) + " .. " +
+                                                         std::to_string(workspace.max_mm[i]));
   }
 }
 
 void check_speed(const MotionLimits& limits, double speed_mm_s) {
   if (!std::isfinite(speed_mm_s) || speed_mm_s <= 0.0)
-    throw LimitError(ErrorCode::speed_limit, "speed must be a positive number of mm/s, got " +
-                                                 std::to_string(speed_mm_s));
+    throw LimitError(ErrorCode::speed_limit,
+                     "speed must be a positive number of mm/s, got " + std::to_string(speed_mm_s));
   if (speed_mm_s > limits.max_speed_mm_s)
-    throw LimitError(ErrorCode::speed_limit, "speed " + std::to_string(speed_mm_s) +
-                                                 " mm/s above the limit of " +
+    throw LimitError(ErrorCode::speed_limit, "speed " + std::to_string(speed_mm_s) + " mm/s above the limit of " +
                                                  std::to_string(limits.max_speed_mm_s) + " mm/s");
 }
 

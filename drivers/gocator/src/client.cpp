@@ -34,10 +34,14 @@ using asio::use_awaitable;
 
 const char* to_string(ConnectionState state) {
   switch (state) {
-    case ConnectionState::disconnected: return "disconnected";
-    case ConnectionState::connecting: return "connecting";
-    case ConnectionState::ready: return "ready";
-    case ConnectionState::fault: return "fault";
+    case ConnectionState::disconnected:
+      return "disconnected";
+    case ConnectionState::connecting:
+      return "connecting";
+    case ConnectionState::ready:
+      return "ready";
+    case ConnectionState::fault:
+      return "fault";
   }
   return "?";
 }
@@ -49,7 +53,9 @@ namespace {
 // on every read, and page faults tripled the client's CPU per profile (bench: 13k -> 39k/s).
 constexpr std::size_t kReadChunk = 16 * 1024;
 
-std::string ms(std::chrono::milliseconds d) { return std::to_string(d.count()) + " ms"; }
+std::string ms(std::chrono::milliseconds d) {
+  return std::to_string(d.count()) + " ms";
+}
 
 // One connection to the sensor: three sockets and their stream decoders. A lost session is never
 // reused; a reconnect builds a new one, so late completions of the old one touch nothing shared.
@@ -280,7 +286,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
         lose_session(s, why);
         throw TimeoutError(why);
       }
-      const std::string why = "gocator " + name + ": control channel " + endpoint(config.control_port) + ": " + ec.message();
+      const std::string why =
+          "gocator " + name + ": control channel " + endpoint(config.control_port) + ": " + ec.message();
       lose_session(s, why);
       throw NetworkError(why);
     }
@@ -350,8 +357,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
 
   template <class Decode>
   std::invoke_result_t<Decode, std::span<const std::uint8_t>> decode_reply(const std::shared_ptr<Session>& s,
-                                                                          const std::vector<std::uint8_t>& payload,
-                                                                          Decode decode) {
+                                                                           const std::vector<std::uint8_t>& payload,
+                                                                           Decode decode) {
     try {
       return decode(std::span<const std::uint8_t>(payload));
     } catch (const ProtocolError& e) {
@@ -361,8 +368,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   }
 
   // --- connect ------------------------------------------------------------------------------
-  awaitable<void> connect_socket(tcp::socket& socket, const tcp::resolver::results_type& endpoints,
-                                 std::uint16_t port, const char* channel) {
+  awaitable<void> connect_socket(tcp::socket& socket, const tcp::resolver::results_type& endpoints, std::uint16_t port,
+                                 const char* channel) {
     Deadline deadline(ex, config.connect_timeout, [&socket] {
       boost::system::error_code ignored;
       socket.close(ignored);
@@ -395,8 +402,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     tcp::resolver resolver(ex);
     Deadline deadline(ex, config.connect_timeout, [&resolver] { resolver.cancel(); });
     boost::system::error_code ec;
-    auto results = co_await resolver.async_resolve(config.host, std::to_string(port),
-                                                   asio::redirect_error(use_awaitable, ec));
+    auto results =
+        co_await resolver.async_resolve(config.host, std::to_string(port), asio::redirect_error(use_awaitable, ec));
     deadline.disarm();
     if (ec) throw NetworkError("gocator: cannot resolve '" + config.host + "': " + ec.message());
     co_return results;
@@ -417,8 +424,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
                          std::to_string(kLegacyProbeReplySize) +
                          " bytes); handeye speaks protocol 101 (firmware 4.x to 6.x): upgrade the sensor's firmware");
       }
-      auto payload = co_await transact(s, CommandId::get_protocol_version,
-                                       encode_command(CommandId::get_protocol_version));
+      auto payload =
+          co_await transact(s, CommandId::get_protocol_version, encode_command(CommandId::get_protocol_version));
       const auto v = decode_reply(s, payload, decode_protocol_version);
       if (v.major != config.expected_protocol_major) {
         throw ProtocolError("gocator: sensor speaks protocol " + std::to_string(v.major) + "." +
@@ -445,9 +452,10 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       }
       std::vector<std::string> notes;
       if (st.aligned()) {
-        notes.push_back("the sensor is aligned (alignment state 1): profiles come in system coordinates, with the "
-                        "alignment's offset and tilt applied, not in the sensor frame; clear the alignment for a "
-                        "hand-eye calibration");
+        notes.push_back(
+            "the sensor is aligned (alignment state 1): profiles come in system coordinates, with the "
+            "alignment's offset and tilt applied, not in the sensor frame; clear the alignment for a "
+            "hand-eye calibration");
       }
       if (st.in_playback()) {
         notes.push_back("the sensor is in playback (playback source " + std::to_string(st.playback_source) +
@@ -493,9 +501,11 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     asio::co_spawn(ex, data_loop(self, s), log_escaped_exception("the Gocator client's data loop"));
     if (config.use_health_channel) {
       asio::co_spawn(ex, health_loop(self, s), log_escaped_exception("the Gocator client's health loop"));
-      if (config.health_timeout.count() > 0) asio::co_spawn(ex, health_watchdog(self, s), log_escaped_exception("the Gocator client's health watchdog"));
+      if (config.health_timeout.count() > 0)
+        asio::co_spawn(ex, health_watchdog(self, s), log_escaped_exception("the Gocator client's health watchdog"));
     }
-    if (config.keepalive_interval.count() > 0) asio::co_spawn(ex, keepalive_loop(self, s), log_escaped_exception("the Gocator client's keepalive loop"));
+    if (config.keepalive_interval.count() > 0)
+      asio::co_spawn(ex, keepalive_loop(self, s), log_escaped_exception("the Gocator client's keepalive loop"));
   }
 
   // --- background loops (each holds the Impl alive while it runs) ---------------------------
@@ -503,8 +513,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     while (s->alive) {
       auto space = s->data_decoder->prepare(kReadChunk);
       boost::system::error_code ec;
-      const std::size_t n =
-          co_await s->data.async_read_some(asio::buffer(space.data(), space.size()), asio::redirect_error(use_awaitable, ec));
+      const std::size_t n = co_await s->data.async_read_some(asio::buffer(space.data(), space.size()),
+                                                             asio::redirect_error(use_awaitable, ec));
       if (!s->alive) co_return;
       if (ec) {
         self->lose_session(s, "data channel " + self->endpoint(self->config.data_port) + ": " + ec.message());
@@ -697,14 +707,17 @@ awaitable<void> Client::wait_ready(std::chrono::milliseconds timeout) {
     }
     if (deadline.expired()) {
       const std::string& why = impl->last_fault.empty() ? impl->status.reason : impl->last_fault;
-      throw TimeoutError("gocator: sensor not ready after " + ms(timeout) + (why.empty() ? std::string() : " (" + why + ")"));
+      throw TimeoutError("gocator: sensor not ready after " + ms(timeout) +
+                         (why.empty() ? std::string() : " (" + why + ")"));
     }
     boost::system::error_code ec;
     co_await impl->state_changed.async_wait(asio::redirect_error(use_awaitable, ec));
   }
 }
 
-void Client::close() { impl_->close(); }
+void Client::close() {
+  impl_->close();
+}
 
 awaitable<void> Client::start() {
   auto impl = impl_;
@@ -723,8 +736,8 @@ awaitable<void> Client::start() {
   // the link (the states command first collects the late reply of the Start).
   const auto st = co_await Client::states();
   if (st.running()) co_return;  // it did start, late
-  throw TimeoutError(timed_out + "; the link stays up and the sensor reports state " +
-                     std::to_string(st.sensor_state) + " (0 ready, 1 running)");
+  throw TimeoutError(timed_out + "; the link stays up and the sensor reports state " + std::to_string(st.sensor_state) +
+                     " (0 ready, 1 running)");
 }
 
 awaitable<void> Client::stop() {
@@ -839,21 +852,43 @@ awaitable<Profile> Client::next_profile(std::chrono::milliseconds timeout) {
   }
 }
 
-void Client::clear_queue() { impl_->queue.clear(); }
-ClientStatus Client::status() const { return impl_->status; }
-void Client::on_state_change(std::function<void(const ClientStatus&)> callback) { impl_->on_state = std::move(callback); }
-ProtocolVersion Client::protocol_version() const { return impl_->version; }
-SystemInfo Client::system_info() const { return impl_->info; }
-SensorStates Client::last_states() const { return impl_->states; }
-JobConfig Client::job() const { return impl_->job; }
-std::vector<std::string> Client::warnings() const { return impl_->warnings; }
+void Client::clear_queue() {
+  impl_->queue.clear();
+}
+ClientStatus Client::status() const {
+  return impl_->status;
+}
+void Client::on_state_change(std::function<void(const ClientStatus&)> callback) {
+  impl_->on_state = std::move(callback);
+}
+ProtocolVersion Client::protocol_version() const {
+  return impl_->version;
+}
+SystemInfo Client::system_info() const {
+  return impl_->info;
+}
+SensorStates Client::last_states() const {
+  return impl_->states;
+}
+JobConfig Client::job() const {
+  return impl_->job;
+}
+std::vector<std::string> Client::warnings() const {
+  return impl_->warnings;
+}
 StreamCounters Client::counters() const {
   auto c = impl_->counters;
   c.queue_dropped = impl_->queue.dropped();
   return c;
 }
-HealthIndicators Client::health() const { return impl_->health; }
-std::size_t Client::queued() const { return impl_->queue.size(); }
-const ClientConfig& Client::config() const { return impl_->config; }
+HealthIndicators Client::health() const {
+  return impl_->health;
+}
+std::size_t Client::queued() const {
+  return impl_->queue.size();
+}
+const ClientConfig& Client::config() const {
+  return impl_->config;
+}
 
 }  // namespace handeye::gocator

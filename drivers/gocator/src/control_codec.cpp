@@ -248,7 +248,7 @@ SensorStates decode_states(std::span<const std::uint8_t> payload) {
   // Items 12-17 only when the count includes them, as GoControl_GetStates reads them.
   std::uint32_t* optional_items[] = {&s.accelerator, &s.voltage,  &s.cable_length,
                                      &s.quick_edit,  &s.security, &s.branding};
-  static constexpr const char* names[] = {"accelerator", "voltage", "cable length",
+  static constexpr const char* names[] = {"accelerator", "voltage",  "cable length",
                                           "quick edit",  "security", "branding"};
   for (std::uint32_t i = 0; i < 6 && kKnownStateItems + i < s.item_count; ++i) *optional_items[i] = r.u32(names[i]);
   return s;
@@ -355,7 +355,7 @@ std::vector<std::uint8_t> encode_states_payload(const SensorStates& s) {
   w.u32(s.playback_position);
   w.u32(s.playback_count);
   w.u32(s.auto_start_enabled ? 1 : 0);
-  const std::uint32_t optional_items[] = {s.accelerator, s.voltage, s.cable_length,
+  const std::uint32_t optional_items[] = {s.accelerator, s.voltage,  s.cable_length,
                                           s.quick_edit,  s.security, s.branding};
   for (std::uint32_t i = kKnownStateItems; i < s.item_count; ++i) {
     w.u32(i - kKnownStateItems < 6 ? optional_items[i - kKnownStateItems] : 0);

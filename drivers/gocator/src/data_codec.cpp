@@ -90,9 +90,8 @@ std::span<const std::uint8_t> data_block(std::span<const std::uint8_t> message, 
   const std::uint64_t needed = static_cast<std::uint64_t>(p.count) * p.width * bytes_per_point;
   const std::size_t left = message.size() - data_at;
   if (needed > left) {
-    throw DecodeError(std::string(what) + ": count " + std::to_string(p.count) + " x width " +
-                          std::to_string(p.width) + " needs " + std::to_string(needed) + " bytes of data, " +
-                          std::to_string(left) + " left",
+    throw DecodeError(std::string(what) + ": count " + std::to_string(p.count) + " x width " + std::to_string(p.width) +
+                          " needs " + std::to_string(needed) + " bytes of data, " + std::to_string(left) + " left",
                       data_at);
   }
   return message.subspan(data_at, static_cast<std::size_t>(needed));
@@ -141,9 +140,9 @@ std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> p
     throw DecodeError("data message: size " + std::to_string(h.size) + " is smaller than the 6-byte header", 0);
   }
   if (h.size > max_size) {
-    throw DecodeError("data message: size " + std::to_string(h.size) + " exceeds the limit of " +
-                          std::to_string(max_size) + " bytes",
-                      0);
+    throw DecodeError(
+        "data message: size " + std::to_string(h.size) + " exceeds the limit of " + std::to_string(max_size) + " bytes",
+        0);
   }
   return h;
 }
@@ -188,13 +187,15 @@ UniformProfileView decode_uniform_profile(std::span<const std::uint8_t> message)
   return v;
 }
 
-void uniform_profile_points(const UniformProfileView& view, std::size_t index, std::vector<std::array<double, 2>>& out) {
-  profile_points<2>(view.attributes, view.ranges, index, out,
-                    [](const std::uint8_t* point, std::size_t i, const MillimetreScaling& s, std::array<double, 2>& dst) {
-                      const auto range = static_cast<std::int16_t>(detail::load_u16(point));
-                      dst = {s.x0 + s.dx * static_cast<double>(i), s.z0 + s.dz * range};
-                      return range != kInvalidRange;
-                    });
+void uniform_profile_points(const UniformProfileView& view, std::size_t index,
+                            std::vector<std::array<double, 2>>& out) {
+  profile_points<2>(
+      view.attributes, view.ranges, index, out,
+      [](const std::uint8_t* point, std::size_t i, const MillimetreScaling& s, std::array<double, 2>& dst) {
+        const auto range = static_cast<std::int16_t>(detail::load_u16(point));
+        dst = {s.x0 + s.dx * static_cast<double>(i), s.z0 + s.dz * range};
+        return range != kInvalidRange;
+      });
 }
 
 PointCloudView decode_profile_point_cloud(std::span<const std::uint8_t> message) {
@@ -264,9 +265,8 @@ HealthMessage decode_health(std::span<const std::uint8_t> message) {
   m.source = r.u8("source");
   r.skip(3, "reserved");
   if (static_cast<std::uint64_t>(count) * kHealthIndicatorSize > r.remaining()) {
-    r.fail("count " + std::to_string(count) + " needs " +
-               std::to_string(std::uint64_t{count} * kHealthIndicatorSize) + " bytes, " +
-               std::to_string(r.remaining()) + " left",
+    r.fail("count " + std::to_string(count) + " needs " + std::to_string(std::uint64_t{count} * kHealthIndicatorSize) +
+               " bytes, " + std::to_string(r.remaining()) + " left",
            6);
   }
   m.indicators.resize(count);
@@ -282,17 +282,38 @@ void apply_health(const HealthMessage& message, HealthIndicators& h) {
   for (const auto& i : message.indicators) {
     if (i.instance != 0) continue;  // the first instance is the sensor itself
     switch (i.id) {
-      case health_id::internal_temperature: h.internal_temperature_c = static_cast<double>(i.value); break;
-      case health_id::speed: h.speed_hz = static_cast<double>(i.value); break;
-      case health_id::max_speed: h.max_speed_hz = static_cast<double>(i.value); break;
-      case health_id::sensor_state: h.sensor_state = i.value; break;
-      case health_id::uptime: h.uptime_s = i.value; break;
-      case health_id::processing_drops: h.processing_drops = i.value; break;
-      case health_id::ethernet_drops: h.ethernet_drops = i.value; break;
-      case health_id::trigger_drops: h.trigger_drops = i.value; break;
-      case health_id::camera_trigger_drops: h.camera_trigger_drops = i.value; break;
-      case health_id::laser_safety: h.laser_safety = i.value; break;
-      default: break;
+      case health_id::internal_temperature:
+        h.internal_temperature_c = static_cast<double>(i.value);
+        break;
+      case health_id::speed:
+        h.speed_hz = static_cast<double>(i.value);
+        break;
+      case health_id::max_speed:
+        h.max_speed_hz = static_cast<double>(i.value);
+        break;
+      case health_id::sensor_state:
+        h.sensor_state = i.value;
+        break;
+      case health_id::uptime:
+        h.uptime_s = i.value;
+        break;
+      case health_id::processing_drops:
+        h.processing_drops = i.value;
+        break;
+      case health_id::ethernet_drops:
+        h.ethernet_drops = i.value;
+        break;
+      case health_id::trigger_drops:
+        h.trigger_drops = i.value;
+        break;
+      case health_id::camera_trigger_drops:
+        h.camera_trigger_drops = i.value;
+        break;
+      case health_id::laser_safety:
+        h.laser_safety = i.value;
+        break;
+      default:
+        break;
     }
   }
   ++h.messages;
@@ -322,7 +343,9 @@ std::span<std::uint8_t> DataStreamDecoder::prepare(std::size_t n) {
   return {buffer_.data() + end_, buffer_.size() - end_};
 }
 
-void DataStreamDecoder::commit(std::size_t n) { end_ = std::min(buffer_.size(), end_ + n); }
+void DataStreamDecoder::commit(std::size_t n) {
+  end_ = std::min(buffer_.size(), end_ + n);
+}
 
 void DataStreamDecoder::feed(std::span<const std::uint8_t> bytes) {
   auto space = prepare(bytes.size());
@@ -428,9 +451,9 @@ void DataStreamDecoder::finish_data_set() {
       throw DecodeError("data set: " + std::to_string(profiles.size()) + " profile(s) but no stamp", 0);
     }
     if (stamps.size() != 1 && stamps.size() != profiles.size()) {
-      throw DecodeError("data set: " + std::to_string(stamps.size()) + " stamps for " +
-                            std::to_string(profiles.size()) + " profiles",
-                        0);
+      throw DecodeError(
+          "data set: " + std::to_string(stamps.size()) + " stamps for " + std::to_string(profiles.size()) + " profiles",
+          0);
     }
     for (std::size_t i = 0; i < profiles.size(); ++i) {
       const Stamp& s = stamps.size() == 1 ? stamps[0] : stamps[i];

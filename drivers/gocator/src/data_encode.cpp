@@ -19,12 +19,14 @@ std::size_t begin_message(ByteWriter& w, MessageType type, bool last) {
   return start;
 }
 
-void end_message(ByteWriter& w, std::size_t start) { w.patch_u32(start, static_cast<std::uint32_t>(w.size() - start)); }
+void end_message(ByteWriter& w, std::size_t start) {
+  w.patch_u32(start, static_cast<std::uint32_t>(w.size() - start));
+}
 
 // The attributes after a profile type's base block (stream step, then arrayed count), as far as
 // attr_size reaches; beyond them, attributes of a newer firmware that the decoder must skip.
-void write_optional_attributes(ByteWriter& w, const ProfileAttributes& a, std::size_t attr_start,
-                               std::size_t base_size, std::uint16_t attr_size) {
+void write_optional_attributes(ByteWriter& w, const ProfileAttributes& a, std::size_t attr_start, std::size_t base_size,
+                               std::uint16_t attr_size) {
   if (attr_size >= base_size + 8) {
     w.s32(a.stream_step.value_or(0));
     w.s32(a.stream_step_id.value_or(0));
@@ -56,8 +58,8 @@ void write_profile_attributes(ByteWriter& w, const ProfileAttributes& a, bool wi
 
 }  // namespace
 
-void append_stamp_message(std::vector<std::uint8_t>& out, std::uint8_t source, std::span<const Stamp> stamps,
-                          bool last, std::uint16_t stamp_size) {
+void append_stamp_message(std::vector<std::uint8_t>& out, std::uint8_t source, std::span<const Stamp> stamps, bool last,
+                          std::uint16_t stamp_size) {
   ByteWriter w(out);
   const std::size_t start = begin_message(w, MessageType::stamp, last);
   if (stamp_size < kStampSize4x) stamp_size = kStampSize4x;
@@ -137,7 +139,8 @@ void append_measurement_message(std::vector<std::uint8_t>& out, std::uint16_t id
   w.zeros(2);
   w.u16(id);
   for (const auto& v : values) {
-    w.s32(v.value ? static_cast<std::int32_t>(std::lround(*v.value * 1000.0)) : std::numeric_limits<std::int32_t>::min());
+    w.s32(v.value ? static_cast<std::int32_t>(std::lround(*v.value * 1000.0))
+                  : std::numeric_limits<std::int32_t>::min());
     w.u8(static_cast<std::uint8_t>((v.pass ? 1 : 0) | (v.decision_code << 1)));
     w.zeros(3);
   }

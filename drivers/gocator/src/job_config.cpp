@@ -5,8 +5,8 @@
 #include <charconv>
 #include <cstdio>
 #include <map>
-#include <utility>
 #include <memory>
+#include <utility>
 
 namespace handeye::gocator {
 
@@ -93,11 +93,16 @@ class XmlParser {
     const auto end = s_.find(';', pos_);
     if (end == std::string_view::npos || end - pos_ > 10) fail("unterminated entity");
     const auto entity = s_.substr(pos_ + 1, end - pos_ - 1);
-    if (entity == "lt") out += '<';
-    else if (entity == "gt") out += '>';
-    else if (entity == "amp") out += '&';
-    else if (entity == "quot") out += '"';
-    else if (entity == "apos") out += '\'';
+    if (entity == "lt")
+      out += '<';
+    else if (entity == "gt")
+      out += '>';
+    else if (entity == "amp")
+      out += '&';
+    else if (entity == "quot")
+      out += '"';
+    else if (entity == "apos")
+      out += '\'';
     else if (entity.size() > 1 && entity[0] == '#') {
       unsigned value = 0;
       const bool hex = entity[1] == 'x';
@@ -188,8 +193,10 @@ class XmlParser {
 };
 
 std::string_view trimmed(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r' || s.front() == '\n')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '\n')) s.remove_suffix(1);
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r' || s.front() == '\n'))
+    s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '\n'))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -247,7 +254,8 @@ JobConfig parse_job_config(std::string_view xml) {
     throw DecodeError("job file: the root element is <" + root->name + ">, not <Configuration>", 0);
   }
   JobConfig job;
-  if (auto v = root->attributes.find("version"); v != root->attributes.end()) job.version = number<int>(v->second, "version");
+  if (auto v = root->attributes.find("version"); v != root->attributes.end())
+    job.version = number<int>(v->second, "version");
   job.scan_mode = optional_number<int>(*root, "Setup/ScanMode");
   job.trigger_source = optional_number<int>(*root, "Setup/Trigger/Source");
   job.frame_rate_hz = optional_number<double>(*root, "Setup/Trigger/FrameRate");
@@ -259,31 +267,44 @@ JobConfig parse_job_config(std::string_view xml) {
 
 const char* scan_mode_name(int mode) {
   switch (mode) {
-    case 0: return "Video";
-    case 1: return "Range";
-    case 2: return "Profile";
-    case 3: return "Surface";
+    case 0:
+      return "Video";
+    case 1:
+      return "Range";
+    case 2:
+      return "Profile";
+    case 3:
+      return "Surface";
   }
   return "unknown";
 }
 
 const char* trigger_source_name(int source) {
   switch (source) {
-    case 0: return "Time";
-    case 1: return "Encoder";
-    case 2: return "Input";
-    case 3: return "Software";
+    case 0:
+      return "Time";
+    case 1:
+      return "Encoder";
+    case 2:
+      return "Input";
+    case 3:
+      return "Software";
   }
   return "unknown";
 }
 
 const char* ethernet_protocol_name(int protocol) {
   switch (protocol) {
-    case 0: return "Gocator";
-    case 1: return "Modbus";
-    case 2: return "EtherNet/IP";
-    case 3: return "ASCII";
-    case 4: return "Profinet";
+    case 0:
+      return "Gocator";
+    case 1:
+      return "Modbus";
+    case 2:
+      return "EtherNet/IP";
+    case 3:
+      return "ASCII";
+    case 4:
+      return "Profinet";
   }
   return "unknown";
 }
@@ -311,13 +332,15 @@ std::vector<std::string> job_problems(const JobConfig& job) {
   }
   if (job.ethernet_protocol != static_cast<int>(EthernetProtocol::gocator)) {
     problems.push_back("Ethernet output protocol is " +
-                       (job.ethernet_protocol ? with_value(ethernet_protocol_name(*job.ethernet_protocol), *job.ethernet_protocol)
-                                              : "not set") +
+                       (job.ethernet_protocol
+                            ? with_value(ethernet_protocol_name(*job.ethernet_protocol), *job.ethernet_protocol)
+                            : "not set") +
                        ": set Output > Ethernet > Protocol to Gocator");
   }
   if (job.profile_outputs.empty()) {
-    problems.push_back("no profile is selected for Ethernet output (Output/Ethernet/Profiles is empty): select the "
-                       "Profile (Top) output in Output > Ethernet");
+    problems.push_back(
+        "no profile is selected for Ethernet output (Output/Ethernet/Profiles is empty): select the "
+        "Profile (Top) output in Output > Ethernet");
   }
   if (job.trigger_source != static_cast<int>(TriggerSource::time) &&
       job.trigger_source != static_cast<int>(TriggerSource::software)) {
@@ -498,7 +521,8 @@ std::string encode_live_transform() {
          "  <EncoderResolution>1</EncoderResolution>\n"
          "  <Speed>100</Speed>\n"
          "  <Devices>\n"
-         "    <Device role=\"0\"><X>0</X><Y>0</Y><Z>0</Z><XAngle>0</XAngle><YAngle>0</YAngle><ZAngle>0</ZAngle></Device>\n"
+         "    <Device "
+         "role=\"0\"><X>0</X><Y>0</Y><Z>0</Z><XAngle>0</XAngle><YAngle>0</YAngle><ZAngle>0</ZAngle></Device>\n"
          "  </Devices>\n"
          "</Transform>\n";
 }

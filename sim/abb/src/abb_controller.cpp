@@ -1,5 +1,5 @@
-#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 #include "handeye/mock/abb_controller.h"
+#include <utility>  // before Boost 1.74 asio: awaitable.hpp needs std::exchange
 
 #include "arm_model.h"
 #include "handeye/abb/protocol.h"
@@ -73,8 +73,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   std::optional<Staged> staged_target;
   double speed_mm_s = 0.0;
   std::deque<Outgoing> outgoing;
-  Clock::time_point last_line{};                  // the heartbeat restarts on every complete line
-  std::vector<proto::LineFramer::Line> held;      // read while settling, handled afterwards
+  Clock::time_point last_line{};              // the heartbeat restarts on every complete line
+  std::vector<proto::LineFramer::Line> held;  // read while settling, handled afterwards
 
   // The robot.
   abb::FlangePose resting_pose;  // true pose when not moving
@@ -110,7 +110,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   // MoveL: a straight line; MoveAbsJ: each axis linearly, the flange where the axes put it.
   abb::FlangePose true_pose() const {
     if (!is_moving || is_settling) return is_moving ? move_to : resting_pose;
-    if (move_kind == abb::MoveKind::joint) return arm::irb120_flange(arm::interpolate(joints_from, joints_to, move_fraction()));
+    if (move_kind == abb::MoveKind::joint)
+      return arm::irb120_flange(arm::interpolate(joints_from, joints_to, move_fraction()));
     return arm::interpolate(move_from, move_to, move_fraction());
   }
 
@@ -330,11 +331,12 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
       if (args.size() != 1) return bad("HELLO takes a version");
       const auto version = proto::parse_id(args[0]);
       if (!version) return bad("bad number 1");
-      if (*version != proto::kVersion || faults.other_version) return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
+      if (*version != proto::kVersion || faults.other_version)
+        return send(sess, proto::error_reply(id, ErrorCode::version, "speaks 1"));
       hello_done = true;
-      return send(sess, proto::hello_reply(id, options.limits.max_speed_mm_s, options.orientation_speed_deg_s,
-                                           std::chrono::duration<double>(options.move_slack).count(),
-                                           options.tool_mass_kg));
+      return send(sess,
+                  proto::hello_reply(id, options.limits.max_speed_mm_s, options.orientation_speed_deg_s,
+                                     std::chrono::duration<double>(options.move_slack).count(), options.tool_mass_kg));
     }
     if (!hello_done) return bad("hello first");
     if (cmd == "PING") return send(sess, proto::ok_reply(id));
@@ -446,8 +448,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     move_duration = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(planned) /
                                                                 std::max(1e-6, options.time_scale));
     // The module's own limit, in wall time (its ClkRead): 2 x planned + MOVE_SLACK.
-    move_limit = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(2.0 * planned)) +
-                 options.move_slack;
+    move_limit =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(2.0 * planned)) + options.move_slack;
     move_start = Clock::now();
     is_moving = true;
     is_settling = false;
@@ -457,7 +459,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     last_speed = speed;
     ++started;
     const std::uint64_t seq = ++move_seq;
-    asio::co_spawn(executor, run_move(shared_from_this(), sess, seq), log_escaped_exception("the mock IRC5's run move"));
+    asio::co_spawn(executor, run_move(shared_from_this(), sess, seq),
+                   log_escaped_exception("the mock IRC5's run move"));
   }
 
   // Waits on move_timer until `at`; false when the move ended meanwhile (STOP, client gone).
@@ -486,8 +489,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     }
     const auto limit = start + self->move_limit;
     if (!co_await wait_move(self, seq, std::min(start + self->move_duration, limit))) co_return;
-    const bool arrived = Clock::now() >= start + self->move_duration &&
-                         rapid::in_position(rapid::as_num(self->move_to), self->move_to);
+    const bool arrived =
+        Clock::now() >= start + self->move_duration && rapid::in_position(rapid::as_num(self->move_to), self->move_to);
     if (!arrived) {
       if (!co_await wait_move(self, seq, limit)) co_return;
       self->halt("not in position in time");
@@ -499,8 +502,8 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     self->is_settling = false;
     self->resting_pose = self->move_to;
     self->joints = self->joints_to;
-    self->reported = arm::perturb(self->move_to, self->options.repeatability_mm, self->options.repeatability_deg,
-                                  self->rng);
+    self->reported =
+        arm::perturb(self->move_to, self->options.repeatability_mm, self->options.repeatability_deg, self->rng);
     self->is_moving = false;
     ++self->move_seq;
     ++self->completed;
@@ -533,13 +536,25 @@ MockAbbController::MockAbbController(boost::asio::any_io_executor executor, Mock
   asio::co_spawn(executor, Impl::accept_loop(impl_), log_escaped_exception("the mock IRC5's accept loop"));
 }
 
-MockAbbController::~MockAbbController() { impl_->close(); }
+MockAbbController::~MockAbbController() {
+  impl_->close();
+}
 
-std::uint16_t MockAbbController::port() const { return impl_->acceptor.local_endpoint().port(); }
-void MockAbbController::set_faults(const MockAbbFaults& faults) { impl_->faults = faults; }
-MockAbbFaults MockAbbController::faults() const { return impl_->faults; }
-abb::FlangePose MockAbbController::true_pose() const { return impl_->true_pose(); }
-abb::FlangePose MockAbbController::reported_pose() const { return impl_->pose_now().flange; }
+std::uint16_t MockAbbController::port() const {
+  return impl_->acceptor.local_endpoint().port();
+}
+void MockAbbController::set_faults(const MockAbbFaults& faults) {
+  impl_->faults = faults;
+}
+MockAbbFaults MockAbbController::faults() const {
+  return impl_->faults;
+}
+abb::FlangePose MockAbbController::true_pose() const {
+  return impl_->true_pose();
+}
+abb::FlangePose MockAbbController::reported_pose() const {
+  return impl_->pose_now().flange;
+}
 
 void MockAbbController::set_true_pose(const abb::FlangePose& pose) {
   impl_->halt("teleported");
@@ -555,21 +570,51 @@ void MockAbbController::set_true_joints(const abb::JointAngles& joints) {
   impl_->reported = impl_->resting_pose;
 }
 
-abb::JointAngles MockAbbController::true_joints() const { return impl_->joints_now(); }
+abb::JointAngles MockAbbController::true_joints() const {
+  return impl_->joints_now();
+}
 
-bool MockAbbController::moving() const { return impl_->is_moving; }
-bool MockAbbController::settling() const { return impl_->is_settling; }
-bool MockAbbController::stopped() const { return impl_->was_stopped; }
-std::string MockAbbController::stop_reason() const { return impl_->why_stopped; }
-std::uint64_t MockAbbController::stops() const { return impl_->stop_count; }
-std::uint64_t MockAbbController::moves_completed() const { return impl_->completed; }
-std::uint64_t MockAbbController::moves_started() const { return impl_->started; }
-bool MockAbbController::client_connected() const { return impl_->client != nullptr; }
-std::uint64_t MockAbbController::sessions() const { return impl_->session_count; }
-std::uint64_t MockAbbController::rejected_clients() const { return impl_->rejected; }
-std::uint64_t MockAbbController::requests() const { return impl_->request_count; }
-double MockAbbController::last_move_speed_mm_s() const { return impl_->last_speed; }
-abb::FlangePose MockAbbController::tool_frame() const { return impl_->tool; }
-std::uint64_t MockAbbController::tool_writes() const { return impl_->tool_write_count; }
+bool MockAbbController::moving() const {
+  return impl_->is_moving;
+}
+bool MockAbbController::settling() const {
+  return impl_->is_settling;
+}
+bool MockAbbController::stopped() const {
+  return impl_->was_stopped;
+}
+std::string MockAbbController::stop_reason() const {
+  return impl_->why_stopped;
+}
+std::uint64_t MockAbbController::stops() const {
+  return impl_->stop_count;
+}
+std::uint64_t MockAbbController::moves_completed() const {
+  return impl_->completed;
+}
+std::uint64_t MockAbbController::moves_started() const {
+  return impl_->started;
+}
+bool MockAbbController::client_connected() const {
+  return impl_->client != nullptr;
+}
+std::uint64_t MockAbbController::sessions() const {
+  return impl_->session_count;
+}
+std::uint64_t MockAbbController::rejected_clients() const {
+  return impl_->rejected;
+}
+std::uint64_t MockAbbController::requests() const {
+  return impl_->request_count;
+}
+double MockAbbController::last_move_speed_mm_s() const {
+  return impl_->last_speed;
+}
+abb::FlangePose MockAbbController::tool_frame() const {
+  return impl_->tool;
+}
+std::uint64_t MockAbbController::tool_writes() const {
+  return impl_->tool_write_count;
+}
 
 }  // namespace handeye::mock

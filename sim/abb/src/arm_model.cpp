@@ -22,10 +22,8 @@ constexpr double kForearmUp = 70.0;
 constexpr double kWristToFlange = 72.0;
 
 Quat multiply(const Quat& a, const Quat& b) {
-  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-          a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-          a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
+  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3], a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1], a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
 }
 
 Quat normalise(Quat q) {
@@ -44,16 +42,23 @@ using Eigen::Vector3d;
 struct AxisRange {
   double min, max;
 };
-constexpr std::array<AxisRange, 6> kRanges{{{-165, 165}, {-110, 110}, {-110, 70}, {-160, 160}, {-120, 120}, {-400, 400}}};
+constexpr std::array<AxisRange, 6> kRanges{
+    {{-165, 165}, {-110, 110}, {-110, 70}, {-160, 160}, {-120, 120}, {-400, 400}}};
 // Configuration monitoring lets axes 1, 4 and 6 end up to 90 degrees outside the programmed
 // quadrant: one quadrant either side.
 constexpr int kQuadrantSlack = 1;
 // Axis 5 closer to 0 than this (rad) is the wrist singularity: only J4 + J6 is defined.
 constexpr double kWristSingular = 1e-9;
 
-Matrix3d rot_x(double deg) { return Eigen::AngleAxisd(radians(deg), Vector3d::UnitX()).toRotationMatrix(); }
-Matrix3d rot_y(double deg) { return Eigen::AngleAxisd(radians(deg), Vector3d::UnitY()).toRotationMatrix(); }
-Matrix3d rot_z(double deg) { return Eigen::AngleAxisd(radians(deg), Vector3d::UnitZ()).toRotationMatrix(); }
+Matrix3d rot_x(double deg) {
+  return Eigen::AngleAxisd(radians(deg), Vector3d::UnitX()).toRotationMatrix();
+}
+Matrix3d rot_y(double deg) {
+  return Eigen::AngleAxisd(radians(deg), Vector3d::UnitY()).toRotationMatrix();
+}
+Matrix3d rot_z(double deg) {
+  return Eigen::AngleAxisd(radians(deg), Vector3d::UnitZ()).toRotationMatrix();
+}
 
 // The flange's axes in the wrist frame at zero: its z axis along the forearm (x).
 const Matrix3d& flange_in_wrist() {
@@ -72,9 +77,13 @@ Matrix3d rotation_of(const abb::FlangePose& pose) {
   return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
 }
 
-int quadrant(double deg) { return static_cast<int>(std::floor(deg / 90.0)); }
+int quadrant(double deg) {
+  return static_cast<int>(std::floor(deg / 90.0));
+}
 
-double wrap180(double deg) { return std::remainder(deg, 360.0); }
+double wrap180(double deg) {
+  return std::remainder(deg, 360.0);
+}
 
 double largest_difference(const abb::JointAngles& a, const abb::JointAngles& b) {
   double d = 0.0;
@@ -93,8 +102,8 @@ std::vector<abb::JointAngles> all_solutions(const abb::FlangePose& pose, const a
   const double height = w.z() - kBaseHeight;
   const double forearm = std::hypot(kForearmAlong, kForearmUp);
   const double offset = degrees(std::atan2(kForearmUp, kForearmAlong));
-  const double c = (radial * radial + height * height - kUpperArm * kUpperArm - forearm * forearm) /
-                   (2.0 * kUpperArm * forearm);
+  const double c =
+      (radial * radial + height * height - kUpperArm * kUpperArm - forearm * forearm) / (2.0 * kUpperArm * forearm);
   if (c < -1.0 || c > 1.0) return out;
   const double facing = radial < 1e-9 ? reference[0] : degrees(std::atan2(w.y(), w.x()));
   for (const bool behind : {false, true}) {

@@ -16,7 +16,9 @@ std::uint16_t port_at(std::uint16_t base, int offset) {
   return static_cast<std::uint16_t>(base + offset);
 }
 
-abb::FlangePose to_flange(const Pose& p) { return {p.position_mm, p.quaternion}; }
+abb::FlangePose to_flange(const Pose& p) {
+  return {p.position_mm, p.quaternion};
+}
 
 }  // namespace
 
@@ -63,19 +65,35 @@ SimulatedCell::SimulatedCell(boost::asio::any_io_executor executor, CellOptions 
   sensor.data_port = port_at(options.sensor_port_base, 6);
   sensor.rate_hz = options.scene.profile_rate_hz;
   Impl* impl = impl_.get();
-  impl_->sensor = std::make_unique<mock::MockGocator>(
-      executor, sensor, [impl](std::uint64_t, std::uint64_t) { return impl->render(); });
+  impl_->sensor = std::make_unique<mock::MockGocator>(executor, sensor,
+                                                      [impl](std::uint64_t, std::uint64_t) { return impl->render(); });
 }
 
 SimulatedCell::~SimulatedCell() = default;
 
-std::uint16_t SimulatedCell::robot_port() const { return impl_->robot->port(); }
-std::uint16_t SimulatedCell::sensor_control_port() const { return impl_->sensor->control_port(); }
-std::uint16_t SimulatedCell::sensor_data_port() const { return impl_->sensor->data_port(); }
-std::uint16_t SimulatedCell::sensor_health_port() const { return impl_->sensor->health_port(); }
-mock::MockAbbController& SimulatedCell::robot() { return *impl_->robot; }
-mock::MockGocator& SimulatedCell::sensor() { return *impl_->sensor; }
-const Scene& SimulatedCell::scene() const { return impl_->scene; }
-std::uint64_t SimulatedCell::profiles_rendered() const { return impl_->rendered; }
+std::uint16_t SimulatedCell::robot_port() const {
+  return impl_->robot->port();
+}
+std::uint16_t SimulatedCell::sensor_control_port() const {
+  return impl_->sensor->control_port();
+}
+std::uint16_t SimulatedCell::sensor_data_port() const {
+  return impl_->sensor->data_port();
+}
+std::uint16_t SimulatedCell::sensor_health_port() const {
+  return impl_->sensor->health_port();
+}
+mock::MockAbbController& SimulatedCell::robot() {
+  return *impl_->robot;
+}
+mock::MockGocator& SimulatedCell::sensor() {
+  return *impl_->sensor;
+}
+const Scene& SimulatedCell::scene() const {
+  return impl_->scene;
+}
+std::uint64_t SimulatedCell::profiles_rendered() const {
+  return impl_->rendered;
+}
 
 }  // namespace handeye::sim

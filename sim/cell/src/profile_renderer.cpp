@@ -163,10 +163,17 @@ double hit_x_on(double u, Surface surface, const SensorScene& s) {
   const Vector3d dir = ray_direction(u);
   std::optional<double> t;
   switch (surface) {
-    case Surface::kSphere: t = intersect_sphere(apex(), dir, s, kEps); break;
-    case Surface::kStem: t = intersect_stem(apex(), dir, s, kEps); break;
-    case Surface::kTable: t = intersect_table(apex(), dir, s, kEps); break;
-    case Surface::kNone: break;
+    case Surface::kSphere:
+      t = intersect_sphere(apex(), dir, s, kEps);
+      break;
+    case Surface::kStem:
+      t = intersect_stem(apex(), dir, s, kEps);
+      break;
+    case Surface::kTable:
+      t = intersect_table(apex(), dir, s, kEps);
+      break;
+    case Surface::kNone:
+      break;
   }
   return t ? (apex() + *t * dir).x() : kNaN;
 }

@@ -26,7 +26,9 @@ void read_noise(JsonObjectReader r, SensorNoise& n) {
   r.finish();
 }
 
-nlohmann::json pose_json(const Pose& p) { return {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}}; }
+nlohmann::json pose_json(const Pose& p) {
+  return {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}};
+}
 
 }  // namespace
 

@@ -10,7 +10,6 @@
 namespace handeye::sim {
 namespace {
 
-
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& path) {
   if (!j.is_object() || !j.contains(key)) throw std::runtime_error("result: " + path + key + " is missing");
   return j[key];
@@ -29,7 +28,9 @@ std::array<double, N> numbers(const nlohmann::json& j, const std::string& path) 
   return out;
 }
 
-double norm3(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+double norm3(const std::array<double, 3>& v) {
+  return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+}
 
 std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
   char buf[256];
@@ -43,7 +44,7 @@ TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& res
   TruthComparison c;
   const auto& hand_eye = field(result, "hand_eye", "");
   const Pose estimate{numbers<3>(field(hand_eye, "position_mm", "hand_eye."), "hand_eye.position_mm"),
-                           numbers<4>(field(hand_eye, "quaternion", "hand_eye."), "hand_eye.quaternion")};
+                      numbers<4>(field(hand_eye, "quaternion", "hand_eye."), "hand_eye.quaternion")};
   const Eigen::Isometry3d est = to_isometry(estimate);
   const Eigen::Isometry3d truth = to_isometry(scene.true_hand_eye);
   const Eigen::Vector3d dt = est.translation() - truth.translation();
@@ -64,10 +65,12 @@ TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& res
   c.rotation_std_norm_deg = norm3(c.rotation_std_deg);
 
   const auto centre = numbers<3>(field(result, "sphere_center_base_mm", ""), "sphere_center_base_mm");
-  c.sphere_center_error_mm = (Eigen::Vector3d(centre.data()) - Eigen::Vector3d(scene.sphere.center_base_mm.data())).norm();
+  c.sphere_center_error_mm =
+      (Eigen::Vector3d(centre.data()) - Eigen::Vector3d(scene.sphere.center_base_mm.data())).norm();
   const auto& cc = field(result, "center_consistency", "");
   if (cc.contains("rms_mm") && cc["rms_mm"].is_number()) c.center_consistency_rms_mm = cc["rms_mm"].get<double>();
-  if (result.contains("residuals") && result["residuals"].contains("rms_mm") && result["residuals"]["rms_mm"].is_number()) {
+  if (result.contains("residuals") && result["residuals"].contains("rms_mm") &&
+      result["residuals"]["rms_mm"].is_number()) {
     c.residual_rms_mm = result["residuals"]["rms_mm"].get<double>();
   }
   if (result.contains("method") && result["method"].is_string()) c.method = result["method"].get<std::string>();

@@ -82,7 +82,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     j.scan_mode = static_cast<int>(go::ScanMode::profile);
     j.ethernet_protocol = static_cast<int>(go::EthernetProtocol::gocator);
     j.profile_outputs = {0};  // the top sensor's profile
-    j.trigger_source = static_cast<int>(config.software_trigger ? go::TriggerSource::software : go::TriggerSource::time);
+    j.trigger_source =
+        static_cast<int>(config.software_trigger ? go::TriggerSource::software : go::TriggerSource::time);
     j.frame_rate_hz = config.rate_hz > 0 ? config.rate_hz : 5000.0;
     return j;
   }
@@ -90,7 +91,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
   // What the job makes the sensor send over the Gocator protocol.
   bool sends_gocator_data() const { return job.ethernet_protocol == static_cast<int>(go::EthernetProtocol::gocator); }
   bool sends_profiles() const {
-    return sends_gocator_data() && job.scan_mode == static_cast<int>(go::ScanMode::profile) && !job.profile_outputs.empty();
+    return sends_gocator_data() && job.scan_mode == static_cast<int>(go::ScanMode::profile) &&
+           !job.profile_outputs.empty();
   }
   bool software_triggered() const { return job.trigger_source == static_cast<int>(go::TriggerSource::software); }
   // Frames per second while time-triggered: the job's rate, or less when the exposure caps it.
@@ -161,7 +163,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         c->pending.pop_front();
         batch.push_back(bytes);
         for (std::size_t i = 0; i < bytes->size() && !ec; ++i) {
-          co_await asio::async_write(c->socket, asio::buffer(bytes->data() + i, 1), asio::redirect_error(use_awaitable, ec));
+          co_await asio::async_write(c->socket, asio::buffer(bytes->data() + i, 1),
+                                     asio::redirect_error(use_awaitable, ec));
         }
       } else {
         // Gather what is queued into one write: one system call for many frames.
@@ -217,7 +220,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
         case Channel::control:
           ++self->connections;
           self->control_clients.push_back(c);
-          asio::co_spawn(self->ex, control_session(self, c), log_escaped_exception("the mock Gocator's control session"));
+          asio::co_spawn(self->ex, control_session(self, c),
+                         log_escaped_exception("the mock Gocator's control session"));
           break;
         case Channel::data:
           self->data_clients.push_back(c);
@@ -316,8 +320,10 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
       case go::CommandId::get_system_info_v2:
       case go::CommandId::get_states:
       case go::CommandId::log_in:
-      case go::CommandId::ping: return true;
-      default: return id == 0;  // the legacy probe, read as id 0
+      case go::CommandId::ping:
+        return true;
+      default:
+        return id == 0;  // the legacy probe, read as id 0
     }
   }
 
@@ -421,7 +427,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
           const auto rest = command.payload.subspan(go::kFileNameSize);
           if (rest.size() < 4) return reply(static_cast<std::int32_t>(go::Status::invalid_parameter));
           const std::uint32_t n = static_cast<std::uint32_t>(rest[0]) | (static_cast<std::uint32_t>(rest[1]) << 8) |
-                                  (static_cast<std::uint32_t>(rest[2]) << 16) | (static_cast<std::uint32_t>(rest[3]) << 24);
+                                  (static_cast<std::uint32_t>(rest[2]) << 16) |
+                                  (static_cast<std::uint32_t>(rest[3]) << 24);
           if (n != rest.size() - 4) return reply(static_cast<std::int32_t>(go::Status::invalid_parameter));
           const std::string text(rest.begin() + 4, rest.end());
           job = go::parse_job_config(text);  // malformed: invalid parameter (below)
@@ -676,24 +683,40 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
 
 MockGocator::MockGocator(asio::any_io_executor executor, MockGocatorConfig config, GocatorScene scene)
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(config), std::move(scene))) {
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::control), log_escaped_exception("the mock Gocator's accept loop"));
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::data), log_escaped_exception("the mock Gocator's accept loop"));
-  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::health), log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::control),
+                 log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::data),
+                 log_escaped_exception("the mock Gocator's accept loop"));
+  asio::co_spawn(impl_->ex, Impl::accept_loop(impl_, Impl::Channel::health),
+                 log_escaped_exception("the mock Gocator's accept loop"));
   asio::co_spawn(impl_->ex, Impl::stream_loop(impl_), log_escaped_exception("the mock Gocator's stream loop"));
   asio::co_spawn(impl_->ex, Impl::health_loop(impl_), log_escaped_exception("the mock Gocator's health loop"));
 }
 
-MockGocator::~MockGocator() { impl_->close(); }
+MockGocator::~MockGocator() {
+  impl_->close();
+}
 
-std::uint16_t MockGocator::control_port() const { return impl_->control_acceptor.local_endpoint().port(); }
-std::uint16_t MockGocator::data_port() const { return impl_->data_acceptor.local_endpoint().port(); }
-std::uint16_t MockGocator::health_port() const { return impl_->health_acceptor.local_endpoint().port(); }
-MockGocatorFaults& MockGocator::faults() { return impl_->faults; }
-void MockGocator::drop_connections() { impl_->drop_all(); }
+std::uint16_t MockGocator::control_port() const {
+  return impl_->control_acceptor.local_endpoint().port();
+}
+std::uint16_t MockGocator::data_port() const {
+  return impl_->data_acceptor.local_endpoint().port();
+}
+std::uint16_t MockGocator::health_port() const {
+  return impl_->health_acceptor.local_endpoint().port();
+}
+MockGocatorFaults& MockGocator::faults() {
+  return impl_->faults;
+}
+void MockGocator::drop_connections() {
+  impl_->drop_all();
+}
 
 void MockGocator::send_garbage(std::size_t bytes) {
   auto g = impl_->garbage(bytes);
-  for (auto& c : std::vector<ConnectionPtr>(impl_->data_clients.begin(), impl_->data_clients.end())) impl_->enqueue(c, g);
+  for (auto& c : std::vector<ConnectionPtr>(impl_->data_clients.begin(), impl_->data_clients.end()))
+    impl_->enqueue(c, g);
 }
 
 void MockGocator::send_garbage_on_control(std::size_t bytes) {
@@ -703,20 +726,42 @@ void MockGocator::send_garbage_on_control(std::size_t bytes) {
   }
 }
 
-void MockGocator::set_scene(GocatorScene scene) { impl_->scene = std::move(scene); }
-void MockGocator::set_rate(double hz) { impl_->set_rate(hz); }
-gocator::JobConfig& MockGocator::job() { return impl_->job; }
-std::int64_t MockGocator::last_date_time() const { return impl_->last_date_time; }
-void MockGocator::close() { impl_->close(); }
-bool MockGocator::running() const { return impl_->running; }
-std::uint64_t MockGocator::frames_sent() const { return impl_->frames_sent; }
-std::uint64_t MockGocator::frames_dropped() const { return impl_->frames_dropped; }
-std::uint64_t MockGocator::next_frame_index() const { return impl_->frame_index; }
+void MockGocator::set_scene(GocatorScene scene) {
+  impl_->scene = std::move(scene);
+}
+void MockGocator::set_rate(double hz) {
+  impl_->set_rate(hz);
+}
+gocator::JobConfig& MockGocator::job() {
+  return impl_->job;
+}
+std::int64_t MockGocator::last_date_time() const {
+  return impl_->last_date_time;
+}
+void MockGocator::close() {
+  impl_->close();
+}
+bool MockGocator::running() const {
+  return impl_->running;
+}
+std::uint64_t MockGocator::frames_sent() const {
+  return impl_->frames_sent;
+}
+std::uint64_t MockGocator::frames_dropped() const {
+  return impl_->frames_dropped;
+}
+std::uint64_t MockGocator::next_frame_index() const {
+  return impl_->frame_index;
+}
 std::uint64_t MockGocator::commands(gocator::CommandId id) const {
   auto it = impl_->command_counts.find(static_cast<std::uint16_t>(id));
   return it == impl_->command_counts.end() ? 0 : it->second;
 }
-std::uint64_t MockGocator::connections() const { return impl_->connections; }
-std::uint64_t MockGocator::last_watchdog_us() const { return impl_->last_watchdog_us; }
+std::uint64_t MockGocator::connections() const {
+  return impl_->connections;
+}
+std::uint64_t MockGocator::last_watchdog_us() const {
+  return impl_->last_watchdog_us;
+}
 
 }  // namespace handeye::mock

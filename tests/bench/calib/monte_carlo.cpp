@@ -99,12 +99,13 @@ std::pair<double, double> cramer_rao(const synthetic::Scene& scene, const std::v
 }
 
 void print(const char* label, const Tally& t) {
-  std::printf("  %-34s RMS error %.4f mm %.5f deg | claimed 1-sigma %.4f mm %.5f deg | ratio %.2f %.2f | covariance "
-              "alone %.4f mm %.5f deg, ratio %.2f %.2f | structure warned %d, modelled %d | %.1f ms/solve%s\n",
-              label, t.rms_t(), t.rms_r(), t.sigma_t(), t.sigma_r(), t.rms_t() / t.sigma_t(), t.rms_r() / t.sigma_r(),
-              t.cov_t(), t.cov_r(), t.rms_t() / t.cov_t(), t.rms_r() / t.cov_r(), t.structured, t.modelled,
-              1000.0 * t.seconds / std::max(t.n + t.failed, 1),
-              t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
+  std::printf(
+      "  %-34s RMS error %.4f mm %.5f deg | claimed 1-sigma %.4f mm %.5f deg | ratio %.2f %.2f | covariance "
+      "alone %.4f mm %.5f deg, ratio %.2f %.2f | structure warned %d, modelled %d | %.1f ms/solve%s\n",
+      label, t.rms_t(), t.rms_r(), t.sigma_t(), t.sigma_r(), t.rms_t() / t.sigma_t(), t.rms_r() / t.sigma_r(),
+      t.cov_t(), t.cov_r(), t.rms_t() / t.cov_t(), t.rms_r() / t.cov_r(), t.structured, t.modelled,
+      1000.0 * t.seconds / std::max(t.n + t.failed, 1),
+      t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
 }
 
 }  // namespace
@@ -136,16 +137,18 @@ int main(int argc, char** argv) {
   };
   const auto run_case = [&](const char* title, synthetic::RobotNoise robot, const std::vector<Variant>& variants,
                             const synthetic::StructuredRobotError* structured = nullptr) {
-    std::printf("%s (%d trials, 15 poses, R 12.7 mm, 400 samples/profile, range noise 0.02 mm, robot %.3f mm %.4f deg)\n",
-                title, trials, robot.position_mm, robot.rotation_deg);
+    std::printf(
+        "%s (%d trials, 15 poses, R 12.7 mm, 400 samples/profile, range noise 0.02 mm, robot %.3f mm %.4f deg)\n",
+        title, trials, robot.position_mm, robot.rotation_deg);
     std::vector<Tally> tallies(variants.size());
     for (int t = 0; t < trials; ++t) {
       auto cap = synthetic::capture(scene, sensors, x, robot, 1, 1000u + static_cast<std::uint32_t>(t));
       if (structured != nullptr) {
         // Drawn per trial: the size in the struct, the values from the trial's seed.
         const auto seed = 1000u + static_cast<std::uint32_t>(t);
-        synthetic::apply_structured_error(cap, structured->sag_gain_deg > 0 ? synthetic::random_sag(structured->sag_gain_deg, seed)
-                                                   : synthetic::random_joint_offsets(structured->joint2_offset_deg, seed));
+        synthetic::apply_structured_error(
+            cap, structured->sag_gain_deg > 0 ? synthetic::random_sag(structured->sag_gain_deg, seed)
+                                              : synthetic::random_joint_offsets(structured->joint2_offset_deg, seed));
       }
       for (std::size_t v = 0; v < variants.size(); ++v) {
         CalibrationOptions options;
@@ -170,8 +173,8 @@ int main(int argc, char** argv) {
                              {"bundle, default robot sigma", Method::bundle, {0.01, 0.005}},
                              {"centres, told robot sigma 0", Method::centres, {0.0, 0.0}}});
     std::printf("  %-34s           %.4f mm %.5f deg\n", "Cramer-Rao bound at the truth", crb_t, crb_r);
-    std::printf("  bundle / bound: %.2f (translation) %.2f (rotation); centres / bound: %.2f %.2f\n", a[0].rms_t() / crb_t,
-                a[0].rms_r() / crb_r, a[2].rms_t() / crb_t, a[2].rms_r() / crb_r);
+    std::printf("  bundle / bound: %.2f (translation) %.2f (rotation); centres / bound: %.2f %.2f\n",
+                a[0].rms_t() / crb_t, a[0].rms_r() / crb_r, a[2].rms_t() / crb_t, a[2].rms_r() / crb_r);
   }
   if (wanted('b')) {
     run_case("(b) range noise + robot repeatability", {0.01, 0.005},
@@ -204,8 +207,9 @@ int main(int argc, char** argv) {
     std::size_t poses;
     double tilt_min, tilt_max, yaw_span;
   };
-  std::printf("(c) few or narrow poses (%d seeds each, 80 samples x 2 profiles, range 0.02 mm, robot 0.01 mm 0.005 deg)\n",
-              seeds);
+  std::printf(
+      "(c) few or narrow poses (%d seeds each, 80 samples x 2 profiles, range 0.02 mm, robot 0.01 mm 0.005 deg)\n",
+      seeds);
   for (const Set& set : {Set{"5 poses, tilts 15-30 deg", 5, 15, 30, 180}, Set{"5 poses within 2-5 deg", 5, 2, 5, 5},
                          Set{"15 poses within 3-8 deg", 15, 3, 8, 10}, Set{"8 poses, tilts 5-10 deg", 8, 5, 10, 30}}) {
     for (bool accept : {false, true}) {
@@ -246,9 +250,9 @@ int main(int argc, char** argv) {
       }
       std::string why;
       for (const auto& [status, count] : refused) why += " " + status + ": " + std::to_string(count) + ";";
-      std::printf("  %-26s %-17s accepted %3d (wrong sign %d, error > 3x claimed %d); refused%s %.0f ms/solve\n", set.label,
-                  accept ? "accept-tolerance" : "default", ok, wrong_sign, beyond_3_sigma, why.empty() ? " 0;" : why.c_str(),
-                  1000.0 * seconds / seeds);
+      std::printf("  %-26s %-17s accepted %3d (wrong sign %d, error > 3x claimed %d); refused%s %.0f ms/solve\n",
+                  set.label, accept ? "accept-tolerance" : "default", ok, wrong_sign, beyond_3_sigma,
+                  why.empty() ? " 0;" : why.c_str(), 1000.0 * seconds / seeds);
     }
   }
   return 0;

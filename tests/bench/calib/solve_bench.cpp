@@ -83,7 +83,8 @@ void BM_Calibrate24x400(benchmark::State& state) {
 }
 BENCHMARK(BM_Calibrate24x400)->Arg(0)->Arg(1)->ArgName("centres")->Unit(benchmark::kMillisecond);
 
-CentresProblem sign_problem(std::size_t poses, double tilt_min = 15.0, double tilt_max = 30.0, double yaw_span = 180.0) {
+CentresProblem sign_problem(std::size_t poses, double tilt_min = 15.0, double tilt_max = 30.0,
+                            double yaw_span = 180.0) {
   synthetic::Scene scene;
   synthetic::PosePlan plan;
   plan.count = poses;
@@ -115,7 +116,15 @@ void BM_SignSearch(benchmark::State& state) {
     state.counters["next_best/best"] = r.next_best_cost_mm2 / r.best_cost_mm2;
   }
 }
-BENCHMARK(BM_SignSearch)->Arg(5)->Arg(8)->Arg(12)->Arg(13)->Arg(24)->Arg(40)->ArgName("poses")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SignSearch)
+    ->Arg(5)
+    ->Arg(8)
+    ->Arg(12)
+    ->Arg(13)
+    ->Arg(24)
+    ->Arg(40)
+    ->ArgName("poses")
+    ->Unit(benchmark::kMillisecond);
 
 void BM_SignSearchNarrow(benchmark::State& state) {
   const CentresProblem p = sign_problem(static_cast<std::size_t>(state.range(0)), 2.0, 5.0, 5.0);

@@ -20,11 +20,11 @@
 #include "handeye/sim/truth_check.h"
 #include "support/run_on_loop.h"
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <Eigen/Geometry>
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include <unistd.h>
 
@@ -44,8 +44,12 @@ namespace {
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-double largest(const std::array<double, 3>& v) { return *std::max_element(v.begin(), v.end()); }
-double norm(const std::array<double, 3>& v) { return std::hypot(v[0], v[1], v[2]); }
+double largest(const std::array<double, 3>& v) {
+  return *std::max_element(v.begin(), v.end());
+}
+double norm(const std::array<double, 3>& v) {
+  return std::hypot(v[0], v[1], v[2]);
+}
 
 // The truth of one seed: X and the sphere off the configured ones by N(0, 1.5 mm) per axis and a
 // rotation of N(0, 1 deg) per axis (the simulated cell's default scene is 2.1 deg off).
@@ -193,7 +197,8 @@ void print_row(const char* name, const Tally& t, const PlanPrediction& predicted
   const double claim_norm_t = t.rms([](const Outcome& o) { return o.truth.position_std_norm_mm; });
   const double claim_norm_r = t.rms([](const Outcome& o) { return o.truth.rotation_std_norm_deg; });
   std::cout << fmt::format(
-      "| {} | {:.1f} | {:.1f} s ({:.1f} s predicted) | {:.4f} mm, {:.4f} deg | {:.4f} mm, {:.4f} deg | {:.2f}, {:.2f} | "
+      "| {} | {:.1f} | {:.1f} s ({:.1f} s predicted) | {:.4f} mm, {:.4f} deg | {:.4f} mm, {:.4f} deg | {:.2f}, {:.2f} "
+      "| "
       "{:.4f} mm, {:.4f} deg | {:.2f}, {:.2f} | {:.2f}, {:.2f} | {} |\n",
       name, t.mean([](const Outcome& o) { return o.poses; }), t.mean([](const Outcome& o) { return o.cell_time_s; }),
       predicted.time.total_s, largest(p.position_std_mm), largest(p.rotation_std_deg), claimed_t, claimed_r,
@@ -209,10 +214,14 @@ int run(int argc, char** argv) {
   std::string config_file = std::string(HANDEYE_SOURCE_DIR) + "/config/sim.json";
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--verbose") verbose = std::string(argv[i + 1]) == "1";
-    else if (a == "--seeds") seeds = std::atoi(argv[i + 1]);
-    else if (a == "--speedup") speedup = std::atof(argv[i + 1]);
-    else if (a == "--config") config_file = argv[i + 1];
+    if (a == "--verbose")
+      verbose = std::string(argv[i + 1]) == "1";
+    else if (a == "--seeds")
+      seeds = std::atoi(argv[i + 1]);
+    else if (a == "--speedup")
+      speedup = std::atof(argv[i + 1]);
+    else if (a == "--config")
+      config_file = argv[i + 1];
     else {
       std::cerr << "usage: plan_bench [--seeds N] [--speedup K] [--config FILE]\n";
       return 2;
@@ -232,14 +241,15 @@ int run(int argc, char** argv) {
   auto run_seeds = [&](const char* name, const json& params, Tally& tally) {
     for (int seed = 1; seed <= seeds; ++seed) {
       const sim::Scene scene = scene_of(config, static_cast<std::uint64_t>(seed));
-      CellAndService cell(config, scene, static_cast<std::uint64_t>(seed), speedup, root / (name + std::to_string(seed)));
+      CellAndService cell(config, scene, static_cast<std::uint64_t>(seed), speedup,
+                          root / (name + std::to_string(seed)));
       cell.wait_ready();
       tally.runs.push_back(calibrate(cell, scene, params));
       const auto& o = tally.runs.back();
-      std::cerr << fmt::format("{} seed {:2}: {} {:2} poses {:5.1f} s, claimed {:.4f} mm {:.4f} deg, error {:.4f} mm {:.4f} deg\n",
-                               name, seed, o.ok ? "ok    " : "FAILED", o.poses, o.cell_time_s,
-                               largest(o.truth.position_std_mm), largest(o.truth.rotation_std_deg),
-                               o.truth.translation_error_norm_mm, o.truth.rotation_error_deg_total);
+      std::cerr << fmt::format(
+          "{} seed {:2}: {} {:2} poses {:5.1f} s, claimed {:.4f} mm {:.4f} deg, error {:.4f} mm {:.4f} deg\n", name,
+          seed, o.ok ? "ok    " : "FAILED", o.poses, o.cell_time_s, largest(o.truth.position_std_mm),
+          largest(o.truth.rotation_std_deg), o.truth.translation_error_norm_mm, o.truth.rotation_error_deg_total);
       if (verbose) {
         for (const auto& w : o.warnings) std::cerr << "  " << w << "\n";
       }
@@ -253,20 +263,22 @@ int run(int argc, char** argv) {
   const calib::Tolerance target{fixed_runs.rms([](const Outcome& o) { return largest(o.truth.position_std_mm); }),
                                 fixed_runs.rms([](const Outcome& o) { return largest(o.truth.rotation_std_deg); })};
   const ChosenPlan chosen = choose_plan(config, noise, {30, target});
-  std::cout << fmt::format("the fixed plan reached {:.4f} mm, {:.4f} deg; chosen for it: {} poses (target {}), predicted "
-                           "{:.4f} mm, {:.4f} deg, {:.1f} s; {} candidates of {} designs\n",
-                           target.position_mm, target.rotation_deg, chosen.plan.poses.size(),
-                           chosen.target_reached ? "reached" : "NOT reached",
-                           largest(chosen.prediction.predicted.uncertainty.position_std_mm),
-                           largest(chosen.prediction.predicted.uncertainty.rotation_std_deg),
-                           chosen.prediction.time.total_s, chosen.candidates.kept, chosen.candidates.designs);
+  std::cout << fmt::format(
+      "the fixed plan reached {:.4f} mm, {:.4f} deg; chosen for it: {} poses (target {}), predicted "
+      "{:.4f} mm, {:.4f} deg, {:.1f} s; {} candidates of {} designs\n",
+      target.position_mm, target.rotation_deg, chosen.plan.poses.size(),
+      chosen.target_reached ? "reached" : "NOT reached",
+      largest(chosen.prediction.predicted.uncertainty.position_std_mm),
+      largest(chosen.prediction.predicted.uncertainty.rotation_std_deg), chosen.prediction.time.total_s,
+      chosen.candidates.kept, chosen.candidates.designs);
   run_seeds("chosen", {{"plan", to_json(chosen.plan)}}, chosen_runs);
   std::filesystem::remove_all(root);
 
   std::cout << fmt::format("\n{} seeds, speed-up {:g}; 1-sigma figures are the largest axis (RMS over the seeds)\n\n",
                            seeds, speedup);
-  std::cout << "| plan | poses | cell time | predicted 1-sigma | claimed 1-sigma | predicted / claimed | RMS error (3-D) | "
-               "error / claimed | error / predicted | failed |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  std::cout
+      << "| plan | poses | cell time | predicted 1-sigma | claimed 1-sigma | predicted / claimed | RMS error (3-D) | "
+         "error / claimed | error / predicted | failed |\n|---|---|---|---|---|---|---|---|---|---|\n";
   print_row("fixed recipe", fixed_runs, fixed_predicted);
   print_row("chosen for the recipe's 1-sigma", chosen_runs, chosen.prediction);
   const double time_ratio = chosen_runs.mean([](const Outcome& o) { return o.cell_time_s; }) /

@@ -163,7 +163,8 @@ void BM_EndToEndLoopback(benchmark::State& state) {
   state.counters["frames_lost"] = static_cast<double>(c.frames_lost);
   state.counters["queue_dropped"] = static_cast<double>(c.queue_dropped);
   state.counters["decode_errors"] = static_cast<double>(c.decode_errors);
-  state.counters["points_per_profile"] = static_cast<double>(points) / static_cast<double>(state.iterations() * per_iteration);
+  state.counters["points_per_profile"] =
+      static_cast<double>(points) / static_cast<double>(state.iterations() * per_iteration);
   handeye::run_blocking(io, client.stop());
   client.close();
 }

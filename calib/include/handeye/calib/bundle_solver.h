@@ -19,7 +19,7 @@ namespace handeye::calib {
 
 struct BundlePose {
   Eigen::Isometry3d flange = Eigen::Isometry3d::Identity();  // as reported
-  std::vector<Eigen::Vector2d> points_mm;  // inliers of the arc, (x, z) sensor frame
+  std::vector<Eigen::Vector2d> points_mm;                    // inliers of the arc, (x, z) sensor frame
 };
 
 // Pose errors that follow the pose (joint offsets, sag under the sensor's load) as a random
@@ -30,16 +30,16 @@ struct BundlePose {
 // be, at the size the visible part shows, and X's covariance with C marginalised carries it.
 struct StructuredPoseError {
   bool ran = false;
-  std::string not_estimated;        // why, when not ran
-  double position_mm = 0.0;         // 1-sigma of a position slope (mm per feature unit)
-  double rotation_deg = 0.0;        // of a rotation slope (deg per feature unit)
-  double position_offset_mm = 0.0;  // of a constant position error (confounded with the sphere centre)
-  double rotation_offset_deg = 0.0; // of a constant rotation error (base frame)
-  RobotRepeatability white;         // the white part beside it (floored at the stated)
-  double position_redundancy = 0.0; // how many of a group's 18 coefficients the data check
+  std::string not_estimated;         // why, when not ran
+  double position_mm = 0.0;          // 1-sigma of a position slope (mm per feature unit)
+  double rotation_deg = 0.0;         // of a rotation slope (deg per feature unit)
+  double position_offset_mm = 0.0;   // of a constant position error (confounded with the sphere centre)
+  double rotation_offset_deg = 0.0;  // of a constant rotation error (base frame)
+  RobotRepeatability white;          // the white part beside it (floored at the stated)
+  double position_redundancy = 0.0;  // how many of a group's 18 coefficients the data check
   double rotation_redundancy = 0.0;
   int iterations = 0;
-  HandEyeUncertainty uncertainty;   // of X with the coefficients marginalised
+  HandEyeUncertainty uncertainty;  // of X with the coefficients marginalised
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
   HandEyeUncertainty white_uncertainty;  // when applied: the white model's, for comparison
   // The step from the white model's X and c to this model's: rotation (about the flange axes,
@@ -53,7 +53,7 @@ struct BundleProblem {
   std::vector<BundlePose> poses;
   double sphere_radius_mm = 12.7;
   bool fit_radius = false;
-  RobotRepeatability robot;  // stated; zero: poses taken as exact (a zero component is not estimated)
+  RobotRepeatability robot;          // stated; zero: poses taken as exact (a zero component is not estimated)
   bool estimate_robot_noise = true;  // false: the priors use `robot` as given
   bool model_pose_structure = true;  // false: the structure is tested, X stays the white model's
   // Warm start (the jackknife's leave-one-out solves): the range noise taken as given instead of
@@ -65,7 +65,7 @@ struct BundleProblem {
   std::optional<StructuredPoseError> given_structure;
   Eigen::Isometry3d initial_hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d initial_sphere_centre = Eigen::Vector3d::Zero();
-  double huber_sigmas = 3.0;   // robust loss threshold in units of the range noise
+  double huber_sigmas = 3.0;  // robust loss threshold in units of the range noise
   bool compute_covariance = true;
   int max_iterations = 50;
 };
@@ -97,12 +97,12 @@ struct BundleResult {
   std::vector<double> pose_rms_mm;
   // Estimated error of each reported pose: rotation vector (rad, base frame), translation (mm).
   std::vector<Eigen::Matrix<double, 6, 1>> pose_corrections;
-  double range_noise_mm = 0.0;   // estimated 1-sigma along the range axis
+  double range_noise_mm = 0.0;  // estimated 1-sigma along the range axis
   RobotNoiseEstimate robot_noise;
   PoseStructureResult pose_structure;  // do the corrections follow the pose (with the robot noise estimate)
   StructuredPoseError structured;      // estimated with the robot noise (10 poses or more)
-  double variance_factor = 0.0;  // of the whitened residuals; about 1 when the noise model fits
-  HandEyeUncertainty uncertainty;  // of the X returned (the structured model's when applied)
+  double variance_factor = 0.0;        // of the whitened residuals; about 1 when the noise model fits
+  HandEyeUncertainty uncertainty;      // of the X returned (the structured model's when applied)
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
   double initial_cost = 0.0;
   double final_cost = 0.0;

@@ -26,26 +26,26 @@ struct CalibrationOptions {
   Method method = Method::bundle;
   bool fit_radius = false;
   bool drop_outliers = false;
-  RobotRepeatability robot;             // stated repeatability: the floor of the estimated pose noise
+  RobotRepeatability robot;  // stated repeatability: the floor of the estimated pose noise
   // The largest estimated robot pose noise the plausibility gate takes as noise; beyond it the
   // gate predicts with this (pose errors of a mm are a wrong convention, not a robot).
   RobotRepeatability robot_noise_limit{0.3, 0.1};
-  bool jackknife = true;                // leave-one-pose-out spread of X, next to the covariance
+  bool jackknife = true;  // leave-one-pose-out spread of X, next to the covariance
   // When the bundle's pose corrections follow the pose, solve X with that structure in the model
   // (false: the white model's X, with the structure only said in words).
   bool model_pose_structure = true;
-  std::size_t jackknife_max_poses = 60; // above this many poses it is skipped (cost: one solve per pose)
-  double disagreement_ratio = 1.5;      // pooled jackknife / covariance 1-sigma above this: the claim, said in words
+  std::size_t jackknife_max_poses = 60;  // above this many poses it is skipped (cost: one solve per pose)
+  double disagreement_ratio = 1.5;       // pooled jackknife / covariance 1-sigma above this: the claim, said in words
   ArcFitOptions arc;
-  double standoff_mm = 300.0;           // scales rotation columns of the observability Jacobian
-  double weak_condition = 80.0;         // condition number above which a warning is given
-  double degenerate_condition = 1.0e4;  // and above which the set is refused
-  std::size_t min_poses = 5;            // the linear seed has 15 unknowns
-  double outlier_ratio = 3.0;           // pose residual rms above this x the median: outlier
-  double mirror_warning_ratio = 9.0;    // next-best sign assignment cost below this x the best
-  Tolerance tolerance;                  // the largest 1-sigma per axis of X accepted
-  bool accept_beyond_tolerance = false; // then a warning instead of the refusal
-  double plausibility_ratio = 5.0;      // residuals this many times what the noise model predicts
+  double standoff_mm = 300.0;            // scales rotation columns of the observability Jacobian
+  double weak_condition = 80.0;          // condition number above which a warning is given
+  double degenerate_condition = 1.0e4;   // and above which the set is refused
+  std::size_t min_poses = 5;             // the linear seed has 15 unknowns
+  double outlier_ratio = 3.0;            // pose residual rms above this x the median: outlier
+  double mirror_warning_ratio = 9.0;     // next-best sign assignment cost below this x the best
+  Tolerance tolerance;                   // the largest 1-sigma per axis of X accepted
+  bool accept_beyond_tolerance = false;  // then a warning instead of the refusal
+  double plausibility_ratio = 5.0;       // residuals this many times what the noise model predicts
   // Two sign assignments are close when their refined costs differ by less than
   // (this x the predicted centre 1-sigma)^2; close ones whose X differ by more than the claimed
   // 1-sigma are refused.
@@ -57,17 +57,18 @@ enum class CalibrationStatus { ok, too_few_poses, degenerate, failed, implausibl
 
 // A usual mistake, undone and solved again (centres method) when the gate refuses.
 struct MistakeHypothesis {
-  std::string mistake;       // "the quaternions look like x y z w order"
-  std::string advice;        // what to do
-  double centre_ratio = 0.0; // the gate's centre consistency ratio with the mistake undone
-  bool explains = false;     // passes the gate, and at least 3x better than the data as given
+  std::string mistake;        // "the quaternions look like x y z w order"
+  std::string advice;         // what to do
+  double centre_ratio = 0.0;  // the gate's centre consistency ratio with the mistake undone
+  bool explains = false;      // passes the gate, and at least 3x better than the data as given
 };
 
-// Is the claimed 1-sigma of X (the larger of covariance and jackknife per axis) within the tolerance, and if not what to change in the poses.
+// Is the claimed 1-sigma of X (the larger of covariance and jackknife per axis) within the tolerance, and if not what
+// to change in the poses.
 struct ToleranceVerdict {
   Tolerance tolerance;
-  double position_std_mm = 0.0;    // largest per axis
-  double rotation_std_deg = 0.0;   // largest per axis
+  double position_std_mm = 0.0;   // largest per axis
+  double rotation_std_deg = 0.0;  // largest per axis
   bool within = false;
   double orientation_span_deg = 0.0;  // largest relative rotation between two poses used
   std::string remedy;                 // in words, when not within
@@ -75,14 +76,14 @@ struct ToleranceVerdict {
 
 struct PoseReport {
   std::size_t points = 0;
-  std::optional<ArcFitResult> arc;           // when the pose had profiles
-  bool centre_used = false;                  // in the sign search / centres solve
+  std::optional<ArcFitResult> arc;  // when the pose had profiles
+  bool centre_used = false;         // in the sign search / centres solve
   bool in_bundle = false;
-  std::string excluded_reason;               // why the pose took no part, if it did not
+  std::string excluded_reason;                   // why the pose took no part, if it did not
   std::optional<Eigen::Vector3d> centre_sensor;  // p_i with the solved sign
-  int y_sign = 0;                            // +1 / -1 of p_i.y at the solution, 0 if unused
-  std::optional<double> centre_distance_mm;  // |B_i X p_i - c|
-  std::optional<double> residual_rms_mm;     // of the arc's points against the solved sphere
+  int y_sign = 0;                                // +1 / -1 of p_i.y at the solution, 0 if unused
+  std::optional<double> centre_distance_mm;      // |B_i X p_i - c|
+  std::optional<double> residual_rms_mm;         // of the arc's points against the solved sphere
   std::optional<double> residual_max_mm;
   bool outlier = false;
   bool dropped = false;
@@ -105,19 +106,20 @@ struct CalibrationResult {
   // is an outlier; 0 when there were no poses to judge by.
   double residual_outlier_above_mm = 0.0;
   double centre_outlier_above_mm = 0.0;
-  HandEyeUncertainty uncertainty;  // the covariance's (with the estimated robot noise; the structured model's when applied)
+  HandEyeUncertainty
+      uncertainty;  // the covariance's (with the estimated robot noise; the structured model's when applied)
   JackknifeResult jackknife;
-  ClaimedUncertainty claimed;      // what the verdict, the tolerance and the ambiguity check use
+  ClaimedUncertainty claimed;  // what the verdict, the tolerance and the ambiguity check use
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
   ObservabilityResult observability;
   SignSearchResult sign_search;
   std::vector<PoseReport> poses;  // one per dataset pose
   std::vector<std::string> warnings;
-  double range_noise_mm = 0.0;    // bundle's estimate
+  double range_noise_mm = 0.0;  // bundle's estimate
   double variance_factor = 0.0;
   bool converged = false;
-  RobotRepeatability robot;        // stated
-  RobotNoiseEstimate robot_noise;  // stated, estimated and used (bundle); the stated only (centres)
+  RobotRepeatability robot;            // stated
+  RobotNoiseEstimate robot_noise;      // stated, estimated and used (bundle); the stated only (centres)
   PoseStructureResult pose_structure;  // do the bundle's pose corrections follow the pose (bundle only)
   // Those corrections' structure as a random effect, and X's covariance with it marginalised: the
   // claim's covariance when the corrections follow the pose (bundle only).
@@ -125,7 +127,7 @@ struct CalibrationResult {
   PlausibilityCheck plausibility;
   std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
   ToleranceVerdict verdict;
-  std::optional<SignCandidate> rival;        // when ambiguous: the close assignment with another X
+  std::optional<SignCandidate> rival;  // when ambiguous: the close assignment with another X
 
   bool ok() const { return status == CalibrationStatus::ok; }
   // An X was found but refused after the solve: hand_eye holds it, not to be used.

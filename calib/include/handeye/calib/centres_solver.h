@@ -13,8 +13,8 @@ namespace handeye::calib {
 
 struct CentreObservation {
   Eigen::Isometry3d flange = Eigen::Isometry3d::Identity();  // B_i as reported
-  Eigen::Vector2d circle_centre{0, 0};  // (x, z) of the sphere centre in the sensor frame
-  double offset_mm = 0.0;               // |y| of the sphere centre, d
+  Eigen::Vector2d circle_centre{0, 0};                       // (x, z) of the sphere centre in the sensor frame
+  double offset_mm = 0.0;                                    // |y| of the sphere centre, d
   // r of the fitted circle when p_i came from one (then d = sqrt(R^2 - r^2) follows a fitted R);
   // 0 when the centre was given directly.
   double circle_radius_mm = 0.0;
@@ -26,8 +26,8 @@ struct CentresProblem {
   double sphere_radius_mm = 12.7;
   bool fit_radius = false;
   // Sign search: branch and bound over the unknown signs, every node a rigid fit (below).
-  std::size_t keep_candidates = 4;   // the lowest-cost assignments kept (and provably the lowest)
-  std::size_t node_budget = 1000;    // rigid fits before the search gives up proving (exhaustive false)
+  std::size_t keep_candidates = 4;  // the lowest-cost assignments kept (and provably the lowest)
+  std::size_t node_budget = 1000;   // rigid fits before the search gives up proving (exhaustive false)
 };
 
 // One sign assignment with X and c refined for it: the rigid least-squares fit of
@@ -47,7 +47,7 @@ struct SignSearchResult {
   // Refined rigid costs (mm^2) of the best and the next-best assignment: the same measure for
   // every assignment.
   double best_cost_mm2 = 0.0;
-  double next_best_cost_mm2 = 0.0;   // infinity when every sign was known
+  double next_best_cost_mm2 = 0.0;  // infinity when every sign was known
   // The lowest-cost assignments, best first (at most keep_candidates).
   std::vector<SignCandidate> candidates;
   // The search finished: no assignment outside `candidates` costs less than the last of them.

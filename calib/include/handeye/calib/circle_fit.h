@@ -22,13 +22,12 @@ std::optional<Circle> kasa_circle_fit(std::span<const Eigen::Vector2d> points);
 
 struct GeometricCircleFit {
   Circle circle;
-  double rms = 0.0;              // orthogonal distance, mm
-  Eigen::Matrix3d covariance;    // of (xc, zc, r), scaled by the residual variance
+  double rms = 0.0;            // orthogonal distance, mm
+  Eigen::Matrix3d covariance;  // of (xc, zc, r), scaled by the residual variance
   bool converged = false;
 };
 
 // Gauss-Newton with step control on sum (|p - c| - r)^2 from `start`.
-std::optional<GeometricCircleFit> geometric_circle_fit(std::span<const Eigen::Vector2d> points,
-                                                       const Circle& start);
+std::optional<GeometricCircleFit> geometric_circle_fit(std::span<const Eigen::Vector2d> points, const Circle& start);
 
 }  // namespace handeye::calib

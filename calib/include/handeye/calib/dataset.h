@@ -15,8 +15,8 @@ struct DatasetPose {
   // Profiles captured while standing at this pose, points (x, z) mm in the sensor frame.
   std::vector<std::vector<Eigen::Vector2d>> profiles;
   std::optional<Eigen::Vector3d> sphere_centre_sensor_mm;  // when the centre was measured otherwise
-  bool y_sign_known = false;  // the sign of sphere_centre_sensor_mm.y may be trusted
-  std::optional<PoseFit> fit;  // fit_pose of the profiles, recorded with the pose
+  bool y_sign_known = false;                               // the sign of sphere_centre_sensor_mm.y may be trusted
+  std::optional<PoseFit> fit;                              // fit_pose of the profiles, recorded with the pose
 };
 
 struct Dataset {

@@ -7,6 +7,8 @@
 
 namespace handeye::calib {
 
-inline std::string fixed_text(double v, int precision = 3) { return fmt::format("{:.{}f}", v, precision); }
+inline std::string fixed_text(double v, int precision = 3) {
+  return fmt::format("{:.{}f}", v, precision);
+}
 
 }  // namespace handeye::calib

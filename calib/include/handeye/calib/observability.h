@@ -11,12 +11,12 @@
 namespace handeye::calib {
 
 struct ObservabilityProblem {
-  std::vector<Eigen::Isometry3d> flanges;        // B_i
-  std::vector<Eigen::Vector3d> centres_sensor;   // p_i
+  std::vector<Eigen::Isometry3d> flanges;       // B_i
+  std::vector<Eigen::Vector3d> centres_sensor;  // p_i
   Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
   double standoff_mm = 300.0;
-  double weak_condition = 80.0;        // above: warning
-  double degenerate_condition = 1.0e4; // above: refused
+  double weak_condition = 80.0;         // above: warning
+  double degenerate_condition = 1.0e4;  // above: refused
 };
 
 enum class ObservabilityLevel { good, weak, degenerate };
@@ -34,8 +34,8 @@ ObservabilityResult analyse_observability(const ObservabilityProblem& problem);
 
 // How the orientations of a pose set spread: the pairwise relative rotation vectors.
 struct RotationSpread {
-  double max_angle_deg = 0.0;        // the largest relative rotation between two poses
-  double second_axis_ratio = 0.0;    // sqrt of the 2nd / 1st principal value: 0 when all share one axis
+  double max_angle_deg = 0.0;           // the largest relative rotation between two poses
+  double second_axis_ratio = 0.0;       // sqrt of the 2nd / 1st principal value: 0 when all share one axis
   double second_axis_spread_deg = 0.0;  // rms rotation about the second principal axis, per pose
   Eigen::Vector3d main_axis = Eigen::Vector3d::UnitZ();  // base frame
 };

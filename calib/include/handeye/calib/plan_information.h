@@ -50,7 +50,7 @@ UncertaintyPrediction predict_uncertainty(const std::vector<PoseInformation>& po
 // observability analysis), until max_poses are chosen or the predicted 1-sigma meets the target.
 struct PoseSelectionProblem {
   std::vector<PoseInformation> candidates;
-  std::vector<std::size_t> first;   // candidates taken first, in this order (the reference pose)
+  std::vector<std::size_t> first;  // candidates taken first, in this order (the reference pose)
   std::size_t max_poses = 15;
   std::size_t min_poses = 5;        // the solver's minimum: never stop below it
   std::optional<Tolerance> target;  // stop when every axis' predicted 1-sigma is within it
@@ -58,8 +58,8 @@ struct PoseSelectionProblem {
 };
 
 struct PoseSelection {
-  std::vector<std::size_t> chosen;               // candidate indices, in the order chosen
-  std::vector<UncertaintyPrediction> after_each; // the prediction with chosen[0..k]
+  std::vector<std::size_t> chosen;                // candidate indices, in the order chosen
+  std::vector<UncertaintyPrediction> after_each;  // the prediction with chosen[0..k]
   bool target_reached = false;
 };
 

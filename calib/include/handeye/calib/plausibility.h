@@ -26,9 +26,9 @@ struct Tolerance {
 
 struct PoseEvidence {
   Eigen::Isometry3d flange = Eigen::Isometry3d::Identity();  // as reported
-  std::optional<PoseFit> fit;                  // the pose's arc, when it had profiles
-  std::optional<double> residual_rms_mm;       // its arc points against the solved sphere
-  std::optional<double> centre_distance_mm;    // |B X p - c|
+  std::optional<PoseFit> fit;                                // the pose's arc, when it had profiles
+  std::optional<double> residual_rms_mm;                     // its arc points against the solved sphere
+  std::optional<double> centre_distance_mm;                  // |B X p - c|
 };
 
 struct PlausibilityProblem {

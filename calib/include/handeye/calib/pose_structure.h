@@ -15,8 +15,8 @@
 namespace handeye::calib {
 
 struct PoseStructureProblem {
-  std::vector<Eigen::Isometry3d> flanges;                     // as reported
-  std::vector<Eigen::Matrix<double, 6, 1>> corrections;      // rotation vector (rad), translation (mm)
+  std::vector<Eigen::Isometry3d> flanges;                // as reported
+  std::vector<Eigen::Matrix<double, 6, 1>> corrections;  // rotation vector (rad), translation (mm)
   double structured_f = 4.0;  // F above this (either group): the corrections follow the pose, said in words
   // Below this chance of an F as large from independent corrections (either group, each at half
   // of it), the bundle models the structure: a quieter test than the one said in words, because
@@ -28,7 +28,7 @@ struct PoseStructureProblem {
 };
 
 struct PoseStructureResult {
-  bool tested = false;          // false: too few poses to regress on (fewer than 10)
+  bool tested = false;  // false: too few poses to regress on (fewer than 10)
   // F statistic of the regression on [1, tilt x, tilt y, position x, y, z], pooled over the three
   // axes of a group: explained variance per regressor over residual variance per degree of freedom.
   // About 1 for white pose errors (at most 2.1 in the synthetic runs), up to 90 for joint offsets and sag.

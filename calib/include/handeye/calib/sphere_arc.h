@@ -13,10 +13,10 @@
 namespace handeye::calib {
 
 struct ArcFitOptions {
-  double ransac_threshold_mm = 0.15;   // inlier band while searching
+  double ransac_threshold_mm = 0.15;  // inlier band while searching
   int ransac_iterations = 400;
-  std::uint32_t seed = 1;              // fixed: the same profile always gives the same arc
-  double min_inlier_band_mm = 0.03;    // floor of the refined band (3.5 x robust rms)
+  std::uint32_t seed = 1;            // fixed: the same profile always gives the same arc
+  double min_inlier_band_mm = 0.03;  // floor of the refined band (3.5 x robust rms)
   std::size_t min_inliers = 12;
   double min_arc_deg = 20.0;
   double max_incidence_deg = 75.0;     // points seen more obliquely than this are dropped
@@ -43,13 +43,13 @@ enum class ArcFitStatus {
 
 struct ArcFitResult {
   ArcFitStatus status = ArcFitStatus::no_arc_found;
-  std::string reason;                 // empty when ok
-  Circle circle;                      // (xc, zc), r
+  std::string reason;                                    // empty when ok
+  Circle circle;                                         // (xc, zc), r
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  // of (xc, zc, r)
-  std::vector<std::size_t> inliers;   // indices into points_mm
-  double rms_mm = 0.0;                // orthogonal distance of the inliers
+  std::vector<std::size_t> inliers;                      // indices into points_mm
+  double rms_mm = 0.0;                                   // orthogonal distance of the inliers
   double arc_angle_deg = 0.0;
-  double offset_mm = 0.0;             // d = |y| of the sphere centre in the sensor frame
+  double offset_mm = 0.0;  // d = |y| of the sphere centre in the sensor frame
   double offset_std_mm = 0.0;
 
   bool ok() const { return status == ArcFitStatus::ok; }

@@ -18,7 +18,7 @@ struct HandEyeUncertainty {
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
   std::array<double, 3> position_std_mm{0, 0, 0};
   std::array<double, 3> rotation_std_deg{0, 0, 0};
-  double max_correlation = 0.0;     // largest |correlation| between two of the six
+  double max_correlation = 0.0;         // largest |correlation| between two of the six
   std::string max_correlation_between;  // e.g. "rotation y / translation x"
   bool valid = false;
 };

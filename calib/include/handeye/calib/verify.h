@@ -18,14 +18,14 @@
 namespace handeye::calib {
 
 struct VerifyProblem {
-  Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();  // the accepted X
-  Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero(); // from the same calibration
+  Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();    // the accepted X
+  Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();  // from the same calibration
   double sphere_radius_mm = 12.7;
-  std::vector<DatasetPose> poses;  // the new poses; a recorded fit (fit_pose) is reused
-  RobotRepeatability robot;        // stated: the floor of the pose noise estimated from the new poses
+  std::vector<DatasetPose> poses;                  // the new poses; a recorded fit (fit_pose) is reused
+  RobotRepeatability robot;                        // stated: the floor of the pose noise estimated from the new poses
   RobotRepeatability robot_noise_limit{0.3, 0.1};  // as CalibrationOptions::robot_noise_limit
-  bool jackknife = true;           // the claim is the larger of covariance and jackknife per axis
-  Tolerance tolerance;             // on the drift of X (|dt| and the rotation angle)
+  bool jackknife = true;                           // the claim is the larger of covariance and jackknife per axis
+  Tolerance tolerance;                             // on the drift of X (|dt| and the rotation angle)
   // The accepted X's own claimed 1-sigma (largest per axis); 0 when the stored result has none.
   // The drift is the difference of two estimates, so its noise is both of theirs.
   double stored_position_std_mm = 0.0;
@@ -59,9 +59,9 @@ struct VerifyResult {
   Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
   HandEyeUncertainty uncertainty;  // the covariance's (the structured model's when applied)
   JackknifeResult jackknife;
-  ClaimedUncertainty claimed;      // what `inconclusive` is judged on
+  ClaimedUncertainty claimed;  // what `inconclusive` is judged on
   RobotNoiseEstimate robot_noise;
-  PoseStructureResult pose_structure;  // do the corrections follow the pose
+  PoseStructureResult pose_structure;    // do the corrections follow the pose
   StructuredPoseError structured_error;  // applied: the re-solved X and its covariance are that model's
   Eigen::Vector3d drift_translation_mm = Eigen::Vector3d::Zero();  // new - stored, flange frame
   double drift_rotation_deg = 0.0;

@@ -13,7 +13,7 @@ enum class Verdict { pass, warn, fail, skipped };
 const char* to_string(Verdict verdict);
 
 struct CheckLine {
-  std::string name;    // "reachable", "job configuration", ...
+  std::string name;  // "reachable", "job configuration", ...
   Verdict verdict = Verdict::skipped;
   std::string found;   // what was measured or read
   std::string change;  // what to change (failures and warnings)

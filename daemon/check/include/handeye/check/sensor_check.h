@@ -16,10 +16,10 @@
 namespace handeye::check {
 
 struct SensorCheckOptions {
-  gocator::ClientConfig client;          // check_job is ignored: the job is a step of its own
-  std::size_t profiles = 50;             // captured for the profiles, rate, drops and clock steps
+  gocator::ClientConfig client;  // check_job is ignored: the job is a step of its own
+  std::size_t profiles = 50;     // captured for the profiles, rate, drops and clock steps
   std::chrono::milliseconds capture_timeout{5000};
-  double min_rate_fraction = 0.9;        // measured rate / the job's frame rate below this fails
+  double min_rate_fraction = 0.9;  // measured rate / the job's frame rate below this fails
   // Get Timestamp and the profiles' stamps must agree within this, and the sensor clock must
   // advance with the host's to within clock_rate_tolerance over the capture.
   std::chrono::milliseconds clock_offset_tolerance{50};

@@ -8,8 +8,8 @@
 #include "handeye/abb/client.h"
 #include "handeye/abb/types.h"
 #include "handeye/gocator/client.h"
-#include "handeye/io/config.h"
 #include "handeye/gocator/profile.h"
+#include "handeye/io/config.h"
 
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>

@@ -26,7 +26,8 @@ std::string read_regular_file(const std::filesystem::path& file, std::size_t max
 // says nothing about whether anything exists under that name or what it holds.
 class ClientFileRefused : public InputError {
  public:
-  ClientFileRefused(std::string field, const std::string& rule) : InputError(field + ": " + rule), field_(std::move(field)) {}
+  ClientFileRefused(std::string field, const std::string& rule)
+      : InputError(field + ": " + rule), field_(std::move(field)) {}
   const std::string& field() const { return field_; }
 
  private:

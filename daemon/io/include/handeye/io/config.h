@@ -27,7 +27,7 @@ struct SensorConfig {
   int command_timeout_ms = 3000;
   int keepalive_interval_ms = 2000;
   ReconnectConfig reconnect;
-  std::string trigger = "free";        // "free" (time/encoder) or "software"
+  std::string trigger = "free";  // "free" (time/encoder) or "software"
   // With the sensor's security on: log in as this user ("admin" or "technician"; "none": a
   // sensor with security on is refused, naming these keys).
   std::string login_user = "none";
@@ -69,7 +69,7 @@ struct CalibrationConfig {
   // From the bracket drawing: the sensor frame's origin (the middle of the 190-400 mm range) 370 mm
   // out along the flange z, the sensor looking along the flange z (180 degrees about flange x).
   Pose nominal_hand_eye{{0.0, 0.0, 370.0}, {0.0, 1.0, 0.0, 0.0}};
-  double standoff_mm = 295.0;          // sphere centre to sensor along the sensor's -z
+  double standoff_mm = 295.0;  // sphere centre to sensor along the sensor's -z
   // What stands around the sphere, for the prediction of the arc each pose sees (handeye plan):
   // the stem that holds it (a vertical cylinder) and the table top it stands on (base z).
   double stem_radius_mm = 4.0;
@@ -92,9 +92,9 @@ struct CalibrationConfig {
   // the run solves after each pose from min_good_poses on.
   std::array<double, 2> target_sigma{0.0, 0.0};
   int target_max_poses = 30;
-  std::string plan_file;               // the operator's plan; empty: generate it from the fields above
-  std::string plan_dir;                // where clients may name plans (params.plan_name); empty: nowhere
-  std::string method = "bundle";       // "bundle" or "centres"
+  std::string plan_file;          // the operator's plan; empty: generate it from the fields above
+  std::string plan_dir;           // where clients may name plans (params.plan_name); empty: nowhere
+  std::string method = "bundle";  // "bundle" or "centres"
   // The largest 1-sigma of X (per axis) a solve accepts, and the drift a verify passes; beyond
   // it a solve is refused unless accept_beyond_tolerance (docs/calibration.md).
   double tolerance_mm = 0.1;
@@ -105,7 +105,9 @@ struct CalibrationConfig {
   bool resume_after_robot_reconnect = false;
 };
 
-inline bool has_target(const CalibrationConfig& c) { return c.target_sigma[0] > 0.0 && c.target_sigma[1] > 0.0; }
+inline bool has_target(const CalibrationConfig& c) {
+  return c.target_sigma[0] > 0.0 && c.target_sigma[1] > 0.0;
+}
 
 struct DaemonConfig {
   std::string socket_path = "/run/handeyed/handeyed.sock";

@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
-#include <filesystem>
 #include <cstdint>
+#include <filesystem>
 #include <limits>
 #include <set>
 #include <stdexcept>

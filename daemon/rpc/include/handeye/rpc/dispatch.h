@@ -3,7 +3,6 @@
 // returns the result, or throws RpcException (or JsonError, reported as -32602 naming the field).
 #include "handeye/rpc/jsonrpc.h"
 
-
 #include <boost/asio/awaitable.hpp>
 #include <nlohmann/json.hpp>
 

@@ -22,18 +22,18 @@ inline constexpr int kInternalError = -32603;
 
 // handeyed's own errors, -32000..-32099; each also carries a machine-readable data.kind.
 enum class ServerError : int {
-  busy = -32000,               // kind "busy": a calibration run (or another exclusive job) is going
-  device_unavailable = -32001, // kind "device_unavailable": the sensor or robot is not ready
-  motion_not_allowed = -32002, // kind "motion_not_allowed": manual motion disabled in the config
-  outside_limits = -32003,     // kind "outside_limits": workspace or speed limit
-  not_found = -32004,          // kind "not_found": no such run / no result yet
-  device_error = -32005,       // kind "device_error": the device refused or failed the command
-  timeout = -32006,            // kind "timeout": the device did not answer in time
-  run_failed = -32007,         // kind "run_failed": the request's job could not be done
-  too_many_clients = -32008,   // kind "too_many_clients": sent before closing a connection over the limit
-  shutting_down = -32009,      // kind "shutting_down"
-  plan_error = -32010,         // kind "plan_error": the pose plan cannot be made or leaves the workspace
-  stopped = -32011,            // kind "stopped": robot.stop (or the daemon's stop) ended the motion
+  busy = -32000,                // kind "busy": a calibration run (or another exclusive job) is going
+  device_unavailable = -32001,  // kind "device_unavailable": the sensor or robot is not ready
+  motion_not_allowed = -32002,  // kind "motion_not_allowed": manual motion disabled in the config
+  outside_limits = -32003,      // kind "outside_limits": workspace or speed limit
+  not_found = -32004,           // kind "not_found": no such run / no result yet
+  device_error = -32005,        // kind "device_error": the device refused or failed the command
+  timeout = -32006,             // kind "timeout": the device did not answer in time
+  run_failed = -32007,          // kind "run_failed": the request's job could not be done
+  too_many_clients = -32008,    // kind "too_many_clients": sent before closing a connection over the limit
+  shutting_down = -32009,       // kind "shutting_down"
+  plan_error = -32010,          // kind "plan_error": the pose plan cannot be made or leaves the workspace
+  stopped = -32011,             // kind "stopped": robot.stop (or the daemon's stop) ended the motion
 };
 std::string kind_name(ServerError e);
 
@@ -60,10 +60,10 @@ RpcException invalid_params(const std::string& field, const std::string& message
 RpcException server_error(ServerError code, const std::string& message, nlohmann::json extra = nullptr);
 
 struct Request {
-  nlohmann::json id;           // string, number or null; meaningless for notifications
-  bool notification = false;   // no "id" member: no reply, whatever happens
+  nlohmann::json id;          // string, number or null; meaningless for notifications
+  bool notification = false;  // no "id" member: no reply, whatever happens
   std::string method;
-  nlohmann::json params;       // object, array, or null when absent
+  nlohmann::json params;  // object, array, or null when absent
 };
 
 // One member of a line: either a valid request, or the error reply an invalid one gets.

@@ -43,12 +43,12 @@ struct ServerOptions {
 struct ServerStats {
   std::size_t clients = 0;
   std::uint64_t accepted = 0;
-  std::uint64_t refused = 0;         // over max_clients, sent -32008
+  std::uint64_t refused = 0;            // over max_clients, sent -32008
   std::uint64_t served_over_limit = 0;  // over max_clients, request of served_when_full served
-  std::uint64_t idle_closed = 0;     // closed after idle_timeout
-  std::uint64_t requests = 0;        // lines handled
-  std::uint64_t dropped_lines = 0;   // outgoing lines dropped by full client queues
-  std::uint64_t write_timeouts = 0;  // clients closed because they did not read
+  std::uint64_t idle_closed = 0;        // closed after idle_timeout
+  std::uint64_t requests = 0;           // lines handled
+  std::uint64_t dropped_lines = 0;      // outgoing lines dropped by full client queues
+  std::uint64_t write_timeouts = 0;     // clients closed because they did not read
 };
 
 // Topics a client may subscribe to.

@@ -8,15 +8,15 @@
 // it alive.
 
 #include "handeye/calib/dataset.h"
-#include "handeye/io/config.h"
 #include "handeye/devices/device_owner.h"
+#include "handeye/io/config.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/run/run_store.h"
 
+#include <Eigen/Geometry>
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/steady_timer.hpp>
-#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -29,7 +29,7 @@
 namespace handeye::calib {
 struct CalibrationOptions;
 struct CalibrationResult;
-}
+}  // namespace handeye::calib
 
 namespace handeye {
 
@@ -48,11 +48,11 @@ StoredCalibration stored_calibration_from_result(const std::string& run_id, cons
 struct RunSetup {
   std::string id;
   RunKind kind = RunKind::calibration;
-  Config config;                     // a copy: a reload during the run does not change it
+  Config config;  // a copy: a reload during the run does not change it
   PosePlan plan;
-  bool plan_generated = true;        // false for a plan file: no two-stage re-plan
+  bool plan_generated = true;               // false for a plan file: no two-stage re-plan
   std::optional<StoredCalibration> stored;  // verify runs
-  nlohmann::json provenance;         // RunRecord::provenance, given by the daemon
+  nlohmann::json provenance;                // RunRecord::provenance, given by the daemon
   // Runs work off the event loop (a solve takes up to a second) and resumes on the loop when it is
   // done; given by the daemon. The work leaves its result where its captures point.
   std::function<boost::asio::awaitable<void>(std::function<void()>)> run_off_loop;
@@ -97,7 +97,8 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   boost::asio::awaitable<void> sleep(std::chrono::milliseconds duration);
   boost::asio::awaitable<void> maybe_replan(std::size_t next_index);
   // The poses recorded so far (a copy), solved off the loop.
-  boost::asio::awaitable<std::shared_ptr<const calib::CalibrationResult>> solve_recorded(calib::CalibrationOptions options);
+  boost::asio::awaitable<std::shared_ptr<const calib::CalibrationResult>> solve_recorded(
+      calib::CalibrationOptions options);
   // With calibration.target_sigma: solves the poses so far (from min_good_poses on) and says
   // whether the claimed 1-sigma meets the target.
   boost::asio::awaitable<bool> target_reached();

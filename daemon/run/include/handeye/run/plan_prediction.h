@@ -73,7 +73,8 @@ PlanPrediction predict_plan(const PosePlan& plan, const Config& config, const Pr
 // calibration.max_tilt_deg about eight azimuths, yaws over calibration.yaw_span_deg, cut offsets of
 // both signs over calibration.cut_offset_fraction, the arc across the field of view), each kept
 // only when its flange is inside the workspace and the arc it will see (in range and view, not
-// hidden by the stem or the table) is long enough to fit. The reference pose first, then a greedy optimal design, then ordered for short travel.
+// hidden by the stem or the table) is long enough to fit. The reference pose first, then a greedy optimal design, then
+// ordered for short travel.
 struct CandidateCounts {
   std::size_t designs = 0;
   std::size_t outside_workspace = 0;

@@ -49,10 +49,10 @@ struct PoseDesign {
 };
 
 struct PlannedPose {
-  std::size_t index = 0;  // position in the full plan (also after a re-plan of its tail)
-  std::string label;      // "reference", "pose 7: tilt 22.5 deg az 137 deg, yaw -30 deg, d -0.55R, x +18 mm"
-  Pose flange;      // tool0 in base, ABB quaternion order, normalised
-  std::optional<PoseDesign> design;                          // absent for a plan read from a file
+  std::size_t index = 0;             // position in the full plan (also after a re-plan of its tail)
+  std::string label;                 // "reference", "pose 7: tilt 22.5 deg az 137 deg, yaw -30 deg, d -0.55R, x +18 mm"
+  Pose flange;                       // tool0 in base, ABB quaternion order, normalised
+  std::optional<PoseDesign> design;  // absent for a plan read from a file
   std::optional<std::array<double, 3>> sphere_center_sensor_mm;  // expected centre, planning X
 };
 
@@ -65,7 +65,7 @@ struct PosePlan {
 struct PosePlanRequest {
   CalibrationConfig calibration;
   WorkspaceConfig workspace;
-  Pose hand_eye;                          // flange <- sensor to plan with
+  Pose hand_eye;                                // flange <- sensor to plan with
   std::array<double, 3> sphere_center_base_mm;  // sphere centre to plan around
   std::size_t first_pose = 0;
   std::string source = "generated";
@@ -94,8 +94,7 @@ PosePlan make_pose_plan(const CalibrationConfig& calibration, const RobotConfig&
 // hand-eye and sphere centre estimated from the first stage. Throws PlanError.
 PosePlan replan_with_coarse_hand_eye(const CalibrationConfig& calibration, const RobotConfig& robot,
                                      const Pose& coarse_hand_eye,
-                                     const std::array<double, 3>& coarse_sphere_center_base_mm,
-                                     std::size_t first_pose);
+                                     const std::array<double, 3>& coarse_sphere_center_base_mm, std::size_t first_pose);
 
 // Two-stage run of a plan whose poses carry their designs (a chosen plan, a plan file written by
 // `handeye plan -o`): the same designs placed with the coarse hand-eye and sphere centre, each

@@ -19,7 +19,6 @@
 #include "handeye/abb/types.h"
 #include "handeye/common/backoff.h"
 
-
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>
 
@@ -84,8 +83,7 @@ class Client {
   boost::asio::awaitable<std::optional<JointAngles>> reachable(FlangePose target);
   // Moves to the target (zone fine) and returns the pose the robot reports when in position.
   boost::asio::awaitable<FlangePose> move(FlangePose target, MoveKind kind, double speed_mm_s);
-  boost::asio::awaitable<RobotPose> move_with_configuration(FlangePose target, MoveKind kind,
-                                                            double speed_mm_s);
+  boost::asio::awaitable<RobotPose> move_with_configuration(FlangePose target, MoveKind kind, double speed_mm_s);
   boost::asio::awaitable<void> set_speed(double speed_mm_s);
   // Writes the frame of the module's PERS tooldata for the sensor (TOOL) and returns the frame as
   // the module read it back. Refused while a command runs (busy) and, by LimitError before

@@ -27,7 +27,7 @@ inline constexpr double kDefaultMoveSlackS = 10.0;
 class LineFramer {
  public:
   struct Line {
-    std::string text;        // without CR/LF; empty when too_long
+    std::string text;  // without CR/LF; empty when too_long
     bool too_long = false;
     bool bad_bytes = false;  // a control byte or a byte >= 0x80 inside the line
   };
@@ -65,8 +65,8 @@ std::string tool_request(int id, const FlangePose& frame);
 
 // ---- requests (server side: the mock controller) ------------------------------------------------
 struct Request {
-  int id = 0;                      // 0 when no id could be read
-  std::string command;             // upper case
+  int id = 0;           // 0 when no id could be read
+  std::string command;  // upper case
   std::vector<std::string> args;
 };
 // nullopt with `error` set ("bad id", "empty line") when the line is not a request at all.
@@ -98,10 +98,10 @@ struct ReplyLine {
 ReplyLine parse_reply_line(std::string_view line);
 
 struct HelloInfo {
-  std::string name;                     // "HANDEYE"
+  std::string name;  // "HANDEYE"
   int version = 0;
-  double max_speed_mm_s = 0.0;          // the server's own limit
-  double orientation_speed_deg_s = 0.0; // VORI used for every move
+  double max_speed_mm_s = 0.0;               // the server's own limit
+  double orientation_speed_deg_s = 0.0;      // VORI used for every move
   double move_slack_s = kDefaultMoveSlackS;  // SLACK (a server without it: the default)
   std::optional<double> tool_mass_kg;        // LOAD, when the server says
 };

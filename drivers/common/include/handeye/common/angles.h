@@ -8,7 +8,11 @@ namespace handeye {
 inline constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 inline constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
-constexpr double degrees(double radians) { return radians * kDegPerRad; }
-constexpr double radians(double degrees) { return degrees * kRadPerDeg; }
+constexpr double degrees(double radians) {
+  return radians * kDegPerRad;
+}
+constexpr double radians(double degrees) {
+  return degrees * kRadPerDeg;
+}
 
 }  // namespace handeye

@@ -16,8 +16,7 @@ struct BackoffPolicy {
 
 class Backoff {
  public:
-  explicit Backoff(BackoffPolicy policy = {}, unsigned seed = std::random_device{}())
-      : policy_(policy), rng_(seed) {}
+  explicit Backoff(BackoffPolicy policy = {}, unsigned seed = std::random_device{}()) : policy_(policy), rng_(seed) {}
 
   // The delay to wait before the next attempt; grows on every call until reset().
   std::chrono::milliseconds next() {

@@ -84,15 +84,24 @@ class StorageError : public Error {
 
 inline const char* to_string(ErrorKind kind) {
   switch (kind) {
-    case ErrorKind::network: return "network";
-    case ErrorKind::timeout: return "timeout";
-    case ErrorKind::protocol: return "protocol";
-    case ErrorKind::command: return "command";
-    case ErrorKind::limit: return "limit";
-    case ErrorKind::input: return "input";
-    case ErrorKind::busy: return "busy";
-    case ErrorKind::remote: return "remote";
-    case ErrorKind::storage: return "storage";
+    case ErrorKind::network:
+      return "network";
+    case ErrorKind::timeout:
+      return "timeout";
+    case ErrorKind::protocol:
+      return "protocol";
+    case ErrorKind::command:
+      return "command";
+    case ErrorKind::limit:
+      return "limit";
+    case ErrorKind::input:
+      return "input";
+    case ErrorKind::busy:
+      return "busy";
+    case ErrorKind::remote:
+      return "remote";
+    case ErrorKind::storage:
+      return "storage";
   }
   return "unknown";
 }

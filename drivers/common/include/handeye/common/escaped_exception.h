@@ -22,6 +22,8 @@ struct LogEscapedException {
     }
   }
 };
-inline LogEscapedException log_escaped_exception(const char* loop) { return {loop}; }
+inline LogEscapedException log_escaped_exception(const char* loop) {
+  return {loop};
+}
 
 }  // namespace handeye

@@ -33,7 +33,8 @@ inline std::string unit_quaternion_problem(const std::array<double, 4>& q,
   const double norm = quaternion_norm(q);
   if (!std::isfinite(norm)) return "expected a unit quaternion, it has a component that is not a finite number";
   if (std::abs(norm - 1.0) > tolerance) {
-    return fmt::format("expected a unit quaternion, norm is {:.6g} (differs from 1 by more than {:g})", norm, tolerance);
+    return fmt::format("expected a unit quaternion, norm is {:.6g} (differs from 1 by more than {:g})", norm,
+                       tolerance);
   }
   return {};
 }

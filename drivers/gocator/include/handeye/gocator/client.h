@@ -21,7 +21,6 @@
 #include "handeye/gocator/profile.h"
 #include "handeye/gocator/wire.h"
 
-
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/awaitable.hpp>
 
@@ -40,7 +39,7 @@ struct ClientConfig {
   std::uint16_t data_port = kDefaultDataPort;
   std::uint16_t health_port = kDefaultHealthPort;
   std::chrono::milliseconds connect_timeout{3000};
-  std::chrono::milliseconds command_timeout{3000};   // per command, reply included (the others)
+  std::chrono::milliseconds command_timeout{3000};  // per command, reply included (the others)
   // GoSDK's timeouts of the slow commands (GoControl.x.h): Start and Stop 15 s (a sensor can take
   // seconds to start; a Start that times out re-reads the states instead of dropping the link),
   // file read 15 s, file write 300 s.
@@ -55,7 +54,7 @@ struct ClientConfig {
   // three missed health checks, about 6 s.
   std::chrono::milliseconds health_timeout{6000};
   bool use_health_channel = true;
-  BackoffPolicy reconnect{};                 // used by keep_connected()
+  BackoffPolicy reconnect{};  // used by keep_connected()
   // Profiles buffered for next_profile(); 0 (the default): no queue, for users of capture() only,
   // so that nothing piles up (or counts as dropped) while nobody reads.
   std::size_t queue_capacity = 0;
@@ -87,14 +86,14 @@ struct ClientStatus {
 };
 
 struct StreamCounters {
-  std::uint64_t profiles = 0;          // decoded profiles
-  std::uint64_t data_sets = 0;         // complete data sets (groups ending with the last flag)
-  std::uint64_t frames_lost = 0;       // gaps in the frame index of one source
-  std::uint64_t queue_dropped = 0;     // oldest profiles dropped because the queue was full
-  std::uint64_t decode_errors = 0;     // malformed data/health messages (each drops the link)
-  std::uint64_t unknown_messages = 0;  // messages of types the driver skips by size
-  std::uint64_t bytes = 0;             // data channel bytes received
-  std::uint64_t reconnects = 0;        // successful handshakes after the first one
+  std::uint64_t profiles = 0;                    // decoded profiles
+  std::uint64_t data_sets = 0;                   // complete data sets (groups ending with the last flag)
+  std::uint64_t frames_lost = 0;                 // gaps in the frame index of one source
+  std::uint64_t queue_dropped = 0;               // oldest profiles dropped because the queue was full
+  std::uint64_t decode_errors = 0;               // malformed data/health messages (each drops the link)
+  std::uint64_t unknown_messages = 0;            // messages of types the driver skips by size
+  std::uint64_t bytes = 0;                       // data channel bytes received
+  std::uint64_t reconnects = 0;                  // successful handshakes after the first one
   std::uint64_t data_sets_without_profiles = 0;  // frames whose data set carried a stamp and no profile
 };
 
@@ -149,7 +148,7 @@ class Client {
   ProtocolVersion protocol_version() const;
   SystemInfo system_info() const;
   SensorStates last_states() const;
-  JobConfig job() const;                   // the live job read at connect (empty with check_job off)
+  JobConfig job() const;  // the live job read at connect (empty with check_job off)
   // What the last handshake found worth telling an operator: aligned sensor, playback.
   std::vector<std::string> warnings() const;
 

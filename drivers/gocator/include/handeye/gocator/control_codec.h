@@ -60,12 +60,12 @@ struct ProtocolVersion {
 ProtocolVersion decode_protocol_version(std::span<const std::uint8_t> payload);
 
 struct SystemInfo {
-  std::uint32_t serial_number = 0;       // the "device id" is the serial number
-  std::array<std::uint8_t, 4> ip{};      // a.b.c.d in this order
-  std::string part_number;               // char[32], e.g. "2340A-3R-R-01-T"
+  std::uint32_t serial_number = 0;         // the "device id" is the serial number
+  std::array<std::uint8_t, 4> ip{};        // a.b.c.d in this order
+  std::string part_number;                 // char[32], e.g. "2340A-3R-R-01-T"
   std::array<std::uint8_t, 4> firmware{};  // major.minor.release.build
-  std::int32_t state = 0;                // -1 conflict, 0 ready, 1 running
-  std::int32_t role = 0;                 // 0 main, 1 buddy
+  std::int32_t state = 0;                  // -1 conflict, 0 ready, 1 running
+  std::int32_t role = 0;                   // 0 main, 1 buddy
   std::int32_t buddy_id = 0;
   std::uint32_t remote_sensor_count = 0;
   // Get System Info V2 only: model number and display name (empty from 0x4002 and from early
@@ -73,9 +73,9 @@ struct SystemInfo {
   std::string model_number;
   std::string display_name;
   std::uint32_t buddy_count = 0;
-  bool v2 = false;                       // decoded from Get System Info V2
-  std::string model() const;             // the model number, else derived from the part number
-  std::string firmware_string() const;   // "4.8.2.93"
+  bool v2 = false;                      // decoded from Get System Info V2
+  std::string model() const;            // the model number, else derived from the part number
+  std::string firmware_string() const;  // "4.8.2.93"
 };
 SystemInfo decode_system_info(std::span<const std::uint8_t> payload);
 // Get System Info V2 (GoControl_GetSensorInfoV2): localInfoSize u16, local info (id u32, ip[4],
@@ -98,13 +98,13 @@ struct SensorStates {
   std::uint32_t playback_count = 0;
   bool auto_start_enabled = false;
   // Optional items 12-17 (GoControl_GetStates reads each only when the count includes it).
-  std::uint32_t accelerator = 0;     // 12
-  std::uint32_t voltage = 0;         // 13
-  std::uint32_t cable_length = 0;    // 14
-  std::uint32_t quick_edit = 0;      // 15
-  std::uint32_t security = 0;        // 16: 0 none, 1 basic (only logged-in users may work)
-  std::uint32_t branding = 0;        // 17
-  std::uint32_t item_count = 0;      // as sent
+  std::uint32_t accelerator = 0;   // 12
+  std::uint32_t voltage = 0;       // 13
+  std::uint32_t cable_length = 0;  // 14
+  std::uint32_t quick_edit = 0;    // 15
+  std::uint32_t security = 0;      // 16: 0 none, 1 basic (only logged-in users may work)
+  std::uint32_t branding = 0;      // 17
+  std::uint32_t item_count = 0;    // as sent
   bool running() const { return sensor_state == 1; }
   bool aligned() const { return alignment_state == 1; }      // points in system coordinates
   bool in_playback() const { return playback_source != 0; }  // streams recorded frames

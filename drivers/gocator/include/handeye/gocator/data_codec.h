@@ -54,8 +54,12 @@ struct StampMessage {
 inline constexpr std::uint16_t kStampSize4x = 56;
 // Stamp clock ticks to microseconds (true us = ticks / 1.024, rounded down), and back (rounded
 // up, so that the round trip is exact). Written to avoid overflow for any 64-bit count.
-constexpr std::uint64_t stamp_ticks_to_us(std::uint64_t ticks) { return ticks / 128 * 125 + ticks % 128 * 125 / 128; }
-constexpr std::uint64_t us_to_stamp_ticks(std::uint64_t us) { return us / 125 * 128 + (us % 125 * 128 + 124) / 125; }
+constexpr std::uint64_t stamp_ticks_to_us(std::uint64_t ticks) {
+  return ticks / 128 * 125 + ticks % 128 * 125 / 128;
+}
+constexpr std::uint64_t us_to_stamp_ticks(std::uint64_t us) {
+  return us / 125 * 128 + (us % 125 * 128 + 124) / 125;
+}
 inline constexpr std::uint16_t kStampSizeWithPtp = 64;
 // `message` is one whole message (header included).
 StampMessage decode_stamp(std::span<const std::uint8_t> message);
@@ -71,9 +75,9 @@ struct ProfileAttributes {
   std::int32_t z_offset_um = 0;  // not in type 7
   std::uint8_t source = 0;
   std::uint32_t exposure = 0;
-  std::uint8_t camera_index = 0;  // types 5 and 7
-  std::optional<std::int32_t> stream_step, stream_step_id;     // attrSize allows
-  std::optional<std::int32_t> arrayed_count, arrayed_index;    // attrSize allows
+  std::uint8_t camera_index = 0;                             // types 5 and 7
+  std::optional<std::int32_t> stream_step, stream_step_id;   // attrSize allows
+  std::optional<std::int32_t> arrayed_count, arrayed_index;  // attrSize allows
 };
 
 struct UniformProfileView {
@@ -82,8 +86,7 @@ struct UniformProfileView {
 };
 UniformProfileView decode_uniform_profile(std::span<const std::uint8_t> message);
 // Replaces `out` with the valid points (mm) of profile `index` of the message.
-void uniform_profile_points(const UniformProfileView& view, std::size_t index,
-                            std::vector<std::array<double, 2>>& out);
+void uniform_profile_points(const UniformProfileView& view, std::size_t index, std::vector<std::array<double, 2>>& out);
 
 struct PointCloudView {
   ProfileAttributes attributes;
@@ -93,15 +96,15 @@ PointCloudView decode_profile_point_cloud(std::span<const std::uint8_t> message)
 void point_cloud_points(const PointCloudView& view, std::size_t index, std::vector<std::array<double, 2>>& out);
 
 struct ProfileIntensityView {
-  ProfileAttributes attributes;              // z fields unused
+  ProfileAttributes attributes;               // z fields unused
   std::span<const std::uint8_t> intensities;  // count x width u8
 };
 ProfileIntensityView decode_profile_intensity(std::span<const std::uint8_t> message);
 
 // --- measurement (type 10) and health (type 0) ----------------------------------------------
 struct Measurement {
-  std::optional<double> value;  // thousandths on the wire; INT32_MIN = invalid
-  bool pass = false;            // decision bit 0
+  std::optional<double> value;     // thousandths on the wire; INT32_MIN = invalid
+  bool pass = false;               // decision bit 0
   std::uint8_t decision_code = 0;  // decision >> 1
 };
 struct MeasurementMessage {

@@ -10,8 +10,8 @@
 namespace handeye::gocator {
 
 // Appends one stamp message. stamp_size 56 (4.x) or 64 (with PTP time) or larger (zero padded).
-void append_stamp_message(std::vector<std::uint8_t>& out, std::uint8_t source, std::span<const Stamp> stamps,
-                          bool last, std::uint16_t stamp_size = kStampSize4x);
+void append_stamp_message(std::vector<std::uint8_t>& out, std::uint8_t source, std::span<const Stamp> stamps, bool last,
+                          std::uint16_t stamp_size = kStampSize4x);
 
 // Appends a uniform profile message with attributes.count x attributes.width ranges.
 // attributes.attr_size: 32 (4.x), 40 (+stream step), 48 (+arrayed) or more (zero padded).
@@ -25,8 +25,8 @@ void append_point_cloud_message(std::vector<std::uint8_t>& out, const ProfileAtt
 void append_profile_intensity_message(std::vector<std::uint8_t>& out, const ProfileAttributes& attributes,
                                       std::span<const std::uint8_t> intensities, bool last);
 
-void append_measurement_message(std::vector<std::uint8_t>& out, std::uint16_t id,
-                                std::span<const Measurement> values, bool last);
+void append_measurement_message(std::vector<std::uint8_t>& out, std::uint16_t id, std::span<const Measurement> values,
+                                bool last);
 
 void append_health_message(std::vector<std::uint8_t>& out, std::uint8_t source,
                            std::span<const HealthIndicator> indicators, bool last);

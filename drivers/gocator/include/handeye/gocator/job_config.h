@@ -29,11 +29,11 @@ enum class TriggerSource : int { time = 0, encoder = 1, input = 2, software = 3 
 enum class EthernetProtocol : int { gocator = 0, modbus = 1, ethernet_ip = 2, ascii = 3, profinet = 4 };
 
 struct JobConfig {
-  std::optional<int> version;           // root attribute
-  std::optional<int> scan_mode;         // Setup/ScanMode
-  std::optional<int> trigger_source;    // Setup/Trigger/Source
-  std::optional<double> frame_rate_hz;  // Setup/Trigger/FrameRate
-  std::optional<int> ethernet_protocol;  // Output/Ethernet/Protocol
+  std::optional<int> version;                  // root attribute
+  std::optional<int> scan_mode;                // Setup/ScanMode
+  std::optional<int> trigger_source;           // Setup/Trigger/Source
+  std::optional<double> frame_rate_hz;         // Setup/Trigger/FrameRate
+  std::optional<int> ethernet_protocol;        // Output/Ethernet/Protocol
   std::vector<std::uint32_t> profile_outputs;  // Output/Ethernet/Profiles
   std::vector<std::uint32_t> surface_outputs;  // Output/Ethernet/Surfaces
 };

@@ -16,12 +16,12 @@
 namespace handeye::gocator::g2340 {
 
 // Datasheet figures (mm).
-inline constexpr double kClearanceMm = 190.0;      // sensor face to the near end of the range
-inline constexpr double kRangeMm = 210.0;          // measurement range
-inline constexpr double kFarDistanceMm = kClearanceMm + kRangeMm;        // 400
+inline constexpr double kClearanceMm = 190.0;                             // sensor face to the near end of the range
+inline constexpr double kRangeMm = 210.0;                                 // measurement range
+inline constexpr double kFarDistanceMm = kClearanceMm + kRangeMm;         // 400
 inline constexpr double kStandoffCentreMm = kClearanceMm + kRangeMm / 2;  // 295: z = 0 here
-inline constexpr double kFovNearMm = 96.0;         // field of view at the clearance distance
-inline constexpr double kFovFarMm = 194.0;         // field of view at the far end
+inline constexpr double kFovNearMm = 96.0;                                // field of view at the clearance distance
+inline constexpr double kFovFarMm = 194.0;                                // field of view at the far end
 
 // Sensor-frame z limits of the measurement range: near end (toward the sensor) is +105.
 inline constexpr double kZNearMm = kStandoffCentreMm - kClearanceMm;   // +105
@@ -50,18 +50,26 @@ inline constexpr double kUniformXStartMm = -kFovFarMm / 2.0;
 inline constexpr double kUniformXStepMm = kFovFarMm / static_cast<double>(kPointsPerProfile - 1);
 
 // Distance from the sensor face of a sensor-frame z.
-constexpr double distance_from_face(double z_mm) { return kStandoffCentreMm - z_mm; }
+constexpr double distance_from_face(double z_mm) {
+  return kStandoffCentreMm - z_mm;
+}
 // Sensor-frame z at a distance from the face.
-constexpr double z_at_distance(double distance_mm) { return kStandoffCentreMm - distance_mm; }
+constexpr double z_at_distance(double distance_mm) {
+  return kStandoffCentreMm - distance_mm;
+}
 
 // Whether z lies inside the measurement range (inclusive).
-constexpr bool in_range(double z_mm) { return z_mm >= kZFarMm && z_mm <= kZNearMm; }
+constexpr bool in_range(double z_mm) {
+  return z_mm >= kZFarMm && z_mm <= kZNearMm;
+}
 
 // Half-width of the field of view at sensor-frame z (extrapolated linearly outside the range).
 constexpr double fov_half_width_at(double z_mm) {
   return kFovNearMm / 2.0 + kFovSlope * (distance_from_face(z_mm) - kClearanceMm);
 }
-constexpr double fov_width_at(double z_mm) { return 2.0 * fov_half_width_at(z_mm); }
+constexpr double fov_width_at(double z_mm) {
+  return 2.0 * fov_half_width_at(z_mm);
+}
 
 // Whether (x, z) in the laser plane is measurable: inside the range and inside the fan.
 constexpr bool in_measurement_area(double x_mm, double z_mm) {
@@ -74,7 +82,9 @@ constexpr double ray_spacing_at(double z_mm) {
 }
 
 // Angle of the fan from its axis to its edge, radians (about 13.1 deg; the fan is about 26 deg).
-inline double fan_half_angle_rad() { return std::atan(kFovSlope); }
+inline double fan_half_angle_rad() {
+  return std::atan(kFovSlope);
+}
 
 static_assert(kZNearMm == 105.0 && kZFarMm == -105.0);
 static_assert(fov_width_at(kZNearMm) == kFovNearMm);

@@ -1,8 +1,8 @@
 #pragma once
 // Numbers of the Gocator Ethernet protocol (firmware 4.x-6.x, GoSDK 6 "protocol 101"). Checked
 // against the GoSDK sources; docs/gocator-driver.md cites the file for each. Little-endian.
-#include <cstdint>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
 namespace handeye::gocator {

@@ -36,7 +36,7 @@ struct MockAbbOptions {
   abb::MotionLimits limits{};  // the module's own box and VMAX (second line of defence)
   double orientation_speed_deg_s = 60.0;
   double default_speed_mm_s = 50.0;
-  double time_scale = 1.0;  // speed-up factor: 10 makes every move ten times shorter
+  double time_scale = 1.0;         // speed-up factor: 10 makes every move ten times shorter
   double repeatability_mm = 0.0;   // 1-sigma per axis of the reported position
   double repeatability_deg = 0.0;  // 1-sigma per axis of the reported rotation error
   unsigned seed = 1;
@@ -67,9 +67,9 @@ struct MockAbbFaults {
   bool motion_error_mid_move = false;
   // Modules that are not this release's HandEyeServer.mod, as found on a controller that still runs
   // an older or edited copy (what the commissioning check must catch):
-  bool other_version = false;      // HELLO answers ERR 7 (a module of another protocol version)
-  bool stop_ignored = false;       // STOP answers OK and the move goes on (a DoStop without StopMove)
-  bool no_heartbeat = false;       // a silent client is kept (HEARTBEAT check removed)
+  bool other_version = false;        // HELLO answers ERR 7 (a module of another protocol version)
+  bool stop_ignored = false;         // STOP answers OK and the move goes on (a DoStop without StopMove)
+  bool no_heartbeat = false;         // a silent client is kept (HEARTBEAT check removed)
   bool long_lines_accepted = false;  // 80 characters before the LF are read as a line (the old limit)
   bool no_tool_command = false;      // TOOL is an unknown command (a module from before TOOL)
 };
@@ -103,8 +103,8 @@ class MockAbbController {
   // True when the last move ended without reaching its target (STOP, client gone); cleared by the
   // next move.
   bool stopped() const;
-  std::string stop_reason() const;   // "STOP", "client gone: ...", empty
-  std::uint64_t stops() const;       // moves ended early
+  std::string stop_reason() const;  // "STOP", "client gone: ...", empty
+  std::uint64_t stops() const;      // moves ended early
   std::uint64_t moves_completed() const;
   std::uint64_t moves_started() const;
   bool client_connected() const;

@@ -36,7 +36,6 @@ Pose to_rigid_pose(const Eigen::Isometry3d& transform);
 Eigen::Isometry3d sensor_in_base(const Eigen::Isometry3d& flange_in_base, const Eigen::Isometry3d& hand_eye);
 
 // noise_rng == nullptr, or scene.noise.enabled == false: exact geometry.
-SimProfile render_profile(const Scene& scene, const Eigen::Isometry3d& true_flange_in_base,
-                          std::mt19937_64* noise_rng);
+SimProfile render_profile(const Scene& scene, const Eigen::Isometry3d& true_flange_in_base, std::mt19937_64* noise_rng);
 
 }  // namespace handeye::sim

@@ -42,7 +42,7 @@ struct SensorNoise {
 
 // The mock robot's behaviour (handed to the mock ABB controller).
 struct RobotSim {
-  double repeatability_mm = 0.01;   // 1-sigma position error of each reported reached pose
+  double repeatability_mm = 0.01;  // 1-sigma position error of each reported reached pose
   double repeatability_deg = 0.005;
   Pose home{{340.0, 0.0, 430.0}, {0.0, 0.0, 1.0, 0.0}};  // flange pointing down over the sphere
 };

@@ -18,7 +18,6 @@
 #include "handeye/gocator/control_codec.h"
 #include "handeye/gocator/job_config.h"
 
-
 #include <boost/asio/any_io_executor.hpp>
 
 #include <array>
@@ -61,7 +60,7 @@ struct MockGocatorConfig {
   std::array<std::uint8_t, 4> firmware{6, 1, 0, 30};
   std::uint16_t stamp_size = 64;  // firmware 6.x: 56 bytes + the PTP time (0: PTP off)
   std::uint16_t profile_attr_size = 48;
-  std::uint32_t z_scale_nm = 0;  // 0: per profile, as fine as the int16 range allows
+  std::uint32_t z_scale_nm = 0;              // 0: per profile, as fine as the int16 range allows
   std::size_t max_pending_bytes = 8u << 20;  // per data client; beyond it frames are dropped
   double temperature_c = 41.0;
   // The sensor clock at construction (the sensor has been on this long): stamps, Get Timestamp
@@ -86,14 +85,14 @@ struct MockGocatorConfig {
 
 // Switch on at any time; each applies from the next message on.
 struct MockGocatorFaults {
-  bool split_writes = false;       // every byte goes out in its own write (all channels)
-  bool unknown_messages = false;   // each data set also carries types 99, 7 and 10 before the profile
-  std::uint16_t profile_attr_size = 0;  // non-zero: longer attribute blocks than the client knows
-  bool stall = false;              // answer nothing and stream nothing; sockets stay open
-  std::uint64_t skip_frames = 0;   // the next frame index jumps by this many (sensor-side loss)
-  bool wrong_reply_id = false;     // replies carry the id of another command
-  bool hold_data = false;          // frames are rendered and stamped but held back until cleared
-                                   // (a backlog in the network: they arrive late, all at once)
+  bool split_writes = false;                     // every byte goes out in its own write (all channels)
+  bool unknown_messages = false;                 // each data set also carries types 99, 7 and 10 before the profile
+  std::uint16_t profile_attr_size = 0;           // non-zero: longer attribute blocks than the client knows
+  bool stall = false;                            // answer nothing and stream nothing; sockets stay open
+  std::uint64_t skip_frames = 0;                 // the next frame index jumps by this many (sensor-side loss)
+  bool wrong_reply_id = false;                   // replies carry the id of another command
+  bool hold_data = false;                        // frames are rendered and stamped but held back until cleared
+                                                 // (a backlog in the network: they arrive late, all at once)
   std::map<std::uint16_t, std::int32_t> refuse;  // command id -> status to answer with
   // The exposure is longer than the job's frame period: the sensor runs at most this fast, below
   // the job's frame rate (0: no cap).
@@ -116,22 +115,22 @@ class MockGocator {
   std::uint16_t health_port() const;
 
   MockGocatorFaults& faults();
-  gocator::JobConfig& job();               // the live job; changes apply from the next frame
-  std::int64_t last_date_time() const;     // the value of the last Set Date/Time (0: none)
-  void drop_connections();                 // closes every client connection now
-  void send_garbage(std::size_t bytes);    // bytes that are no message, on every data connection
+  gocator::JobConfig& job();             // the live job; changes apply from the next frame
+  std::int64_t last_date_time() const;   // the value of the last Set Date/Time (0: none)
+  void drop_connections();               // closes every client connection now
+  void send_garbage(std::size_t bytes);  // bytes that are no message, on every data connection
   void send_garbage_on_control(std::size_t bytes);
   void set_scene(GocatorScene scene);
   void set_rate(double hz);
   void close();  // stops serving: acceptors and connections closed
 
-  bool running() const;                    // acquisition started
-  std::uint64_t frames_sent() const;       // data sets written (to any client)
-  std::uint64_t frames_dropped() const;    // frames not sent to a slow client (health 21005)
+  bool running() const;                  // acquisition started
+  std::uint64_t frames_sent() const;     // data sets written (to any client)
+  std::uint64_t frames_dropped() const;  // frames not sent to a slow client (health 21005)
   std::uint64_t next_frame_index() const;
   std::uint64_t commands(gocator::CommandId id) const;  // how many of this command arrived
-  std::uint64_t connections() const;       // control connections accepted
-  std::uint64_t last_watchdog_us() const;  // the watchdog of the last ping
+  std::uint64_t connections() const;                    // control connections accepted
+  std::uint64_t last_watchdog_us() const;               // the watchdog of the last ping
 
   struct Impl;
 
