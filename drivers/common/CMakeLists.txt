@@ -6,12 +6,15 @@ target_compile_features(handeye_types INTERFACE cxx_std_20)
 target_link_libraries(handeye_types INTERFACE fmt::fmt)
 add_library(handeye::types ALIAS handeye_types)
 
-# What both drivers (and the daemon) share about talking to devices: deadlines, backoff,
-# bounded queues, blocking runs of coroutines for command-line tools. No protocol here.
+# What both drivers (and the daemon) share about talking to devices: the one TCP connect with a
+# deadline, deadlines, backoff, bounded queues, blocking runs of coroutines for command-line tools.
+# No protocol here.
 # Boost 1.74's awaitable.hpp uses std::exchange without including <utility>: every user of Asio
 # gets <utility> first from here, the one place for that fix.
-add_library(handeye_driver_common INTERFACE)
-target_link_libraries(handeye_driver_common INTERFACE handeye::types Boost::headers spdlog::spdlog Threads::Threads)
-target_compile_definitions(handeye_driver_common INTERFACE BOOST_ASIO_NO_DEPRECATED)
-target_compile_options(handeye_driver_common INTERFACE "SHELL:-include utility")
+add_library(handeye_driver_common STATIC src/tcp_connect.cpp)
+target_include_directories(handeye_driver_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(handeye_driver_common PUBLIC handeye::types Boost::headers spdlog::spdlog Threads::Threads)
+target_compile_definitions(handeye_driver_common PUBLIC BOOST_ASIO_NO_DEPRECATED)
+target_compile_options(handeye_driver_common PUBLIC "SHELL:-include utility")
+handeye_warnings(handeye_driver_common)
 add_library(handeye::driver_common ALIAS handeye_driver_common)

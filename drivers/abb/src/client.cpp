@@ -4,9 +4,9 @@
 #include "handeye/common/errors.h"
 
 #include "handeye/common/escaped_exception.h"
+#include "handeye/common/tcp_connect.h"
 
 #include <boost/asio/co_spawn.hpp>
-#include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -34,8 +34,6 @@ using std::chrono::milliseconds;
 // One command, a ping, a stop and a query or two: more in flight means a caller is looping.
 constexpr std::size_t kMaxInFlight = 8;
 constexpr std::size_t kMaxDataLines = 4;
-// A connection that lived this long proves the controller healthy: the backoff starts over.
-constexpr auto kStableConnection = std::chrono::seconds(10);
 
 std::string ms_text(Clock::duration d) {
   return std::to_string(std::chrono::duration_cast<milliseconds>(d).count()) + " ms";
@@ -106,7 +104,6 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
   bool maintaining = false;
   bool ping_outstanding = false;
   Clock::time_point last_sent{};
-  Clock::time_point connected_at{};
   std::uint64_t connects = 0;
   std::uint64_t disconnects = 0;
 
@@ -282,7 +279,6 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
 
   static void set_keepalive(tcp::socket& sock, int idle_s) {
     boost::system::error_code ignored;
-    sock.set_option(tcp::no_delay(true), ignored);
     sock.set_option(asio::socket_base::keep_alive(true), ignored);
     // Half-open connections (a pulled cable) are found in idle + 3 x 2 s instead of hours.
     sock.set_option(asio::detail::socket_option::integer<IPPROTO_TCP, TCP_KEEPIDLE>(std::max(1, idle_s)), ignored);
@@ -297,30 +293,12 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
     self->set_state(ClientState::connecting, "connecting to " + where);
     try {
       auto sock = std::make_shared<tcp::socket>(self->executor);
-      tcp::resolver resolver(self->executor);
-      {
-        Deadline deadline(self->executor, self->options.connect_timeout, [&resolver, sock] {
-          resolver.cancel();
-          boost::system::error_code ignored;
-          sock->close(ignored);
-        });
-        boost::system::error_code ec;
-        const auto endpoints = co_await resolver.async_resolve(self->options.host, std::to_string(self->options.port),
-                                                               asio::redirect_error(asio::use_awaitable, ec));
-        if (deadline.expired()) throw TimeoutError("resolving " + self->options.host + " timed out");
-        if (ec) throw NetworkError("cannot resolve robot host " + self->options.host + ": " + ec.message());
-        co_await asio::async_connect(*sock, endpoints, asio::redirect_error(asio::use_awaitable, ec));
-        if (deadline.expired())
-          throw TimeoutError("connecting to the robot at " + where + " timed out after " +
-                             ms_text(self->options.connect_timeout));
-        if (ec) throw NetworkError("cannot connect to the robot at " + where + ": " + ec.message());
-      }
+      co_await tcp_connect(*sock, self->options.host, self->options.port, self->options.connect_timeout, "the robot");
       if (self->closed) throw NetworkError("robot client closed");
       set_keepalive(*sock, self->options.tcp_keepalive_idle_s);
       self->socket = sock;
       ++self->generation;
       self->connected = true;
-      self->connected_at = Clock::now();
       self->framer.reset();
       self->outbox.clear();
       const auto gen = self->generation;
@@ -355,14 +333,11 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
   static asio::awaitable<void> maintain(std::shared_ptr<Impl> self) {
     Backoff backoff(self->options.reconnect);
     bool first_attempt = true;
-    bool had_connection = false;
     while (!self->closed) {
       if (!self->connected) {
         if (!first_attempt) {
           // Even after a loss wait a little: a controller that accepts and drops must not be
-          // hammered. Only a connection that lasted proves it healthy and starts the backoff over.
-          if (had_connection && Clock::now() - self->connected_at > kStableConnection) backoff.reset();
-          had_connection = false;
+          // hammered (Backoff::connected() says when the delays start over).
           self->retry_timer.expires_after(backoff.next());
           boost::system::error_code ec;
           co_await self->retry_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
@@ -371,7 +346,7 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
         first_attempt = false;
         try {
           co_await connect_once(self);
-          had_connection = true;
+          backoff.connected();
         } catch (const std::exception&) {
           continue;  // state fault with the reason; the next round waits backoff.next()
         }

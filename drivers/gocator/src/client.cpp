@@ -7,9 +7,9 @@
 #include "handeye/gocator/job_config.h"
 
 #include "handeye/common/escaped_exception.h"
+#include "handeye/common/tcp_connect.h"
 
 #include <boost/asio/co_spawn.hpp>
-#include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/read.hpp>
 #include <boost/asio/redirect_error.hpp>
@@ -368,45 +368,9 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   }
 
   // --- connect ------------------------------------------------------------------------------
-  awaitable<void> connect_socket(tcp::socket& socket, const tcp::resolver::results_type& endpoints, std::uint16_t port,
-                                 const char* channel) {
-    Deadline deadline(ex, config.connect_timeout, [&socket] {
-      boost::system::error_code ignored;
-      socket.close(ignored);
-    });
-    boost::system::error_code ec;
-    co_await asio::async_connect(socket, endpoints, asio::redirect_error(use_awaitable, ec));
-    deadline.disarm();
-    if (deadline.expired()) {
-      throw TimeoutError(std::string("gocator ") + channel + " channel: connecting to " + endpoint(port) +
-                         " timed out after " + ms(config.connect_timeout));
-    }
-    if (ec) {
-      throw NetworkError(std::string("gocator ") + channel + " channel: cannot connect to " + endpoint(port) + ": " +
-                         ec.message());
-    }
-    // On loopback, connecting to a free port can pick that very port as the source and connect
-    // the socket to itself (TCP simultaneous open): nothing listens there, so treat it as refused.
-    boost::system::error_code local_ec, remote_ec;
-    const auto local = socket.local_endpoint(local_ec);
-    const auto remote = socket.remote_endpoint(remote_ec);
-    if (!local_ec && !remote_ec && local == remote) {
-      socket.close(ec);
-      throw NetworkError(std::string("gocator ") + channel + " channel: cannot connect to " + endpoint(port) +
-                         ": nothing listens there (the socket connected to itself)");
-    }
-    socket.set_option(tcp::no_delay(true), ec);
-  }
-
-  awaitable<tcp::resolver::results_type> resolve(std::uint16_t port) {
-    tcp::resolver resolver(ex);
-    Deadline deadline(ex, config.connect_timeout, [&resolver] { resolver.cancel(); });
-    boost::system::error_code ec;
-    auto results =
-        co_await resolver.async_resolve(config.host, std::to_string(port), asio::redirect_error(use_awaitable, ec));
-    deadline.disarm();
-    if (ec) throw NetworkError("gocator: cannot resolve '" + config.host + "': " + ec.message());
-    co_return results;
+  awaitable<void> connect_socket(tcp::socket& socket, std::uint16_t port, const char* channel) {
+    co_await tcp_connect(socket, config.host, port, config.connect_timeout,
+                         std::string("the gocator's ") + channel + " channel");
   }
 
   awaitable<void> connect_once() {
@@ -415,7 +379,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     auto s = std::make_shared<Session>(ex);
     set_state(ConnectionState::connecting, "connecting to " + endpoint(config.control_port));
     try {
-      co_await connect_socket(s->control, co_await resolve(config.control_port), config.control_port, "control");
+      co_await connect_socket(s->control, config.control_port, "control");
       // The handshake runs on the new session before it becomes the current one, in GoSDK's
       // order (GoControl_Open, GoSensor_ReadInfo, GoSensor_Connect, GoSensor_ReadConfig).
       const auto probe_reply = co_await exchange(s, "legacy probe", encode_legacy_probe(), config.command_timeout);
@@ -464,9 +428,9 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       JobConfig live_job;
       if (config.check_job) live_job = co_await read_job(s);
 
-      co_await connect_socket(s->data, co_await resolve(config.data_port), config.data_port, "data");
+      co_await connect_socket(s->data, config.data_port, "data");
       if (config.use_health_channel) {
-        co_await connect_socket(s->health, co_await resolve(config.health_port), config.health_port, "health");
+        co_await connect_socket(s->health, config.health_port, "health");
       }
       version = v;
       info = sys;
@@ -595,7 +559,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     while (!self->closed) {
       try {
         co_await self->connect_once();
-        self->backoff.reset();
+        self->backoff.connected();
         auto s = self->session;
         if (s && s->alive) {
           boost::system::error_code ec;

@@ -1,0 +1,3 @@
+# drivers/common: the TCP connect every client uses and the reconnect backoff. Loopback only.
+set(HANDEYE_TEST_LABELS tsan)
+handeye_add_test(common_net_test SOURCES tcp_connect_test.cpp backoff_test.cpp LIBS handeye::driver_common)
