@@ -66,6 +66,7 @@ endfunction()
 
 add_subdirectory(calib)
 add_subdirectory(drivers)
+add_subdirectory(sensor_model)
 add_subdirectory(daemon)
 add_subdirectory(sim)
 
@@ -81,6 +82,7 @@ if(CLANG_FORMAT_EXE)
   file(GLOB_RECURSE HANDEYE_FORMAT_SOURCES CONFIGURE_DEPENDS
        ${PROJECT_SOURCE_DIR}/calib/*.[ch]pp ${PROJECT_SOURCE_DIR}/calib/*.h
        ${PROJECT_SOURCE_DIR}/drivers/*.[ch]pp ${PROJECT_SOURCE_DIR}/drivers/*.h
+       ${PROJECT_SOURCE_DIR}/sensor_model/*.[ch]pp ${PROJECT_SOURCE_DIR}/sensor_model/*.h
        ${PROJECT_SOURCE_DIR}/daemon/*.[ch]pp ${PROJECT_SOURCE_DIR}/daemon/*.h
        ${PROJECT_SOURCE_DIR}/sim/*.[ch]pp ${PROJECT_SOURCE_DIR}/sim/*.h
        ${PROJECT_SOURCE_DIR}/tests/*.[ch]pp ${PROJECT_SOURCE_DIR}/tests/*.h)

@@ -1,6 +1,7 @@
 # handeyed and its client in layers. Each layer is a folder and a library that links only the
 # layers below it (docs/architecture.md has the picture):
-#   io       JSON files, the configuration, dataset and result JSON, atomic writes, logging
+#   io       JSON files, the configuration, atomic writes, logging
+#   records  a calibration's dataset and result JSON and the transform's text formats (links calib)
 #   report   the run report (report.html): SVG plots and the result in every format
 #   rpc      JSON-RPC 2.0: parsing, dispatch, the Unix socket server and client
 #   devices  the sensor and robot adapters over the drivers, and the one owner of both
@@ -8,7 +9,7 @@
 #   run      a calibration or verify run, the pose plan, the run store
 #   service  handeyed's wiring: the control API, systemd, reload and stop
 # then the two binaries: handeyed (the service) and handeye (the client and offline tools).
-foreach(layer io report rpc devices check run service)
+foreach(layer io records report rpc devices check run service)
   add_subdirectory(${layer})
 endforeach()
 
@@ -29,7 +30,7 @@ add_executable(handeye
   cli/check_command.cpp
   cli/report_command.cpp
   cli/plan_command.cpp)
-target_link_libraries(handeye PRIVATE handeye::io handeye::report handeye::rpc handeye::check handeye::run handeye::gocator handeye::abb handeye::sim_cell
+target_link_libraries(handeye PRIVATE handeye::io handeye::records handeye::report handeye::rpc handeye::check handeye::run handeye::gocator handeye::abb handeye::sim_cell
                                       handeye::cli_suggest CLI11::CLI11)
 handeye_warnings(handeye)
 

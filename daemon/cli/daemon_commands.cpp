@@ -2,10 +2,10 @@
 // Each talks JSON-RPC over the control socket (handeye/rpc/client.h).
 #include "command.h"
 #include "handeye/calib/abb_pose.h"
-#include "handeye/io/bounded_file.h"
+#include "handeye/common/bounded_file.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/io/config.h"
-#include "handeye/io/dataset_json.h"
-#include "handeye/io/json_reader.h"
+#include "handeye/records/dataset_json.h"
 #include "handeye/rpc/client.h"
 #include "result_format.h"
 

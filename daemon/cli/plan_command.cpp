@@ -3,9 +3,9 @@
 // for the information its poses bring, written as a plan file for `handeye calibrate --plan`.
 #include "command.h"
 
+#include "handeye/common/json_reader.h"
 #include "handeye/io/atomic_file.h"
 #include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/run/plan_prediction.h"
 #include "handeye/run/pose_plan.h"
 

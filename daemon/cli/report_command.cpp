@@ -3,10 +3,10 @@
 // (then without the profile and pose-set plots). No daemon: the files are read here.
 
 #include "command.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/io/atomic_file.h"
 #include "handeye/io/config.h"
-#include "handeye/io/dataset_json.h"
-#include "handeye/io/json_reader.h"
+#include "handeye/records/dataset_json.h"
 #include "handeye/report/run_report.h"
 
 #include <filesystem>

@@ -1,7 +1,7 @@
 #pragma once
 // --format, --frame, --tool-name and --child-frame of `handeye solve` and `handeye result`: one set
-// of options, printed through handeye/io/transform_formats.h.
-#include "handeye/io/transform_formats.h"
+// of options, printed through handeye/records/transform_formats.h.
+#include "handeye/records/transform_formats.h"
 
 #include <CLI/CLI.hpp>
 

@@ -9,7 +9,7 @@
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/number_text.h"
 #include "handeye/io/config.h"
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 
 #include <array>
 #include <cmath>

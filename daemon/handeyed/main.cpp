@@ -1,8 +1,8 @@
 // handeyed: the calibration daemon of a production cell.
 
 #include "../cli/suggest.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/io/logging.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/service/service.h"

@@ -1,13 +1,9 @@
-# Files and formats every other layer reads: JSON with a path in every error, the configuration, the dataset and result JSON, crash-safe file writes and logging. No sockets, no devices: the CLI, the simulator and the tests use it without the daemon.
+# Files every other layer reads and writes: the configuration (read through handeye::json, drivers/common), crash-safe file writes and logging. No sockets, no devices and no calibration math: the JSON-RPC layer, the CLI and the tests use it without the daemon or Ceres.
 add_library(handeye_io STATIC
-  src/json_reader.cpp
   src/config.cpp
-  src/dataset_json.cpp
-  src/transform_formats.cpp
   src/logging.cpp
-  src/atomic_file.cpp
-  src/bounded_file.cpp)
+  src/atomic_file.cpp)
 target_include_directories(handeye_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_io PUBLIC handeye::calib handeye::driver_common spdlog::spdlog nlohmann_json::nlohmann_json)
+target_link_libraries(handeye_io PUBLIC handeye::json handeye::abb_protocol handeye::driver_common spdlog::spdlog nlohmann_json::nlohmann_json)
 handeye_warnings(handeye_io)
 add_library(handeye::io ALIAS handeye_io)

@@ -18,3 +18,12 @@ target_compile_definitions(handeye_driver_common PUBLIC BOOST_ASIO_NO_DEPRECATED
 target_compile_options(handeye_driver_common PUBLIC "SHELL:-include utility")
 handeye_warnings(handeye_driver_common)
 add_library(handeye::driver_common ALIAS handeye_driver_common)
+
+# handeye_json: user JSON read into typed fields with the key path in every error, and the bounded
+# file read under it. No Boost: the configuration (daemon/io), the calibration records and the
+# simulator's scene file (sim/) read their files through it.
+add_library(handeye_json STATIC src/json_reader.cpp src/bounded_file.cpp)
+target_include_directories(handeye_json PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(handeye_json PUBLIC handeye::types nlohmann_json::nlohmann_json)
+handeye_warnings(handeye_json)
+add_library(handeye::json ALIAS handeye_json)

@@ -15,12 +15,12 @@ handeye_add_test(calib_trust_test SOURCES trust_test.cpp LIBS handeye_calib_synt
 handeye_add_test(calib_verify_test SOURCES verify_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_robot_noise_test SOURCES robot_noise_test.cpp LIBS handeye_calib_synthetic)
 handeye_add_test(calib_plan_information_test SOURCES plan_information_test.cpp LIBS handeye_calib_synthetic)
-handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp transform_formats_test.cpp LIBS handeye_calib_synthetic handeye::io)
+handeye_add_test(calib_dataset_json_test SOURCES dataset_json_test.cpp transform_formats_test.cpp LIBS handeye_calib_synthetic handeye::records)
 
 # Writes a synthetic dataset as JSON: config/examples/small-dataset.json is made with
 #   make_example_dataset config/examples/small-dataset.json
 add_executable(make_example_dataset make_example_dataset.cpp)
-target_link_libraries(make_example_dataset PRIVATE handeye_calib_synthetic handeye::io)
+target_link_libraries(make_example_dataset PRIVATE handeye_calib_synthetic handeye::records)
 handeye_warnings(make_example_dataset)
 
 add_test(NAME calib_solve_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/solve_cli_test.sh

@@ -1,5 +1,5 @@
 // Dataset and result JSON: round trip, and every refusal names the pose index and the field.
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 #include "synthetic_cell.h"
 
 #include <gtest/gtest.h>

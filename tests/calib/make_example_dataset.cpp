@@ -5,7 +5,7 @@
 // config/examples/small-dataset.json is `make_example_dataset config/examples/small-dataset.json`.
 #include "handeye/calib/abb_pose.h"
 #include "handeye/io/atomic_file.h"
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 #include "synthetic_cell.h"
 
 #include <cmath>

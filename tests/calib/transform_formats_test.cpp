@@ -1,6 +1,6 @@
 // The pasteable formats of X: each is parsed back here, as a person or a tool would read it, and
 // must give the transform printed (within the digits printed), also at pitch 90 deg.
-#include "handeye/io/transform_formats.h"
+#include "handeye/records/transform_formats.h"
 
 #include "handeye/calib/abb_pose.h"
 #include "handeye/common/errors.h"

@@ -5,7 +5,7 @@
 #include "sim_service_fixture.h"
 #include "support/command_runner.h"
 
-#include "handeye/io/bounded_file.h"
+#include "handeye/common/bounded_file.h"
 #include "handeye/run/run_store.h"
 
 #include <gmock/gmock.h>

@@ -1,5 +1,5 @@
 #include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/run/pose_plan.h"
 
 #include <gmock/gmock.h>

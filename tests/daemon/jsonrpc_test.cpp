@@ -2,8 +2,8 @@
 // notifications, the examples of the specification.
 
 #include "handeye/rpc/jsonrpc.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/common/run_blocking.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/rpc/dispatch.h"
 
 #include <gtest/gtest.h>

@@ -3,7 +3,7 @@
 #include "handeye/report/run_report.h"
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/pose_fit.h"
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>

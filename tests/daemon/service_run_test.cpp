@@ -6,8 +6,8 @@
 
 #include "sim_service_fixture.h"
 
-#include "handeye/io/dataset_json.h"
 #include "handeye/mock/abb_controller.h"
+#include "handeye/records/dataset_json.h"
 #include "handeye/run/plan_prediction.h"
 #include "support/command_runner.h"
 

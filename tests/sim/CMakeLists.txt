@@ -1,13 +1,13 @@
 # The simulated cell: renderer against analytic geometry, the pose planner, and the cell over
 # loopback.
-handeye_add_test(sim_renderer_test SOURCES profile_renderer_test.cpp LIBS handeye::sim_render)
-handeye_add_test(sim_pose_plan_test SOURCES pose_plan_test.cpp LIBS handeye::run handeye::sim_render)
-handeye_add_test(sim_plan_prediction_test SOURCES plan_prediction_test.cpp LIBS handeye::run handeye::sim_render)
+handeye_add_test(sim_renderer_test SOURCES profile_renderer_test.cpp LIBS handeye::sensor_model)
+handeye_add_test(sim_pose_plan_test SOURCES pose_plan_test.cpp LIBS handeye::run handeye::sensor_model)
+handeye_add_test(sim_plan_prediction_test SOURCES plan_prediction_test.cpp LIBS handeye::run handeye::sensor_model)
 handeye_add_test(sim_cell_test SOURCES cell_test.cpp LIBS handeye::sim_cell handeye::run handeye::abb handeye::gocator)
 
 if(HANDEYE_BUILD_BENCHMARKS AND benchmark_FOUND)
   add_executable(sim_render_bench render_bench.cpp)
-  target_link_libraries(sim_render_bench PRIVATE handeye::sim_render benchmark::benchmark)
+  target_link_libraries(sim_render_bench PRIVATE handeye::sensor_model benchmark::benchmark)
   set_target_properties(sim_render_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   handeye_warnings(sim_render_bench)
 endif()

@@ -3,12 +3,12 @@
 // read strictly.
 #include "handeye/sim/cell.h"
 #include "handeye/abb/client.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/gocator/client.h"
 #include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/run/pose_plan.h"
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 #include "handeye/sim/scene_file.h"
 #include "handeye/sim/truth_check.h"
 

@@ -5,7 +5,7 @@
 #include "handeye/calib/calibration.h"
 #include "handeye/io/config.h"
 #include "handeye/run/pose_plan.h"
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

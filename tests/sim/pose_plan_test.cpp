@@ -1,11 +1,11 @@
-// The calibration pose planner: the plan's geometry against what calibration-method.md asks for,
+// The calibration pose planner: the plan's geometry against what docs/calibration.md asks for,
 // the workspace check, re-planning with a coarse X, and plan files. The renderer checks that
 // each planned pose really shows the sphere.
 #include "handeye/run/pose_plan.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/gocator/sensor_geometry.h"
 #include "handeye/io/config.h"
-#include "handeye/io/json_reader.h"
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 #include "sim_test_support.h"
 
 #include <gmock/gmock.h>

@@ -1,6 +1,6 @@
 // The renderer against geometry worked out by hand: the circle in which the laser plane cuts the
 // sphere, the table's line, the field-of-view and range limits, shadows, and the noise model.
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 #include "sim_test_support.h"
 
 #include <gtest/gtest.h>

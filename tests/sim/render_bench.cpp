@@ -1,6 +1,6 @@
 // Time to render one 1280-point Gocator 2340 profile of the simulated cell (the mock sensor
 // renders one per frame, 200 per second by default). Google Benchmark; run by hand.
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 #include "sim_test_support.h"
 
 #include <benchmark/benchmark.h>

@@ -1,7 +1,7 @@
 #pragma once
 // Helpers shared by the simulated-cell tests: placing the sensor where a test wants it.
 #include "handeye/gocator/sensor_geometry.h"
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include <Eigen/Geometry>
 

@@ -4,10 +4,10 @@
 #include "handeye/common/deadline.h"
 #include "handeye/common/errors.h"
 #include "handeye/common/escaped_exception.h"
+#include "handeye/common/tcp_connect.h"
 #include "handeye/common/wake_signal.h"
 
 #include <boost/asio/co_spawn.hpp>
-#include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/use_awaitable.hpp>
@@ -65,18 +65,7 @@ class RawSession {
   ~RawSession() { close(); }
 
   asio::awaitable<void> connect(const abb::ClientOptions& o) {
-    tcp::resolver resolver(executor_);
-    Deadline deadline(executor_, o.connect_timeout, [&resolver, sock = socket_] {
-      resolver.cancel();
-      boost::system::error_code ignored;
-      sock->close(ignored);
-    });
-    boost::system::error_code ec;
-    const auto endpoints =
-        co_await resolver.async_resolve(o.host, std::to_string(o.port), asio::redirect_error(asio::use_awaitable, ec));
-    if (!ec) co_await asio::async_connect(*socket_, endpoints, asio::redirect_error(asio::use_awaitable, ec));
-    if (deadline.expired()) throw TimeoutError("connecting to " + where_of(o) + " timed out");
-    if (ec) throw NetworkError("cannot connect to " + where_of(o) + ": " + ec.message());
+    co_await tcp_connect(*socket_, o.host, o.port, o.connect_timeout, "the robot");
   }
 
   asio::awaitable<void> send(std::string line) {

@@ -1,6 +1,6 @@
 #include "handeye/io/config.h"
 
-#include "handeye/io/json_reader.h"
+#include "handeye/common/json_reader.h"
 
 #include <chrono>
 #include <cmath>

@@ -2,7 +2,7 @@
 
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/pose_fit.h"
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 #include "svg_plot.h"
 
 #include <fmt/format.h>

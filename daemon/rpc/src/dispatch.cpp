@@ -1,6 +1,6 @@
 #include "handeye/rpc/dispatch.h"
 
-#include "handeye/io/json_reader.h"
+#include "handeye/common/json_reader.h"
 
 #include <spdlog/spdlog.h>
 

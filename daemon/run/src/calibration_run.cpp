@@ -8,8 +8,8 @@
 #include "handeye/calib/sphere_arc.h"
 #include "handeye/calib/verify.h"
 #include "handeye/common/errors.h"
-#include "handeye/io/dataset_json.h"
 #include "handeye/io/logging.h"
+#include "handeye/records/dataset_json.h"
 #include "handeye/report/run_report.h"
 
 #include <fmt/format.h>

@@ -5,7 +5,7 @@
 #include "handeye/calib/dataset.h"
 #include "handeye/calib/pose_fit.h"
 #include "handeye/gocator/sensor_geometry.h"
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include <fmt/format.h>
 

@@ -1,8 +1,8 @@
 #include "handeye/run/pose_plan.h"
 #include "handeye/common/angles.h"
 
-#include "handeye/io/bounded_file.h"
-#include "handeye/io/json_reader.h"
+#include "handeye/common/bounded_file.h"
+#include "handeye/common/json_reader.h"
 
 #include <fmt/format.h>
 #include "handeye/gocator/sensor_geometry.h"
@@ -24,7 +24,8 @@ namespace g2340 = gocator::g2340;
 // The golden angle spreads the tilt axes: any few consecutive poses tilt about clearly
 // non-parallel axes, and the whole plan covers every direction.
 constexpr double kGoldenAngleDeg = 137.50776405003785;
-// Tilts smaller than this hardly condition the rotation of X (calibration-method.md: 15-30 deg).
+// Tilts smaller than this hardly condition the rotation of X (tilts of 15-30 deg are what the
+// calibration needs, docs/calibration.md section 5).
 constexpr double kMinUsefulTiltDeg = 15.0;
 // Room kept between the planned arc and the edges of the field of view and measurement range,
 // for the error of the X the plan is placed with.

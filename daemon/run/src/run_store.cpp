@@ -1,10 +1,10 @@
 #include "handeye/run/run_store.h"
 
+#include "handeye/common/bounded_file.h"
 #include "handeye/common/errors.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/io/atomic_file.h"
-#include "handeye/io/bounded_file.h"
-#include "handeye/io/dataset_json.h"
-#include "handeye/io/json_reader.h"
+#include "handeye/records/dataset_json.h"
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>

@@ -2,8 +2,8 @@
 
 #include "handeye/check/robot_check.h"
 #include "handeye/check/sensor_check.h"
+#include "handeye/common/json_reader.h"
 #include "handeye/devices/devices.h"
-#include "handeye/io/json_reader.h"
 #include "handeye/run/pose_plan.h"
 #include "service_core.h"
 

@@ -1,6 +1,6 @@
 #include "handeye/sim/cell.h"
 
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include <random>
 #include <stdexcept>

@@ -1,6 +1,6 @@
 #include "handeye/sim/scene_file.h"
 
-#include "handeye/io/json_reader.h"
+#include "handeye/common/json_reader.h"
 
 #include <cmath>
 #include <fstream>

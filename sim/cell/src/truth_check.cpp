@@ -1,7 +1,7 @@
 #include "handeye/sim/truth_check.h"
 #include "handeye/common/angles.h"
 
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include <cmath>
 #include <cstdio>

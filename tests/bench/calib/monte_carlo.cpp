@@ -1,5 +1,5 @@
 // Monte Carlo accuracy of X on 15 well-spread poses (R 12.7 mm, one profile of 400 samples per
-// pose with table and stem), in the two noise cases:
+// pose with table and stem), in two noise cases:
 //   (a) range noise 0.02 mm only: RMS error of both methods against the Cramer-Rao bound;
 //   (b) plus robot repeatability 0.01 mm / 0.005 deg per axis: RMS error against the claimed
 //       1-sigma (the solver is told the robot's repeatability).

@@ -1,6 +1,6 @@
 #pragma once
 // A multi-pose capture around the sphere, as the solver takes it (the JSON form lives in the
-// daemon's io layer: handeye/io/dataset_json.h).
+// daemon's records layer: handeye/records/dataset_json.h).
 #include "handeye/calib/pose_fit.h"
 
 #include <Eigen/Geometry>

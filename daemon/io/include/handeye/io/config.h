@@ -3,9 +3,10 @@
 // JSON with every error naming its key path. See docs/configuration.md for each field.
 #include <nlohmann/json.hpp>
 
+#include "handeye/abb/types.h"
 #include "handeye/common/backoff.h"
 #include "handeye/common/pose.h"
-#include "handeye/io/transform_formats.h"  // ToolLoad
+#include "handeye/io/tool_load.h"
 
 #include <array>
 #include <cstdint>
@@ -37,10 +38,11 @@ struct SensorConfig {
   int idle_stop_ms = 30000;
 };
 
+// The motion limits' defaults are the robot driver's (abb::MotionLimits), written once there.
 struct WorkspaceConfig {
   // Axis-aligned box in the robot base frame that the flange must stay inside, mm.
-  std::array<double, 3> min{150.0, -350.0, 100.0};
-  std::array<double, 3> max{600.0, 350.0, 700.0};
+  std::array<double, 3> min = abb::Workspace{}.min_mm;
+  std::array<double, 3> max = abb::Workspace{}.max_mm;
 };
 
 struct RobotConfig {
@@ -50,7 +52,7 @@ struct RobotConfig {
   int ping_interval_ms = 1000;
   ReconnectConfig reconnect;
   WorkspaceConfig workspace;
-  double max_speed_mm_s = 250.0;
+  double max_speed_mm_s = abb::MotionLimits{}.max_speed_mm_s;
   // The slowest speed a move may ask for: anything slower (0, a denormal, a negative) is not a
   // physical request and is refused before anything is sent.
   double min_speed_mm_s = 1.0;

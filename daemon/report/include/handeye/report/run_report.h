@@ -7,7 +7,7 @@
 // Pure text from JSON and the dataset: handeyed writes one at the end of every run, `handeye
 // report` makes one from a run directory or a result file.
 #include "handeye/calib/dataset.h"
-#include "handeye/io/transform_formats.h"
+#include "handeye/records/transform_formats.h"
 
 #include <nlohmann/json.hpp>
 

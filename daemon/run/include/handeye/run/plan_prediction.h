@@ -4,8 +4,9 @@
 // it from candidate poses.
 //
 // The arc a pose will see is rendered from the configured cell (the sphere, its stem, the table,
-// the nominal X) with the simulated cell's Gocator 2340 model (sim/cell's profile renderer: the
-// measurement range, the field of view, the camera's line of sight), without noise, and fitted as
+// the nominal X) with the Gocator 2340's sensor model (sensor_model/'s profile renderer, which
+// the simulated cell renders with too: the measurement range, the field of view, the camera's
+// line of sight), without noise, and fitted as
 // a run fits it; the noise model is the configured one or a run's estimate. The cell time adds
 // each move (distance at the run's speed, or the rotation at the module's reorientation speed),
 // the settle time and the capture at the sensor's frame rate.

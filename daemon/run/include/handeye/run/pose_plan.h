@@ -1,7 +1,8 @@
 #pragma once
 // The calibration pose plan: where the flange goes so that the laser line cuts the sphere at
-// well-spread poses (calibration-method.md: tilts about two non-parallel axes, varied yaw, cut
-// offsets d of both signs over about 0.3R-0.8R, the arc at different x across the field of view).
+// well-spread poses: tilts about two non-parallel axes, varied yaw, cut offsets d of both signs
+// over about 0.3R-0.8R, the arc at different x across the field of view (docs/calibration.md
+// says what each condition of X needs).
 //
 // A generated plan is a pure function of the configuration and of the hand-eye X and sphere centre
 // it plans with: the nominal ones from the config, or, in a two-stage run, the coarse estimate

@@ -2,7 +2,7 @@
 // The Gocator 2340's measurement geometry in the project's sensor frame, as constexpr figures and
 // helpers, so that the driver, the planner and the simulated cell agree on one description.
 //
-// Sensor frame (see the team brief): x along the laser line, z the range axis increasing toward
+// Sensor frame (docs/calibration.md): x along the laser line, z the range axis increasing toward
 // the sensor, y = z x x. The origin is the centre of the measurement range and of the field of
 // view; a profile lies in y = 0. Distance from the sensor's reference face s = kStandoffCentreMm - z.
 //

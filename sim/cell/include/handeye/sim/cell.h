@@ -5,7 +5,7 @@
 // pose with the scene's repeatability error. Runs on the caller's single-threaded io_context.
 #include "handeye/mock/abb_controller.h"
 #include "handeye/mock/mock_gocator.h"
-#include "handeye/sim/scene.h"
+#include "handeye/sensor_model/scene.h"
 
 #include <boost/asio/any_io_executor.hpp>
 

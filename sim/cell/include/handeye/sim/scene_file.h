@@ -8,7 +8,7 @@
 //     "sensor": {"rate_hz": 200, "noise": {"enabled": true, "range_sigma_near_mm": 0.01, ...}},
 //     "robot": {"repeatability_mm": 0.01, "repeatability_deg": 0.005,
 //               "home": {"position_mm": [..], "quaternion": [..]}} }
-#include "handeye/sim/scene.h"
+#include "handeye/sensor_model/scene.h"
 
 #include <nlohmann/json.hpp>
 

@@ -6,7 +6,7 @@
 // t_est - t_true, rotation error w = log(R_est R_true^T) (X_est = exp(w) X_true). The result is
 // honest when each error's length is at most `factor` times the length of its claimed 1-sigma
 // vector (the expected length of an error with those per-axis sigmas).
-#include "handeye/sim/scene.h"
+#include "handeye/sensor_model/scene.h"
 
 #include <nlohmann/json.hpp>
 

@@ -3,6 +3,8 @@
 // static_transform_publisher line and tf2 YAML, a URDF <origin>, a 4x4 matrix, and the lines the
 // human summary adds (RobotStudio's Euler angles, the load). Pure text from a transform: `handeye
 // solve` and `handeye result` both print through these functions (docs/dataset-format.md).
+#include "handeye/io/tool_load.h"
+
 #include <Eigen/Geometry>
 
 #include <array>
@@ -11,18 +13,6 @@
 #include <string_view>
 
 namespace handeye {
-
-// The sensor and its bracket as the robot's tool load, in tool0 (the flange). A mass of 0 means
-// "not identified yet": the tooldata then carries kPlaceholderLoad and a warning.
-struct ToolLoad {
-  double mass_kg = 0.0;
-  std::array<double, 3> cog_mm{0.0, 0.0, 0.0};
-  bool set() const { return mass_kg > 0.0; }
-};
-
-// What a tooldata carries while robot.tool_load is unset: a plausible mass so that the controller
-// accepts the declaration, never one to run with.
-inline constexpr ToolLoad kPlaceholderLoad{1.5, {0.0, 0.0, 60.0}};
 
 enum class TransformFormat { json, human, rapid, ros, urdf, matrix };
 std::optional<TransformFormat> parse_transform_format(std::string_view name);

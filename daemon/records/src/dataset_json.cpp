@@ -1,4 +1,4 @@
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 
 #include <fmt/format.h>
 

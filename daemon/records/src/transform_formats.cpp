@@ -1,4 +1,4 @@
-#include "handeye/io/transform_formats.h"
+#include "handeye/records/transform_formats.h"
 
 #include "handeye/calib/abb_pose.h"
 #include "handeye/common/angles.h"

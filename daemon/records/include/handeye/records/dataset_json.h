@@ -5,8 +5,8 @@
 #include "handeye/calib/calibration.h"
 #include "handeye/calib/dataset.h"
 #include "handeye/calib/verify.h"
-#include "handeye/io/json_reader.h"
-#include "handeye/io/transform_formats.h"  // rapid_tooldata: the result's "rapid_tooldata"
+#include "handeye/common/json_reader.h"
+#include "handeye/records/transform_formats.h"  // rapid_tooldata: the result's "rapid_tooldata"
 
 #include <nlohmann/json.hpp>
 

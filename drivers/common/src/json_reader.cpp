@@ -1,6 +1,6 @@
-#include "handeye/io/json_reader.h"
+#include "handeye/common/json_reader.h"
 
-#include "handeye/io/bounded_file.h"
+#include "handeye/common/bounded_file.h"
 
 #include <algorithm>
 #include <cmath>

@@ -7,7 +7,7 @@
 //
 // Pure: scene + TRUE flange pose in, profile out; the random generator is passed in (none: no
 // noise). See docs/simulated-cell.md for the model and what it leaves out.
-#include "handeye/sim/scene.h"
+#include "handeye/sensor_model/scene.h"
 
 #include <Eigen/Geometry>
 

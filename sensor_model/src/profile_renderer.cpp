@@ -1,4 +1,4 @@
-#include "handeye/sim/profile_renderer.h"
+#include "handeye/sensor_model/profile_renderer.h"
 
 #include "handeye/gocator/sensor_geometry.h"
 

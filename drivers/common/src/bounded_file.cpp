@@ -1,4 +1,4 @@
-#include "handeye/io/bounded_file.h"
+#include "handeye/common/bounded_file.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>

@@ -2,8 +2,9 @@
 // The simulated cell's scene: what stands in front of the robot and the ground truth the
 // calibration is meant to find. Plain data with the defaults of config/scene.json.
 //
-// Frames: the robot base (mm), the flange (tool0) and the sensor frame of the team brief (x along
-// the laser line, z increasing toward the sensor, origin at the centre of the measurement range).
+// Frames: the robot base (mm), the flange (tool0) and the sensor frame of docs/calibration.md (x
+// along the laser line, z increasing toward the sensor, origin at the centre of the measurement
+// range).
 #include "handeye/common/pose.h"
 
 #include <array>
