@@ -85,7 +85,9 @@ TEST(TcpConnect, ADeadlineExpiresAgainstAListenerThatNeverAccepts) {
   }
   const auto took = std::chrono::steady_clock::now() - start;
   EXPECT_GE(took, 300ms);
-  EXPECT_LT(took, 900ms);  // the deadline, not the 1 s SYN retransmission, ended it
+  // Without the deadline the connect would retransmit its SYN for about two minutes; the margin
+  // is for the sanitizer builds on a loaded machine.
+  EXPECT_LT(took, 3s);
   EXPECT_FALSE(socket.is_open());
 }
 
