@@ -296,17 +296,15 @@ int finish_run(rpc::Client& client, const std::string& id, const Common& common)
   return kOk;
 }
 
-}  // namespace
+// Each command's options live in a shared struct that its callbacks hold: they outlive the parse.
 
-void add_daemon_commands(CLI::App& root, Runner& selected) {
-  // Options live as long as the app: static storage keeps them simple.
-  static Common common;
-
+void add_status_command(CLI::App& root, Runner& selected) {
+  auto common = std::make_shared<Common>();
   auto* status = root.add_subcommand("status", "the daemon, both devices and the run going");
-  add_common(status, common);
-  status->callback([&selected] {
-    selected = [] {
-      return guarded([] {
+  add_common(status, *common);
+  status->callback([&selected, common] {
+    selected = [common] {
+      return guarded([&common = *common] {
         rpc::Client c(common.socket);
         const auto s = c.call("status");
         if (common.json_output)
@@ -326,62 +324,71 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
-  static std::string plan_file;
-  static std::string plan_name;
-  static bool no_wait = false;
-  static std::string target;
+struct CalibrateArgs {
+  Common common;
+  std::string plan_file;
+  std::string plan_name;
+  bool no_wait = false;
+  std::string target;
+};
+
+int run_calibrate(const CalibrateArgs& args) {
+  json params = json::object();
+  if (!args.plan_file.empty()) {
+    // Read here and sent inline: handeyed opens no file a client names.
+    try {
+      params["plan"] = parse_json_text(read_regular_file(args.plan_file, kMaxPlanBytes, "plan file"), args.plan_file);
+    } catch (const InputError& e) {
+      std::cerr << "handeye calibrate: --plan: " << e.what() << "\n";
+      return kUsage;
+    }
+  }
+  if (!args.plan_name.empty()) params["plan_name"] = args.plan_name;
+  if (!args.target.empty()) {
+    double mm = 0.0, deg = 0.0;
+    if (!parse_mm_deg(args.target, mm, deg) || mm <= 0.0 || deg <= 0.0) {
+      std::cerr << "handeye calibrate: --target: expected MM,DEG, both positive, got '" << args.target << "'\n";
+      return kUsage;
+    }
+    params["target_sigma"] = {mm, deg};
+  }
+  rpc::Client c(args.common.socket);
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
+  const auto started = c.call("calibration.start", params);
+  const std::string id = started["run"];
+  if (args.no_wait) {
+    std::cout << id << "\n";
+    return kOk;
+  }
+  std::cerr << "run " << id << ": " << started.value("poses", 0) << " poses (" << started.value("plan_source", "")
+            << ")\n";
+  return finish_run(c, id, args.common);
+}
+
+void add_calibrate_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<CalibrateArgs>();
   auto* calibrate = root.add_subcommand("calibrate", "run a calibration and show its progress and result");
-  add_common(calibrate, common);
+  add_common(calibrate, args->common);
   auto* plan_option = calibrate->add_option(
-      "--plan", plan_file, "pose plan file (JSON), read by this command with your rights and sent inline");
-  calibrate->add_option("--plan-name", plan_name, "a plan of the daemon's calibration.plan_dir, by its file name")
+      "--plan", args->plan_file, "pose plan file (JSON), read by this command with your rights and sent inline");
+  calibrate->add_option("--plan-name", args->plan_name, "a plan of the daemon's calibration.plan_dir, by its file name")
       ->excludes(plan_option);
-  calibrate->add_flag("--no-wait", no_wait, "print the run id and return at once");
-  calibrate->add_option("--target", target,
+  calibrate->add_flag("--no-wait", args->no_wait, "print the run id and return at once");
+  calibrate->add_option("--target", args->target,
                         "stop when the claimed 1-sigma of X meets MM,DEG per axis (calibration.target_sigma)");
-  calibrate->callback([&selected] {
-    selected = [] {
-      return guarded([] {
-        json params = json::object();
-        if (!plan_file.empty()) {
-          // Read here and sent inline: handeyed opens no file a client names.
-          try {
-            params["plan"] = parse_json_text(read_regular_file(plan_file, kMaxPlanBytes, "plan file"), plan_file);
-          } catch (const InputError& e) {
-            std::cerr << "handeye calibrate: --plan: " << e.what() << "\n";
-            return static_cast<int>(kUsage);
-          }
-        }
-        if (!plan_name.empty()) params["plan_name"] = plan_name;
-        if (!target.empty()) {
-          double mm = 0.0, deg = 0.0;
-          if (!parse_mm_deg(target, mm, deg) || mm <= 0.0 || deg <= 0.0) {
-            std::cerr << "handeye calibrate: --target: expected MM,DEG, both positive, got '" << target << "'\n";
-            return static_cast<int>(kUsage);
-          }
-          params["target_sigma"] = {mm, deg};
-        }
-        rpc::Client c(common.socket);
-        c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
-        const auto started = c.call("calibration.start", params);
-        const std::string id = started["run"];
-        if (no_wait) {
-          std::cout << id << "\n";
-          return static_cast<int>(kOk);
-        }
-        std::cerr << "run " << id << ": " << started.value("poses", 0) << " poses (" << started.value("plan_source", "")
-                  << ")\n";
-        return finish_run(c, id, common);
-      });
-    };
-  });
+  calibrate->callback(
+      [&selected, args] { selected = [args] { return guarded([&args = *args] { return run_calibrate(args); }); }; });
+}
 
+void add_cancel_command(CLI::App& root, Runner& selected) {
+  auto common = std::make_shared<Common>();
   auto* cancel = root.add_subcommand("cancel", "cancel the run going (the robot stops)");
-  add_common(cancel, common, false);
-  cancel->callback([&selected] {
-    selected = [] {
-      return guarded([] {
+  add_common(cancel, *common, false);
+  cancel->callback([&selected, common] {
+    selected = [common] {
+      return guarded([&common = *common] {
         rpc::Client c(common.socket);
         const auto r = c.call("calibration.cancel");
         std::cout << "run " << r.value("run", "") << " cancelling\n";
@@ -389,12 +396,15 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
+void add_stop_command(CLI::App& root, Runner& selected) {
+  auto common = std::make_shared<Common>();
   auto* stop = root.add_subcommand("stop", "stop whatever moves the robot: the run going, a verify, a manual move");
-  add_common(stop, common);
-  stop->callback([&selected] {
-    selected = [] {
-      return guarded([] {
+  add_common(stop, *common);
+  stop->callback([&selected, common] {
+    selected = [common] {
+      return guarded([&common = *common] {
         rpc::Client c(common.socket);
         const auto r = c.call("robot.stop");
         if (common.json_output) {
@@ -412,76 +422,92 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
-  static std::string result_run;
-  static FormatArgs result_format;
-  static bool result_json = false;
+struct ResultArgs {
+  Common common;
+  std::string run;
+  FormatArgs format;
+  bool json = false;
+};
+
+int run_result(const ResultArgs& args) {
+  const auto& result_format = args.format;
+  rpc::Client c(args.common.socket);
+  const auto r = c.call("calibration.result", args.run.empty() ? json::object() : json{{"run", args.run}});
+  const bool succeeded = r["run"].value("state", "") == "succeeded";
+  const auto format = result_format.transform_format();
+  if (format == TransformFormat::json) {
+    std::cout << r.dump(2) << "\n";
+    return succeeded ? kOk : kFailed;
+  }
+  const bool calibration =
+      r["run"].value("kind", "") != "verify" && r["result"].is_object() && r["result"].contains("hand_eye");
+  if (format != TransformFormat::human) {
+    // Only an X that a run produced and accepted is printed ready to paste.
+    if (!succeeded || !calibration) {
+      std::cerr << "handeye result: run " << r["run"].value("id", "") << " (" << r["run"].value("kind", "") << ", "
+                << r["run"].value("state", "") << ") has no calibrated X to print as " << result_format.format << "\n";
+      return kFailed;
+    }
+    const ToolLoad load = tool_load_of(c.call("config.get"));
+    std::cout << pasteable_text(result_format, hand_eye_from_result(r["result"]), load);
+    return kOk;
+  }
+  print_run_line(r["run"]);
+  if (!r["result"].is_null()) {
+    if (r["run"].value("kind", "") == "verify") {
+      print_verify_result(r["result"]);
+    } else if (calibration) {
+      const ToolText tool =
+          result_format.tool_text(hand_eye_from_result(r["result"]), tool_load_of(c.call("config.get")));
+      print_calibration_result(r["result"], &tool);
+    } else {
+      print_calibration_result(r["result"]);
+    }
+  }
+  std::cout << "files: " << r.value("dir", "") << "\n";
+  return succeeded ? kOk : kFailed;
+}
+
+void add_result_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<ResultArgs>();
   auto* result = root.add_subcommand("result", "the result of a run (default: the latest)");
-  add_common(result, common, false);
-  result->add_option("RUN", result_run, "run id");
-  auto* result_format_option = add_format_options(result, result_format, "human");
+  add_common(result, args->common, false);
+  result->add_option("RUN", args->run, "run id");
+  auto* result_format_option = add_format_options(result, args->format, "human");
   result
       ->add_flag_callback(
-          "--json", [] { result_json = true; }, "print the daemon's JSON (the same as --format json)")
+          "--json", [args] { args->json = true; }, "print the daemon's JSON (the same as --format json)")
       ->excludes(result_format_option);
-  result->callback([&selected] {
-    selected = [] {
-      if (result_json) result_format.format = "json";
-      if (const auto error = format_usage_error(result_format); !error.empty()) {
+  result->callback([&selected, args] {
+    selected = [args] {
+      if (args->json) args->format.format = "json";
+      if (const auto error = format_usage_error(args->format); !error.empty()) {
         std::cerr << "handeye result: " << error << "\n";
         return static_cast<int>(kUsage);
       }
-      return guarded([] {
-        rpc::Client c(common.socket);
-        const auto r = c.call("calibration.result", result_run.empty() ? json::object() : json{{"run", result_run}});
-        const bool succeeded = r["run"].value("state", "") == "succeeded";
-        const auto format = result_format.transform_format();
-        if (format == TransformFormat::json) {
-          std::cout << r.dump(2) << "\n";
-          return succeeded ? kOk : kFailed;
-        }
-        const bool calibration =
-            r["run"].value("kind", "") != "verify" && r["result"].is_object() && r["result"].contains("hand_eye");
-        if (format != TransformFormat::human) {
-          // Only an X that a run produced and accepted is printed ready to paste.
-          if (!succeeded || !calibration) {
-            std::cerr << "handeye result: run " << r["run"].value("id", "") << " (" << r["run"].value("kind", "")
-                      << ", " << r["run"].value("state", "") << ") has no calibrated X to print as "
-                      << result_format.format << "\n";
-            return kFailed;
-          }
-          const ToolLoad load = tool_load_of(c.call("config.get"));
-          std::cout << pasteable_text(result_format, hand_eye_from_result(r["result"]), load);
-          return kOk;
-        }
-        print_run_line(r["run"]);
-        if (!r["result"].is_null()) {
-          if (r["run"].value("kind", "") == "verify") {
-            print_verify_result(r["result"]);
-          } else if (calibration) {
-            const ToolText tool =
-                result_format.tool_text(hand_eye_from_result(r["result"]), tool_load_of(c.call("config.get")));
-            print_calibration_result(r["result"], &tool);
-          } else {
-            print_calibration_result(r["result"]);
-          }
-        }
-        std::cout << "files: " << r.value("dir", "") << "\n";
-        return succeeded ? kOk : kFailed;
-      });
+      return guarded([&args = *args] { return run_result(args); });
     };
   });
+}
 
-  static std::string accept_run;
+struct AcceptArgs {
+  Common common;
+  std::string run;
+};
+
+void add_accept_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<AcceptArgs>();
   auto* accept = root.add_subcommand("accept", "mark a calibration run's X as the cell's: verify checks against it");
-  add_common(accept, common);
-  accept->add_option("RUN", accept_run, "the succeeded calibration run (handeye runs lists them)")->required();
-  accept->callback([&selected] {
-    selected = [] {
-      return guarded([] {
-        rpc::Client c(common.socket);
-        const auto r = c.call("calibration.accept", {{"run", accept_run}});
-        if (common.json_output) {
+  add_common(accept, args->common);
+  accept->add_option("RUN", args->run, "the succeeded calibration run (handeye runs lists them)")->required();
+  accept->callback([&selected, args] {
+    selected = [args] {
+      return guarded([&args = *args] {
+        rpc::Client c(args.common.socket);
+        const auto r = c.call("calibration.accept", {{"run", args.run}});
+        if (args.common.json_output) {
           std::cout << r.dump(2) << "\n";
         } else {
           std::cout << "accepted X: run " << r.value("run", "") << " (was "
@@ -491,94 +517,113 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
-  static std::string apply_run;
-  static std::string apply_frame = "sensor";
-  static bool apply_yes = false;
+struct ApplyArgs {
+  Common common;
+  std::string run;
+  std::string frame = "sensor";
+  bool yes = false;
+};
+
+int run_apply(const ApplyArgs& args) {
+  rpc::Client c(args.common.socket);
+  json params = {{"frame", args.frame}, {"confirm", args.yes}};
+  if (!args.run.empty()) params["run"] = args.run;
+  json r;
+  try {
+    r = c.call("calibration.apply", params);
+  } catch (const rpc::CallError& e) {
+    // Without --yes the daemon refuses, saying what it would write: the user reads it here.
+    if (args.yes || !e.data().is_object() || e.data().value("field", "") != "params.confirm") throw;
+    std::cerr << "handeye apply: " << e.what() << "\nhandeye apply: nothing written; run again with --yes\n";
+    return kFailed;
+  }
+  if (args.common.json_output) {
+    std::cout << r.dump(2) << "\n";
+  } else {
+    const auto& held = r["controller"];
+    std::cout << "applied: run " << r.value("run", "") << "'s X is " << r.value("tooldata", "") << " ("
+              << r.value("frame", "") << " frame) on the controller: " << vec(held["position_mm"], 3) << " mm "
+              << vec(held["quaternion"], 6) << "\n";
+  }
+  return kOk;
+}
+
+void add_apply_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<ApplyArgs>();
   auto* apply = root.add_subcommand(
       "apply", "write a calibration run's X to the controller as the RAPID module's tooldata tGocator (needs --yes)");
-  add_common(apply, common);
-  apply->add_option("RUN", apply_run, "the succeeded calibration run (default: the accepted X)");
+  add_common(apply, args->common);
+  apply->add_option("RUN", args->run, "the succeeded calibration run (default: the accepted X)");
   apply
-      ->add_option("--frame", apply_frame,
+      ->add_option("--frame", args->frame,
                    "the tool frame: sensor (z the range axis, back at the flange) or beam (z along the laser, away "
                    "from the sensor)")
       ->check(CLI::IsMember({"sensor", "beam"}))
       ->capture_default_str();
-  apply->add_flag("--yes", apply_yes, "write it: the robot's programs move with this tool from then on");
-  apply->callback([&selected] {
-    selected = [] {
-      return guarded([] {
-        rpc::Client c(common.socket);
-        json params = {{"frame", apply_frame}, {"confirm", apply_yes}};
-        if (!apply_run.empty()) params["run"] = apply_run;
-        json r;
-        try {
-          r = c.call("calibration.apply", params);
-        } catch (const rpc::CallError& e) {
-          // Without --yes the daemon refuses, saying what it would write: the user reads it here.
-          if (apply_yes || !e.data().is_object() || e.data().value("field", "") != "params.confirm") throw;
-          std::cerr << "handeye apply: " << e.what() << "\nhandeye apply: nothing written; run again with --yes\n";
-          return kFailed;
-        }
-        if (common.json_output) {
-          std::cout << r.dump(2) << "\n";
-        } else {
-          const auto& held = r["controller"];
-          std::cout << "applied: run " << r.value("run", "") << "'s X is " << r.value("tooldata", "") << " ("
-                    << r.value("frame", "") << " frame) on the controller: " << vec(held["position_mm"], 3) << " mm "
-                    << vec(held["quaternion"], 6) << "\n";
-        }
-        return kOk;
-      });
-    };
-  });
+  apply->add_flag("--yes", args->yes, "write it: the robot's programs move with this tool from then on");
+  apply->callback(
+      [&selected, args] { selected = [args] { return guarded([&args = *args] { return run_apply(args); }); }; });
+}
 
-  static std::string verify_run;
-  static int verify_poses = 10;
+struct VerifyArgs {
+  Common common;
+  std::string run;
+  int poses = 10;
+  std::string tolerance;
+};
+
+int run_verify(const VerifyArgs& args) {
+  rpc::Client c(args.common.socket);
+  c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
+  json params = {{"poses", args.poses}};
+  if (!args.run.empty()) params["run"] = args.run;
+  if (!args.tolerance.empty()) {
+    double mm = 0.0, deg = 0.0;
+    if (!parse_mm_deg(args.tolerance, mm, deg) || mm <= 0.0 || deg <= 0.0) {
+      std::cerr << "handeye verify: --tolerance: expected MM,DEG (two positive numbers), got \"" << args.tolerance
+                << "\"\n";
+      return kUsage;
+    }
+    params["tolerance_mm"] = mm;
+    params["tolerance_deg"] = deg;
+  }
+  const auto started = c.call("calibration.verify", params);
+  std::cerr << "verify run " << started["run"].get<std::string>() << " against run " << started.value("against_run", "")
+            << " (" << started.value("against", "") << ")\n";
+  return finish_run(c, started["run"], args.common);
+}
+
+void add_verify_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<VerifyArgs>();
   auto* verify = root.add_subcommand("verify", "check a stored X at a few poses: drift in mm and deg");
-  add_common(verify, common);
-  verify->add_option("--run", verify_run,
+  add_common(verify, args->common);
+  verify->add_option("--run", args->run,
                      "calibration run whose X to check (default: the accepted X, else the newest that succeeded)");
-  verify->add_option("--poses", verify_poses, "number of poses")->check(CLI::Range(1, 100))->capture_default_str();
-  static std::string verify_tolerance;
-  verify->add_option("--tolerance", verify_tolerance,
+  verify->add_option("--poses", args->poses, "number of poses")->check(CLI::Range(1, 100))->capture_default_str();
+  verify->add_option("--tolerance", args->tolerance,
                      "MM,DEG: the drift of X that still passes (default: calibration.tolerance_mm/_deg)");
-  verify->callback([&selected] {
-    selected = [] {
-      return guarded([] {
-        rpc::Client c(common.socket);
-        c.call("subscribe", {{"topics", {"run.progress", "run.finished"}}});
-        json params = {{"poses", verify_poses}};
-        if (!verify_run.empty()) params["run"] = verify_run;
-        if (!verify_tolerance.empty()) {
-          double mm = 0.0, deg = 0.0;
-          if (!parse_mm_deg(verify_tolerance, mm, deg) || mm <= 0.0 || deg <= 0.0) {
-            std::cerr << "handeye verify: --tolerance: expected MM,DEG (two positive numbers), got \""
-                      << verify_tolerance << "\"\n";
-            return static_cast<int>(kUsage);
-          }
-          params["tolerance_mm"] = mm;
-          params["tolerance_deg"] = deg;
-        }
-        const auto started = c.call("calibration.verify", params);
-        std::cerr << "verify run " << started["run"].get<std::string>() << " against run "
-                  << started.value("against_run", "") << " (" << started.value("against", "") << ")\n";
-        return finish_run(c, started["run"], common);
-      });
-    };
-  });
+  verify->callback(
+      [&selected, args] { selected = [args] { return guarded([&args = *args] { return run_verify(args); }); }; });
+}
 
-  static int runs_limit = 20;
+struct RunsArgs {
+  Common common;
+  int limit = 20;
+};
+
+void add_runs_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<RunsArgs>();
   auto* runs = root.add_subcommand("runs", "the stored runs, newest first");
-  add_common(runs, common);
-  runs->add_option("--limit", runs_limit, "at most this many")->check(CLI::Range(1, 10000))->capture_default_str();
-  runs->callback([&selected] {
-    selected = [] {
-      return guarded([] {
-        rpc::Client c(common.socket);
-        const auto r = c.call("runs.list", {{"limit", runs_limit}});
-        if (common.json_output)
+  add_common(runs, args->common);
+  runs->add_option("--limit", args->limit, "at most this many")->check(CLI::Range(1, 10000))->capture_default_str();
+  runs->callback([&selected, args] {
+    selected = [args] {
+      return guarded([&args = *args] {
+        rpc::Client c(args.common.socket);
+        const auto r = c.call("runs.list", {{"limit", args.limit}});
+        if (args.common.json_output)
           std::cout << r.dump(2) << "\n";
         else if (r["runs"].empty())
           std::cout << "no runs stored yet (handeye calibrate starts one)\n";
@@ -588,12 +633,15 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
+void add_watch_command(CLI::App& root, Runner& selected) {
+  auto common = std::make_shared<Common>();
   auto* watch = root.add_subcommand("watch", "print the daemon's notifications (one JSON per line) until Ctrl-C");
-  add_common(watch, common, false);
-  watch->callback([&selected] {
-    selected = [] {
-      return guarded([] {
+  add_common(watch, *common, false);
+  watch->callback([&selected, common] {
+    selected = [common] {
+      return guarded([&common = *common] {
         rpc::Client c(common.socket);
         c.call("subscribe");
         interrupted = false;
@@ -612,30 +660,54 @@ void add_daemon_commands(CLI::App& root, Runner& selected) {
       });
     };
   });
+}
 
-  static std::string call_method;
-  static std::string call_params;
+struct CallArgs {
+  Common common;
+  std::string method;
+  std::string params;
+};
+
+void add_call_command(CLI::App& root, Runner& selected) {
+  auto args = std::make_shared<CallArgs>();
   auto* call = root.add_subcommand("call", "call any method with JSON params and print the result");
-  add_common(call, common, false);
-  call->add_option("METHOD", call_method, "e.g. sensor.capture")->required();
-  call->add_option("JSON", call_params, "params, e.g. '{\"count\": 3}'");
-  call->callback([&selected] {
-    selected = [] {
+  add_common(call, args->common, false);
+  call->add_option("METHOD", args->method, "e.g. sensor.capture")->required();
+  call->add_option("JSON", args->params, "params, e.g. '{\"count\": 3}'");
+  call->callback([&selected, args] {
+    selected = [args] {
       json params = nullptr;
-      if (!call_params.empty()) {
-        params = json::parse(call_params, nullptr, false);
+      if (!args->params.empty()) {
+        params = json::parse(args->params, nullptr, false);
         if (params.is_discarded() || !(params.is_object() || params.is_array())) {
-          std::cerr << "handeye: JSON must be an object or an array: " << call_params << "\n";
+          std::cerr << "handeye: JSON must be an object or an array: " << args->params << "\n";
           return static_cast<int>(kUsage);
         }
       }
       return guarded([&] {
-        rpc::Client c(common.socket, 120s);
-        std::cout << c.call(call_method, params).dump(2) << "\n";
+        rpc::Client c(args->common.socket, 120s);
+        std::cout << c.call(args->method, params).dump(2) << "\n";
         return static_cast<int>(kOk);
       });
     };
   });
+}
+
+}  // namespace
+
+void add_daemon_commands(CLI::App& root, Runner& selected) {
+  // In this order in --help.
+  add_status_command(root, selected);
+  add_calibrate_command(root, selected);
+  add_cancel_command(root, selected);
+  add_stop_command(root, selected);
+  add_result_command(root, selected);
+  add_accept_command(root, selected);
+  add_apply_command(root, selected);
+  add_verify_command(root, selected);
+  add_runs_command(root, selected);
+  add_watch_command(root, selected);
+  add_call_command(root, selected);
 }
 
 }  // namespace handeye::cli
