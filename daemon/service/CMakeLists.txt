@@ -3,6 +3,7 @@ add_library(handeye_service STATIC
   src/service.cpp
   src/control_api.cpp
   src/stop_motion.cpp
+  src/run_supervisor.cpp
   src/check_api.cpp
   src/systemd_notify.cpp)
 target_include_directories(handeye_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -30,3 +30,5 @@ if(NOT HANDEYE_SANITIZE)
                                             ${PROJECT_SOURCE_DIR}/config/examples/small-dataset.json)
   set_tests_properties(report_in_a_browser PROPERTIES TIMEOUT 120)
 endif()
+# The run's decisions (retry, skip, cancel, a full disk) on scripted devices (fake_devices.h): no sockets.
+handeye_add_test(daemon_calibration_run_test SOURCES calibration_run_test.cpp LIBS handeye::run)

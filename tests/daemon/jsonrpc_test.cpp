@@ -8,6 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <stdexcept>
+#include <vector>
+
 namespace handeye::rpc {
 namespace {
 
@@ -144,6 +148,54 @@ TEST_F(DispatcherTest, ServerErrorsCarryKind) {
   r = call(R"({"jsonrpc":"2.0","method":"crash","id":4})");
   EXPECT_EQ((*r)["error"]["code"], -32603);
   EXPECT_EQ((*r)["error"]["data"]["kind"], "internal");
+}
+
+// The one mapping of handeye::Error kinds to codes (docs/json-rpc.md, "Errors"): one request of
+// each kind, through the dispatcher as a handler's throw reaches it.
+TEST_F(DispatcherTest, EveryErrorKindHasItsCode) {
+  struct Case {
+    const char* name;
+    std::function<void()> fail;
+    int code;
+    const char* kind;
+  };
+  const std::vector<Case> cases = {
+      {"network", [] { throw NetworkError("the robot is gone"); }, -32001, "device_unavailable"},
+      {"timeout", [] { throw TimeoutError("no answer in 2 s"); }, -32006, "timeout"},
+      {"protocol", [] { throw ProtocolError("bad frame"); }, -32005, "device_error"},
+      {"command", [] { throw CommandError(7, "refused"); }, -32005, "device_error"},
+      {"limit", [] { throw handeye::Error(ErrorKind::limit, "outside the workspace"); }, -32003, "outside_limits"},
+      {"input", [] { throw InputError("count: expected a number"); }, -32602, "invalid_params"},
+      {"json_input", [] { throw JsonError("params.count", "expected a number"); }, -32602, "invalid_params"},
+      {"busy", [] { throw BusyError("a calibration run is going"); }, -32000, "busy"},
+      {"remote", [] { throw handeye::Error(ErrorKind::remote, "the other side refused"); }, -32007, "run_failed"},
+      {"storage", [] { throw StorageError("/var/lib/handeyed: no space left"); }, -32007, "run_failed"},
+      {"plan", [] { throw handeye::Error(ErrorKind::plan, "pose 3 is outside the workspace"); }, -32010, "plan_error"},
+      {"bug", [] { throw std::logic_error("a bug"); }, -32603, "internal"},
+  };
+  for (const auto& c : cases) {
+    dispatcher.add(c.name, [fail = c.fail](const json&, const Caller&) -> boost::asio::awaitable<json> {
+      fail();
+      co_return nullptr;
+    });
+    const auto r = call(json{{"jsonrpc", "2.0"}, {"method", c.name}, {"id", 1}}.dump());
+    ASSERT_TRUE(r) << c.name;
+    EXPECT_EQ((*r)["error"]["code"], c.code) << c.name;
+    EXPECT_EQ((*r)["error"]["data"]["kind"], c.kind) << c.name;
+  }
+  // What the kinds carry besides their code: a command's own code, the params' field.
+  auto r = call(R"({"jsonrpc":"2.0","method":"command","id":2})");
+  EXPECT_EQ((*r)["error"]["data"]["code"], 7);
+  EXPECT_EQ((*r)["error"]["message"], "refused");
+  r = call(R"({"jsonrpc":"2.0","method":"json_input","id":3})");
+  EXPECT_EQ((*r)["error"]["data"]["field"], "params.count");
+  r = call(R"({"jsonrpc":"2.0","method":"input","id":4})");
+  EXPECT_FALSE((*r)["error"]["data"].contains("field")) << "no field is named when the error names none";
+  // A handler that adds to data keeps the kind's code.
+  const auto e = error_of(TimeoutError("late"), {{"device", "sensor"}});
+  EXPECT_EQ(e.code, -32006);
+  EXPECT_EQ(e.data["device"], "sensor");
+  EXPECT_EQ(e.data["kind"], "timeout");
 }
 
 TEST_F(DispatcherTest, ServerErrorCodesStayInTheirRange) {

@@ -1,6 +1,7 @@
 // The control socket over a real Unix socket: framing, the 1 MiB limit, concurrency, a stuck
 // client, subscriptions, peer credentials, the socket file's mode and stale files.
 
+#include "handeye/common/errors.h"
 #include "handeye/rpc/client.h"
 #include "handeye/rpc/server.h"
 
@@ -326,14 +327,14 @@ TEST(ServerFile, StaleSocketReplacedLiveOneAndOtherFilesRefused) {
   try {
     second.bind(path);
     FAIL();
-  } catch (const std::runtime_error& e) {
+  } catch (const BusyError& e) {
     EXPECT_NE(std::string(e.what()).find("another server is listening"), std::string::npos) << e.what();
   }
   first.stop();
   EXPECT_FALSE(fs::exists(path)) << "stop removes the socket file it created";
   std::ofstream(dir / "plain") << "x";
   Server third(io, dispatcher);
-  EXPECT_THROW(third.bind((dir / "plain").string()), std::runtime_error);
+  EXPECT_THROW(third.bind((dir / "plain").string()), InputError);
   EXPECT_TRUE(fs::exists(dir / "plain"));
   fs::remove_all(dir);
 }

@@ -23,6 +23,53 @@ std::vector<std::string> Dispatcher::methods() const {
   return names;
 }
 
+namespace {
+
+ServerError server_code(ErrorKind kind) {
+  switch (kind) {
+    case ErrorKind::network:
+      return ServerError::device_unavailable;
+    case ErrorKind::timeout:
+      return ServerError::timeout;
+    case ErrorKind::protocol:
+    case ErrorKind::command:
+      return ServerError::device_error;
+    case ErrorKind::limit:
+      return ServerError::outside_limits;
+    case ErrorKind::busy:
+      return ServerError::busy;
+    case ErrorKind::storage:
+    case ErrorKind::remote:
+      return ServerError::run_failed;
+    case ErrorKind::plan:
+      return ServerError::plan_error;
+    case ErrorKind::input:
+      break;  // not a server error: -32602
+  }
+  return ServerError::run_failed;
+}
+
+}  // namespace
+
+Error error_of(const handeye::Error& e, json extra) {
+  json data = extra.is_object() ? std::move(extra) : json::object();
+  if (e.kind() == ErrorKind::input) {
+    data["kind"] = "invalid_params";
+    // Handlers read params with JsonObjectReader(params, "params"): the path names the field.
+    if (const auto* json_error = dynamic_cast<const JsonError*>(&e))
+      data["field"] = json_error->path().empty() ? "params" : json_error->path();
+    return Error{kInvalidParams, e.what(), std::move(data)};
+  }
+  if (const auto* command = dynamic_cast<const CommandError*>(&e)) data["code"] = command->code();
+  const ServerError code = server_code(e.kind());
+  data["kind"] = kind_name(code);
+  return Error{static_cast<int>(code), e.what(), std::move(data)};
+}
+
+RpcException rpc_exception(const handeye::Error& e, json extra) {
+  return RpcException(error_of(e, std::move(extra)));
+}
+
 const json& object_params(const json& params) {
   static const json empty = json::object();
   if (params.is_null()) return empty;
@@ -43,11 +90,10 @@ boost::asio::awaitable<std::optional<json>> Dispatcher::handle(const Request& re
       result = co_await it->second(request.params, caller);
     } catch (const RpcException& e) {
       error = e.error();
-    } catch (const JsonError& e) {
-      // Handlers read params with JsonObjectReader(params, "params"): the path names the field.
-      const std::string field = e.path().empty() ? "params" : e.path();
-      error = Error{kInvalidParams, e.what(), {{"kind", "invalid_params"}, {"field", field}}};
+    } catch (const handeye::Error& e) {
+      error = error_of(e);
     } catch (const std::exception& e) {
+      // Not an error anything throws on purpose: a bug, logged as one.
       spdlog::error("{}: {} failed: {}", caller.describe(), request.method, e.what());
       error = Error{kInternalError, std::string("internal error: ") + e.what(), {{"kind", "internal"}}};
     }

@@ -2,6 +2,7 @@
 
 #include "handeye/common/bounded_queue.h"
 #include "handeye/common/deadline.h"
+#include "handeye/common/errors.h"
 #include "handeye/io/logging.h"
 
 #include <spdlog/spdlog.h>
@@ -102,11 +103,11 @@ void Server::Impl::bind(const std::string& file) {
   std::error_code ec;
   const auto status = fs::symlink_status(file, ec);
   if (!ec && fs::exists(status)) {
-    if (!fs::is_socket(status)) throw std::runtime_error(file + ": exists and is not a socket; refusing to replace it");
+    if (!fs::is_socket(status)) throw InputError(file + ": exists and is not a socket; refusing to replace it");
     local::socket probe(io);
     boost::system::error_code connect_ec;
     probe.connect(local::endpoint(file), connect_ec);
-    if (!connect_ec) throw std::runtime_error(file + ": another server is listening on this socket");
+    if (!connect_ec) throw BusyError(file + ": another server is listening on this socket");
     fs::remove(file, ec);  // stale, left by a daemon that died
   }
   const auto parent = fs::path(file).parent_path();
@@ -116,13 +117,13 @@ void Server::Impl::bind(const std::string& file) {
     acceptor.bind(local::endpoint(file));
   } catch (const boost::system::system_error& e) {
     acceptor.close();
-    throw std::runtime_error(file + ": cannot bind the control socket: " + e.code().message());
+    throw NetworkError(file + ": cannot bind the control socket: " + e.code().message());
   }
   own_file = true;
   path = file;
   // Owner and group (the operators' group) may connect, nobody else.
   if (::chmod(file.c_str(), 0660) != 0) {
-    throw std::runtime_error(file + ": cannot set mode 0660: " + std::system_category().message(errno));
+    throw StorageError(file + ": cannot set mode 0660: " + std::system_category().message(errno));
   }
   acceptor.listen(asio::socket_base::max_listen_connections);
 }

@@ -70,8 +70,8 @@ StoredCalibration stored_calibration_from_result(const std::string& run_id, cons
       double m = 0.0;
       for (const auto& v : u->at(key)) {
         if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
-          throw std::runtime_error("run " + run_id + ": result.json uncertainty." + key + " holds " + v.dump() +
-                                   ", not a 1-sigma");
+          throw InputError("run " + run_id + ": result.json uncertainty." + key + " holds " + v.dump() +
+                           ", not a 1-sigma");
         m = std::max(m, v.get<double>());
       }
       return m;
@@ -79,7 +79,7 @@ StoredCalibration stored_calibration_from_result(const std::string& run_id, cons
     s.position_std_mm = largest("position_std_mm");
     s.rotation_std_deg = largest("rotation_std_deg");
   } catch (const json::exception& e) {
-    throw std::runtime_error("run " + run_id + ": result.json has no usable hand_eye: " + e.what());
+    throw InputError("run " + run_id + ": result.json has no usable hand_eye: " + e.what());
   }
   return s;
 }
@@ -306,6 +306,8 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
       }
       last_error = e.what();
     } catch (const Error& e) {
+      // The run's own files cannot be written: another move does not make room on the disk.
+      if (e.kind() == ErrorKind::storage) throw;
       // The device is gone or garbled (network, timeout, protocol): worth another attempt.
       last_error = e.what();
     }
@@ -315,7 +317,7 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
     if (attempt < setup_.attempts_per_pose) {
       warn("pose " + std::to_string(pose.index) + ": attempt " + std::to_string(attempt) + " failed (" + last_error +
            "); retrying after reconnect");
-      co_await sleep(500ms);
+      co_await sleep(setup_.retry_pause);
     }
   }
   throw NetworkError("pose " + std::to_string(pose.index) + " failed " + std::to_string(setup_.attempts_per_pose) +

@@ -142,10 +142,10 @@ RunRecord run_record_from_json(const json& j) {
   try {
     r.id = j.at("id").get<std::string>();
     const auto kind = run_kind_from_string(j.value("kind", std::string("calibration")));
-    if (!kind) throw std::runtime_error("kind: unknown value " + j.at("kind").dump());
+    if (!kind) throw InputError("kind: unknown value " + j.at("kind").dump());
     r.kind = *kind;
     const auto state = run_state_from_string(j.at("state").get<std::string>());
-    if (!state) throw std::runtime_error("state: unknown value " + j.at("state").dump());
+    if (!state) throw InputError("state: unknown value " + j.at("state").dump());
     r.state = *state;
     r.started_utc = j.value("started_utc", std::string());
     r.finished_utc = j.value("finished_utc", std::string());
@@ -158,9 +158,9 @@ RunRecord run_record_from_json(const json& j) {
     r.summary = j.value("summary", json());
     r.provenance = j.value("provenance", json());
     r.applied = j.value("applied", json());
-    if (!r.applied.is_null() && !r.applied.is_array()) throw std::runtime_error("applied: expected an array");
+    if (!r.applied.is_null() && !r.applied.is_array()) throw InputError("applied: expected an array");
   } catch (const json::exception& e) {
-    throw std::runtime_error(std::string("run.json: ") + e.what());
+    throw InputError(std::string("run.json: ") + e.what());
   }
   return r;
 }
@@ -177,7 +177,7 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
   std::error_code ec;
   fs::create_directories(state_dir_, ec);
   if (ec && !fs::is_directory(state_dir_)) {
-    throw std::runtime_error(state_dir_.string() + ": cannot create the state dir: " + ec.message());
+    throw StorageError(state_dir_.string() + ": cannot create the state dir: " + ec.message());
   }
   // The lock comes first: a second daemon must not read-modify-write anything of the first's.
   const fs::path lock_file = state_dir_ / kLockFile;
@@ -185,7 +185,7 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
   const bool lock_writable = lock_fd_ >= 0;
   if (lock_fd_ < 0) {
     const int err = errno;
-    if (!read_only_error(err)) throw std::runtime_error(lock_file.string() + ": cannot open: " + std::strerror(err));
+    if (!read_only_error(err)) throw StorageError(lock_file.string() + ": cannot open: " + std::strerror(err));
     read_only_reason_ = lock_file.string() + ": " + std::strerror(err);
     lock_fd_ = ::open(lock_file.c_str(), O_RDONLY | O_CLOEXEC);  // flock works on a read-only descriptor
   }
@@ -199,7 +199,7 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
                       (pid.empty() ? std::string() : " (pid " + pid + ")") + "; one daemon per state dir (" +
                       lock_file.string() + " is locked)");
     }
-    throw std::runtime_error(lock_file.string() + ": cannot lock: " + std::strerror(err));
+    throw StorageError(lock_file.string() + ": cannot lock: " + std::strerror(err));
   }
   if (lock_writable) {
     // For the message of a second daemon; a full disk may refuse it, which changes nothing else.
@@ -212,7 +212,7 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
   fs::create_directories(runs_dir_, ec);
   if (ec) {
     if (!read_only_error(ec.value())) {
-      throw std::runtime_error(runs_dir_.string() + ": cannot create the run directory: " + ec.message());
+      throw StorageError(runs_dir_.string() + ": cannot create the run directory: " + ec.message());
     }
     read_only_reason_ = runs_dir_.string() + ": " + ec.message();
     return;
@@ -466,21 +466,21 @@ OutcomeWrite RunFiles::write_outcome(RunRecord& record, const json* dataset) {
 }
 
 void RunFiles::log(const std::string& level, const std::string& message) {
-  if (log_fd_ < 0) throw std::runtime_error((dir_ / "run.log").string() + ": cannot open for appending");
+  if (log_fd_ < 0) throw StorageError((dir_ / "run.log").string() + ": cannot open for appending");
   const std::string line = utc_now_iso8601() + " " + level + " " + message + "\n";
   // One write(2) per line with O_APPEND: a line is never interleaved or torn by another writer.
   std::size_t done = 0;
   while (done < line.size()) {
     const ssize_t n = ::write(log_fd_, line.data() + done, line.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw std::runtime_error((dir_ / "run.log").string() + ": cannot append: " + std::strerror(errno));
+    if (n < 0) throw StorageError((dir_ / "run.log").string() + ": cannot append: " + std::strerror(errno));
     done += static_cast<std::size_t>(n);
   }
 }
 
 void RunFiles::sync_log() {
   if (log_fd_ >= 0 && ::fdatasync(log_fd_) != 0) {
-    throw std::runtime_error((dir_ / "run.log").string() + ": cannot sync: " + std::strerror(errno));
+    throw StorageError((dir_ / "run.log").string() + ": cannot sync: " + std::strerror(errno));
   }
 }
 

@@ -25,19 +25,19 @@ devices::DeviceOwner::Lease take_devices(ServiceCore& s, devices::Device device,
   } else {
     lease.sensor().close();
   }
-  s.devices.reconfigure(s.config.sensor, s.config.robot);
+  s.devices.reconfigure(s.config.current().sensor, s.config.current().robot);
   return lease;
 }
 
 }  // namespace
 
-asio::awaitable<json> sensor_check(ServiceCore& s, const json& p) {
+asio::awaitable<json> sensor_check(ServiceCore& s, const json& p, const rpc::Caller&) {
   JsonObjectReader r(rpc::object_params(p), "params");
   int profiles = 50;
   r.read("profiles", profiles, 2, 10000);
   r.finish();
   check::SensorCheckOptions o;
-  o.client = devices::gocator_client_config(s.config.sensor);
+  o.client = devices::gocator_client_config(s.config.current().sensor);
   o.profiles = static_cast<std::size_t>(profiles);
   auto lease = take_devices(s, devices::Device::sensor, "sensor.check");
   auto run = check::check_sensor(s.io.get_executor(), o);
@@ -51,17 +51,18 @@ asio::awaitable<json> robot_check(ServiceCore& s, const json& p, const rpc::Call
   bool move = false;
   r.read("move", move);
   r.finish();
-  if (move && !s.config.robot.allow_manual_motion) {
+  const Config config = s.config.current();
+  if (move && !config.robot.allow_manual_motion) {
     throw rpc::server_error(rpc::ServerError::motion_not_allowed,
                             "robot.check with move: manual motion is disabled (robot.allow_manual_motion is false in "
                             "the configuration)");
   }
   check::RobotCheckOptions o;
-  o.client = devices::abb_client_options(s.config.robot);
+  o.client = devices::abb_client_options(config.robot);
   o.move = move;
   std::string plan_error;
   try {
-    for (const auto& pose : make_pose_plan(s.config.calibration, s.config.robot).poses) {
+    for (const auto& pose : make_pose_plan(config.calibration, config.robot).poses) {
       o.plan.push_back({pose.label, pose.flange});
     }
   } catch (const std::exception& e) {
@@ -71,11 +72,11 @@ asio::awaitable<json> robot_check(ServiceCore& s, const json& p, const rpc::Call
   if (move) {
     spdlog::info("robot.check with moves by {}", caller.describe());
     o.stop = std::make_shared<check::CheckStop>();
-    s.robot_check_stop = o.stop;
+    s.runs.robot_check_started(o.stop);
   }
   auto run = check::check_robot(s.io.get_executor(), o);
   auto report = co_await std::move(run);
-  s.robot_check_stop.reset();
+  if (move) s.runs.robot_check_ended();
   if (!plan_error.empty()) {
     if (auto* line = report.find("reach of the plan")) {
       *line = {line->name, check::Verdict::fail, "the configured plan cannot be made: " + plan_error,

@@ -14,7 +14,8 @@ namespace handeye {
 struct ServiceCore;
 
 // params: {"profiles": N (2..10000, default 50)}. Result: the report (check::to_json).
-boost::asio::awaitable<nlohmann::json> sensor_check(ServiceCore& core, const nlohmann::json& params);
+boost::asio::awaitable<nlohmann::json> sensor_check(ServiceCore& core, const nlohmann::json& params,
+                                                    const rpc::Caller& caller);
 // params: {"move": bool (default false; true needs robot.allow_manual_motion)}. Result: the report.
 boost::asio::awaitable<nlohmann::json> robot_check(ServiceCore& core, const nlohmann::json& params,
                                                    const rpc::Caller& caller);

@@ -5,6 +5,7 @@
 #include "handeye/calib/abb_pose.h"
 #include "handeye/calib/sphere_arc.h"
 #include "handeye/common/errors.h"
+#include "handeye/devices/devices.h"
 #include "handeye/io/bounded_file.h"
 #include "handeye/io/json_reader.h"
 #include "handeye/io/transform_formats.h"
@@ -25,24 +26,6 @@ using rpc::ServerError;
 
 namespace {
 
-// A device's error as the JSON-RPC error of its kind.
-rpc::RpcException device_error(const char* device, const Error& e) {
-  json extra = {{"device", device}};
-  if (const auto* command = dynamic_cast<const CommandError*>(&e)) extra["code"] = command->code();
-  switch (e.kind()) {
-    case ErrorKind::limit:
-      return rpc::server_error(ServerError::outside_limits, e.what(), extra);
-    case ErrorKind::timeout:
-      return rpc::server_error(ServerError::timeout, e.what(), extra);
-    case ErrorKind::network:
-      return rpc::server_error(ServerError::device_unavailable, e.what(), extra);
-    case ErrorKind::busy:
-      return rpc::server_error(ServerError::busy, e.what(), extra);
-    default:
-      return rpc::server_error(ServerError::device_error, e.what(), extra);
-  }
-}
-
 template <class F>
 asio::awaitable<json> device_call(const char* device, F f) {
   try {
@@ -50,7 +33,8 @@ asio::awaitable<json> device_call(const char* device, F f) {
   } catch (const rpc::RpcException&) {
     throw;
   } catch (const Error& e) {
-    throw device_error(device, e);
+    // The code is the kind's (rpc::error_of); the reply says which device.
+    throw rpc::rpc_exception(e, {{"device", device}});
   }
 }
 
@@ -132,7 +116,7 @@ asio::awaitable<PosePlan> plan_from_params(ServiceCore& s, JsonObjectReader& r, 
   } catch (const PlanError& e) {
     json extra = json::object();
     if (e.pose_index()) extra["pose"] = *e.pose_index();
-    throw rpc::server_error(ServerError::plan_error, e.what(), extra);
+    throw rpc::rpc_exception(e, extra);
   }
 }
 
@@ -168,8 +152,8 @@ json capture_json(const std::vector<gocator::Profile>& got, double sphere_radius
   return list;
 }
 
-asio::awaitable<json> sensor_capture(ServiceCore& s, const json& p) {
-  const auto cal = s.config.calibration;
+asio::awaitable<json> sensor_capture(ServiceCore& s, const json& p, const rpc::Caller&) {
+  const auto cal = s.config.current().calibration;
   JsonObjectReader r(rpc::object_params(p), "params");
   int count = cal.profiles_per_pose;
   int timeout_ms = 0;
@@ -205,7 +189,7 @@ asio::awaitable<json> sensor_capture(ServiceCore& s, const json& p) {
 }
 
 asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Caller& caller) {
-  const auto robot = s.config.robot;
+  const auto robot = s.config.current().robot;
   JsonObjectReader r(rpc::object_params(p), "params");
   abb::FlangePose target;
   double speed = robot.default_speed_mm_s;
@@ -218,16 +202,20 @@ asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Calle
     throw rpc::server_error(ServerError::motion_not_allowed,
                             "manual motion is disabled (robot.allow_manual_motion is false in the configuration)");
   }
-  for (int i = 0; i < 3; ++i) {
-    const double v = target.position_mm[i];
-    if (v < robot.workspace.min[i] || v > robot.workspace.max[i]) {
-      const std::string field = "params.position_mm[" + std::to_string(i) + "]";
-      throw rpc::server_error(ServerError::outside_limits,
-                              field + ": " + std::to_string(v) + " mm is outside the workspace [" +
-                                  std::to_string(robot.workspace.min[i]) + ", " +
-                                  std::to_string(robot.workspace.max[i]) + "]",
-                              {{"field", field}, {"min", robot.workspace.min[i]}, {"max", robot.workspace.max[i]}});
-    }
+  // The driver's check is the one rule (the client applies it again before it sends); the reply
+  // names the params' field of the axis it refused.
+  const abb::Workspace workspace = devices::abb_client_options(robot).limits.workspace;
+  try {
+    abb::check_workspace(workspace, target);
+  } catch (const abb::LimitError& e) {
+    std::size_t axis = 0;
+    while (axis < 2 && workspace.min_mm[axis] <= target.position_mm[axis] &&
+           target.position_mm[axis] <= workspace.max_mm[axis])
+      ++axis;
+    const std::string field = "params.position_mm[" + std::to_string(axis) + "]";
+    auto error = rpc::error_of(e, {{"field", field}, {"min", workspace.min_mm[axis]}, {"max", workspace.max_mm[axis]}});
+    error.message = field + ": " + error.message;
+    throw rpc::RpcException(std::move(error));
   }
   // Written so that NaN fails too; a denormal or zero speed is not a move anyone means.
   if (!(speed >= robot.min_speed_mm_s && speed <= robot.max_speed_mm_s)) {
@@ -245,7 +233,7 @@ asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Calle
   auto lease = s.acquire(devices::Use::manual_move, "a manual move by " + caller.describe(), "robot.move");
   spdlog::info("robot.move by {}: to [{:.3f}, {:.3f}, {:.3f}] mm at {} mm/s ({})", caller.describe(),
                target.position_mm[0], target.position_mm[1], target.position_mm[2], speed, kind);
-  s.manual_move_stopped_by.reset();
+  s.runs.manual_move_started();
   try {
     co_return co_await device_call("robot", [&]() -> asio::awaitable<json> {
       const auto reached =
@@ -256,25 +244,20 @@ asio::awaitable<json> robot_move(ServiceCore& s, const json& p, const rpc::Calle
     });
   } catch (const rpc::RpcException& e) {
     // The controller only says "motion error: stopped"; the caller is told who stopped it.
-    if (!s.manual_move_stopped_by) throw;
-    json extra = {{"device", "robot"}, {"stopped_by", *s.manual_move_stopped_by}, {"robot_said", e.what()}};
+    const auto& stopped_by = s.runs.manual_move_stopped_by();
+    if (!stopped_by) throw;
+    json extra = {{"device", "robot"}, {"stopped_by", *stopped_by}, {"robot_said", e.what()}};
     if (const auto robot_pose = lease.robot().last_pose()) extra["last_pose"] = devices::to_json(*robot_pose);
-    throw rpc::server_error(ServerError::stopped,
-                            "robot.move stopped before it reached its target: " + *s.manual_move_stopped_by, extra);
+    throw rpc::server_error(ServerError::stopped, "robot.move stopped before it reached its target: " + *stopped_by,
+                            extra);
   }
 }
 
-asio::awaitable<json> robot_stop(ServiceCore& core, const json& p, const rpc::Caller& caller) {
-  JsonObjectReader(rpc::object_params(p), "params").finish();
-  auto stopped = core.stop_motion("robot.stop by " + caller.describe());
-  co_return co_await std::move(stopped);
-}
-
-asio::awaitable<json> calibration_plan(ServiceCore& s, const json& p) {
+asio::awaitable<json> calibration_plan(ServiceCore& s, const json& p, const rpc::Caller&) {
   const auto& params = rpc::object_params(p);
   JsonObjectReader r(params, "params");
   bool generated = false;
-  const Config config = s.config;
+  const Config config = s.config.current();
   auto planned = plan_from_params(s, r, params, config, generated);
   PosePlan plan = co_await std::move(planned);
   r.finish();
@@ -305,9 +288,10 @@ asio::awaitable<json> calibration_plan(ServiceCore& s, const json& p) {
 }
 
 asio::awaitable<json> calibration_start(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+  s.require_writable_state("calibration.start");
   const auto& params = rpc::object_params(p);
   JsonObjectReader r(params, "params");
-  Config config = s.config;
+  Config config = s.config.current();
   r.read("two_stage", config.calibration.two_stage);
   if (r.has("target_sigma")) {
     r.read("target_sigma", config.calibration.target_sigma);
@@ -353,17 +337,18 @@ struct VerifyTarget {
 };
 
 asio::awaitable<json> calibration_verify(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+  s.require_writable_state("calibration.verify");
   JsonObjectReader r(rpc::object_params(p), "params");
   const auto requested = read_run_id(r);
   int count = 10;  // six poses determine X only to about 0.05 mm per axis, half the default tolerance
   r.read("poses", count, 1, 100);
-  Config config = s.config;
+  Config config = s.config.current();
   r.read("tolerance_mm", config.calibration.tolerance_mm, 1e-6, 100.0);
   r.read("tolerance_deg", config.calibration.tolerance_deg, 1e-6, 90.0);
   r.finish();
   // Against the run named, else the cell's accepted X, else (none accepted yet) the newest
   // succeeded calibration.
-  const std::optional<std::string> accepted = s.accepted ? std::optional(s.accepted->run_id) : std::nullopt;
+  const std::optional<std::string> accepted = s.runs.accepted_id();
   const std::optional<std::string> target_id = requested ? requested : accepted;
   auto found = value_off_loop<VerifyTarget>(s, [store = &s.store, target_id] {
     VerifyTarget t;
@@ -401,15 +386,11 @@ asio::awaitable<json> calibration_verify(ServiceCore& s, const json& p, const rp
   auto connected = s.wait_connecting_devices(true, true);
   co_await std::move(connected);
   s.require_devices(true, true);
-  PosePlan full;
-  try {
-    full = replan_with_coarse_hand_eye(
-        s.config.calibration, s.config.robot,
-        Pose{calib::abb_position(stored.hand_eye), calib::abb_quaternion(stored.hand_eye)},
-        {stored.sphere_centre_base.x(), stored.sphere_centre_base.y(), stored.sphere_centre_base.z()}, 0);
-  } catch (const PlanError& e) {
-    throw rpc::server_error(ServerError::plan_error, e.what());
-  }
+  // A PlanError is the reply's plan_error (rpc::error_of).
+  const PosePlan full = replan_with_coarse_hand_eye(
+      s.config.current().calibration, s.config.current().robot,
+      Pose{calib::abb_position(stored.hand_eye), calib::abb_quaternion(stored.hand_eye)},
+      {stored.sphere_centre_base.x(), stored.sphere_centre_base.y(), stored.sphere_centre_base.z()}, 0);
   // A few poses spread over the plan.
   PosePlan plan;
   plan.source = "verify: " + std::to_string(count) + " poses of the plan placed with the X of run " + against->id;
@@ -470,11 +451,12 @@ asio::awaitable<json> calibration_accept(ServiceCore& s, const json& p, const rp
   }
   if (!outcome.storage_error.empty()) {
     throw rpc::server_error(ServerError::run_failed, "calibration.accept refused: " + outcome.storage_error,
-                            {{"state_dir", s.config.daemon.state_dir}});
+                            {{"state_dir", s.config.current().daemon.state_dir}});
   }
   json reply = to_json(accepted);
-  reply["previous"] = s.accepted ? json(s.accepted->run_id) : json(nullptr);
-  s.accepted = accepted;
+  const auto previous = s.runs.accepted_id();
+  reply["previous"] = previous ? json(*previous) : json(nullptr);
+  s.runs.accept(accepted);
   spdlog::info("calibration.accept by {}: run {} is the cell's accepted X (was {})", caller.describe(), *id,
                reply["previous"].is_null() ? "none" : reply["previous"].get<std::string>());
   co_return reply;
@@ -501,9 +483,7 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
   r.read("confirm", confirm);
   r.finish();
   const ToolFrame frame = *parse_tool_frame(frame_name);
-  const std::optional<std::string> id = requested    ? requested
-                                        : s.accepted ? std::optional(s.accepted->run_id)
-                                                     : std::nullopt;
+  const std::optional<std::string> id = requested ? requested : s.runs.accepted_id();
   if (!id) {
     throw rpc::invalid_params("params.run",
                               "name the calibration run whose X to write (none is accepted yet: handeye accept RUN)");
@@ -573,7 +553,7 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
     return std::string();
   });
   const std::string storage_error = co_await std::move(recorded);
-  if (storage_error.empty() && s.run && s.run->id() == *id) s.run->note_applied(entry);
+  if (storage_error.empty() && s.runs.is_current(*id)) s.runs.current()->note_applied(entry);
   if (!matches) {
     throw rpc::server_error(ServerError::device_error,
                             fmt::format("the controller holds {} {:.4f} mm and {:.4f} deg away from what was sent ({})",
@@ -590,11 +570,12 @@ asio::awaitable<json> calibration_apply(ServiceCore& s, const json& p, const rpc
   co_return reply;
 }
 
-json calibration_cancel(ServiceCore& s, const rpc::Caller& caller) {
-  if (!s.running_run()) throw rpc::server_error(ServerError::not_found, "no run is going");
+json cancel_run(ServiceCore& s, const rpc::Caller& caller) {
+  const auto run = s.runs.going();
+  if (!run) throw rpc::server_error(ServerError::not_found, "no run is going");
   spdlog::info("calibration.cancel by {}", caller.describe());
-  s.run->cancel("cancelled by " + caller.describe());
-  return {{"run", s.run->id()}, {"state", "cancelling"}};
+  run->cancel("cancelled by " + caller.describe());
+  return {{"run", run->id()}, {"state", "cancelling"}};
 }
 
 // What calibration.result and runs.list read from the store: files, so read off the loop (a store
@@ -606,17 +587,18 @@ struct StoredRun {
   std::string dir;
 };
 
-asio::awaitable<json> calibration_result(ServiceCore& s, const json& p) {
+asio::awaitable<json> calibration_result(ServiceCore& s, const json& p, const rpc::Caller&) {
   JsonObjectReader r(rpc::object_params(p), "params");
   auto id = read_run_id(r);
   r.finish();
   // The going run's record lives on the loop; everything else is on disk.
-  if (!id && s.run) id = s.run->id();
+  const auto& current = s.runs.current();
+  if (!id && current) id = current->id();
   json j;
-  const bool live = id && s.run && s.run->id() == *id;
+  const bool live = id && s.runs.is_current(*id);
   if (live) {
-    j["run"] = to_json(s.run->record());
-    if (!s.run->finished()) j["progress"] = s.run->progress();
+    j["run"] = to_json(current->record());
+    if (!current->finished()) j["progress"] = current->progress();
   }
   auto found = value_off_loop<StoredRun>(s, [store = &s.store, id, live] {
     StoredRun f;
@@ -643,7 +625,7 @@ asio::awaitable<json> calibration_result(ServiceCore& s, const json& p) {
   co_return j;
 }
 
-asio::awaitable<json> runs_list(ServiceCore& s, const json& p) {
+asio::awaitable<json> runs_list(ServiceCore& s, const json& p, const rpc::Caller&) {
   JsonObjectReader r(rpc::object_params(p), "params");
   int limit = 20;
   r.read("limit", limit, 1, 10000);
@@ -655,127 +637,116 @@ asio::awaitable<json> runs_list(ServiceCore& s, const json& p) {
     if (static_cast<int>(list.size()) >= limit) break;
     // The going run as the loop knows it now, not as its run.json last said. The list is headlines:
     // each run's provenance (its configuration among it) is in calibration.result.
-    json line = to_headline_json(s.run && s.run->id() == record.id ? s.run->record() : record);
+    json line = to_headline_json(s.runs.is_current(record.id) ? s.runs.current()->record() : record);
     list.push_back(std::move(line));
   }
   co_return json{{"runs", list}};
 }
 
+// The methods that take no params: the params reader refuses any it is given.
+asio::awaitable<json> status(ServiceCore& s, const json&, const rpc::Caller&) {
+  co_return s.status_json();
+}
+
+asio::awaitable<json> config_get(ServiceCore& s, const json&, const rpc::Caller&) {
+  co_return to_json(s.config.current());
+}
+
+asio::awaitable<json> sensor_info(ServiceCore& s, const json&, const rpc::Caller&) {
+  co_return s.devices.sensor()->info();
+}
+
+asio::awaitable<json> robot_pose(ServiceCore& s, const json&, const rpc::Caller&) {
+  auto connected = s.wait_connecting_devices(false, true);
+  co_await std::move(connected);
+  s.require_devices(false, true);
+  auto robot = s.devices.robot();
+  // Named, not a temporary of the co_await: GCC 12 destroys those twice (here: the robot).
+  auto read_pose = [robot]() -> asio::awaitable<json> { co_return devices::to_json(co_await robot->pose()); };
+  auto pose = device_call("robot", read_pose);
+  co_return co_await std::move(pose);
+}
+
+asio::awaitable<json> robot_stop(ServiceCore& s, const json&, const rpc::Caller& caller) {
+  auto stopped = s.stop_motion("robot.stop by " + caller.describe());
+  co_return co_await std::move(stopped);
+}
+
+asio::awaitable<json> calibration_cancel(ServiceCore& s, const json&, const rpc::Caller& caller) {
+  co_return cancel_run(s, caller);
+}
+
+asio::awaitable<json> unsubscribe(ServiceCore& s, const json&, const rpc::Caller& caller) {
+  s.server->unsubscribe(caller.client_id);
+  co_return json{{"topics", json::array()}};
+}
+
+asio::awaitable<json> subscribe(ServiceCore& s, const json& p, const rpc::Caller& caller) {
+  json rest = rpc::object_params(p);  // every key but topics goes through the reader
+  std::vector<std::string> topics;
+  if (rest.contains("topics")) {
+    const json t = rest["topics"];
+    rest.erase("topics");
+    if (!t.is_array()) throw rpc::invalid_params("params.topics", "expected an array of topic names");
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      if (!t[i].is_string()) throw rpc::invalid_params("params.topics[" + std::to_string(i) + "]", "expected a string");
+      topics.push_back(t[i].get<std::string>());
+    }
+  }
+  JsonObjectReader(rest, "params").finish();
+  co_return json{{"topics", s.server->subscribe(caller.client_id, topics)}};
+}
+
+// A method's body: the core (held for the call), the params and who asks.
+using Body = asio::awaitable<json> (*)(ServiceCore&, const json&, const rpc::Caller&);
+
+// How a method reads its params before its body runs: `none` refuses any (the body never looks at
+// them); `own` leaves them to the body, which reads them with JsonObjectReader and names the field.
+enum class Params { none, own };
+
+struct Method {
+  const char* name;
+  Params params;
+  Body body;
+};
+
+// Every method of docs/json-rpc.md, once.
+constexpr Method kMethods[] = {
+    {"status", Params::none, status},
+    {"config.get", Params::none, config_get},
+    {"sensor.info", Params::none, sensor_info},
+    {"sensor.capture", Params::own, sensor_capture},
+    {"sensor.check", Params::own, sensor_check},
+    {"robot.check", Params::own, robot_check},
+    {"robot.pose", Params::none, robot_pose},
+    {"robot.move", Params::own, robot_move},
+    {"robot.stop", Params::none, robot_stop},
+    {"calibration.plan", Params::own, calibration_plan},
+    {"calibration.start", Params::own, calibration_start},
+    {"calibration.verify", Params::own, calibration_verify},
+    {"calibration.accept", Params::own, calibration_accept},
+    {"calibration.apply", Params::own, calibration_apply},
+    {"calibration.cancel", Params::none, calibration_cancel},
+    {"calibration.result", Params::own, calibration_result},
+    {"runs.list", Params::own, runs_list},
+    {"subscribe", Params::own, subscribe},
+    {"unsubscribe", Params::none, unsubscribe},
+};
+
 }  // namespace
 
 void register_control_api(rpc::Dispatcher& d, const std::shared_ptr<ServiceCore>& shared) {
-  std::weak_ptr<ServiceCore> weak = shared;
-  // The handler holds the core while it runs; a call that arrives after the core is gone is refused.
-  auto core_of = [](const std::weak_ptr<ServiceCore>& w) {
-    auto core = w.lock();
-    if (!core || core->shut) throw rpc::server_error(ServerError::shutting_down, "handeyed is shutting down");
-    return core;
-  };
-  d.add("status", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    co_return s->status_json();
-  });
-  d.add("config.get", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    co_return to_json(s->config);
-  });
-  d.add("sensor.info", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    co_return s->devices.sensor()->info();
-  });
-  d.add("sensor.capture", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await sensor_capture(*s, p);
-  });
-  d.add("sensor.check", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await sensor_check(*s, p);
-  });
-  d.add("robot.check", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await robot_check(*s, p, c);
-  });
-  d.add("robot.pose", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    auto connected = s->wait_connecting_devices(false, true);
-    co_await std::move(connected);
-    s->require_devices(false, true);
-    auto robot = s->devices.robot();
-    // Named, not a temporary of the co_await: GCC 12 destroys those twice (here: the robot).
-    auto read_pose = [robot]() -> asio::awaitable<json> { co_return devices::to_json(co_await robot->pose()); };
-    auto pose = device_call("robot", read_pose);
-    co_return co_await std::move(pose);
-  });
-  d.add("robot.move", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await robot_move(*s, p, c);
-  });
-  d.add("robot.stop", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await robot_stop(*s, p, c);
-  });
-  d.add("calibration.plan", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await calibration_plan(*s, p);
-  });
-  d.add("calibration.start", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    s->require_writable_state("calibration.start");
-    co_return co_await calibration_start(*s, p, c);
-  });
-  d.add("calibration.verify", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    s->require_writable_state("calibration.verify");
-    co_return co_await calibration_verify(*s, p, c);
-  });
-  d.add("calibration.accept", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await calibration_accept(*s, p, c);
-  });
-  d.add("calibration.apply", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await calibration_apply(*s, p, c);
-  });
-  d.add("calibration.cancel", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    co_return calibration_cancel(*s, c);
-  });
-  d.add("calibration.result", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await calibration_result(*s, p);
-  });
-  d.add("runs.list", [weak, core_of](const json& p, const rpc::Caller&) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    co_return co_await runs_list(*s, p);
-  });
-  d.add("subscribe", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    json rest = rpc::object_params(p);  // every key but topics goes through the reader
-    std::vector<std::string> topics;
-    if (rest.contains("topics")) {
-      const json t = rest["topics"];
-      rest.erase("topics");
-      if (!t.is_array()) throw rpc::invalid_params("params.topics", "expected an array of topic names");
-      for (std::size_t i = 0; i < t.size(); ++i) {
-        if (!t[i].is_string())
-          throw rpc::invalid_params("params.topics[" + std::to_string(i) + "]", "expected a string");
-        topics.push_back(t[i].get<std::string>());
-      }
-    }
-    JsonObjectReader(rest, "params").finish();
-    co_return json{{"topics", s->server->subscribe(c.client_id, topics)}};
-  });
-  d.add("unsubscribe", [weak, core_of](const json& p, const rpc::Caller& c) -> asio::awaitable<json> {
-    auto s = core_of(weak);
-    JsonObjectReader(rpc::object_params(p), "params").finish();
-    s->server->unsubscribe(c.client_id);
-    co_return json{{"topics", json::array()}};
-  });
+  const std::weak_ptr<ServiceCore> weak = shared;
+  for (const Method& method : kMethods) {
+    // The handler holds the core while it runs; a call that arrives after the core is gone is refused.
+    d.add(method.name, [weak, method](const json& p, const rpc::Caller& caller) -> asio::awaitable<json> {
+      auto core = weak.lock();
+      if (!core || core->shut()) throw rpc::server_error(ServerError::shutting_down, "handeyed is shutting down");
+      if (method.params == Params::none) JsonObjectReader(rpc::object_params(p), "params").finish();
+      auto body = method.body(*core, p, caller);
+      co_return co_await std::move(body);
+    });
+  }
 }
 
 }  // namespace handeye

@@ -10,6 +10,7 @@
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/redirect_error.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <boost/asio/this_coro.hpp>
 #include <boost/asio/use_awaitable.hpp>
 
 #include <pwd.h>
@@ -57,16 +58,25 @@ rpc::ServerOptions server_options(const Config& config) {
   return o;
 }
 
+}  // namespace
+
+ServiceCore::ServiceCore(asio::io_context& io_context, Config cfg, ServiceOptions opts)
+    : io(io_context),
+      config(std::move(cfg), std::move(opts)),
+      store(config.current().daemon.state_dir, config.options().state_writer),
+      devices(io.get_executor(), config.current().sensor, config.current().robot) {
+  server = std::make_unique<rpc::Server>(io, dispatcher, server_options(config.current()));
+}
+
 // The watchdog pings from the same loop that does the device I/O: a stuck loop stops the pings
 // and systemd restarts the service. Holds the core weakly between pings.
-asio::awaitable<void> watchdog_loop(std::weak_ptr<ServiceCore> weak, asio::any_io_executor executor,
-                                    std::chrono::microseconds interval) {
-  asio::steady_timer timer(executor);
+asio::awaitable<void> ServiceCore::watchdog_loop(std::weak_ptr<ServiceCore> weak, std::chrono::microseconds interval) {
+  asio::steady_timer timer(co_await asio::this_coro::executor);
   while (true) {
     {
       auto core = weak.lock();
-      if (!core || core->stopped || core->shut) co_return;
-      core->notifier.watchdog();
+      if (!core || core->stopped_ || core->shut_) co_return;
+      core->notifier_.watchdog();
     }
     timer.expires_after(interval);
     boost::system::error_code ec;
@@ -74,37 +84,28 @@ asio::awaitable<void> watchdog_loop(std::weak_ptr<ServiceCore> weak, asio::any_i
   }
 }
 
-}  // namespace
-
-ServiceCore::ServiceCore(asio::io_context& io_context, Config cfg, ServiceOptions opts)
-    : io(io_context),
-      config(std::move(cfg)),
-      options(std::move(opts)),
-      store(config.daemon.state_dir, options.state_writer),
-      devices(io.get_executor(), config.sensor, config.robot) {
-  server = std::make_unique<rpc::Server>(io, dispatcher, server_options(config));
-}
-
 void ServiceCore::start() {
   if (!store.writable()) {
     spdlog::warn(
         "the state dir {} cannot be written ({}): handeyed runs read-only; runs can be read, none can be "
         "started, and runs an earlier handeyed left running keep their run.json",
-        config.daemon.state_dir, store.read_only_reason());
+        config.current().daemon.state_dir, store.read_only_reason());
   }
   for (const auto& id : store.recover_interrupted()) {
     spdlog::warn("run {} was left running by an earlier handeyed; its end was not recorded; marked interrupted", id);
   }
-  accepted = store.accepted();  // one small file, once, before the loop serves anyone
-  if (accepted)
+  // One small file, once, before the loop serves anyone.
+  if (const auto accepted = store.accepted()) {
     spdlog::info("accepted X: run {} (accepted {} by {})", accepted->run_id, accepted->accepted_utc, accepted->by);
+    runs.accept(*accepted);
+  }
   std::optional<int> activated;
-  if (options.use_activated_socket) activated = systemd::activated_socket();
+  if (config.options().use_activated_socket) activated = systemd::activated_socket();
   if (activated) {
     server->adopt(*activated);
     spdlog::info("control socket {} (from systemd)", server->path());
   } else {
-    server->bind(config.daemon.socket_path);
+    server->bind(config.current().daemon.socket_path);
     spdlog::info("control socket {}", server->path());
   }
   server->start();
@@ -113,12 +114,11 @@ void ServiceCore::start() {
     if (auto core = weak.lock()) core->broadcast_device_state(device, status);
   });
   devices.start();
-  notifier.ready("idle");
+  notifier_.ready("idle");
   update_status();
-  if (const auto interval = notifier.watchdog_interval()) {
+  if (const auto interval = notifier_.watchdog_interval()) {
     spdlog::info("systemd watchdog: WATCHDOG=1 every {} ms", interval->count() / 1000);
-    asio::co_spawn(io, watchdog_loop(weak, io.get_executor(), *interval),
-                   logging::log_escaped_exception("the systemd watchdog loop"));
+    asio::co_spawn(io, watchdog_loop(weak, *interval), logging::log_escaped_exception("the systemd watchdog loop"));
   }
 }
 
@@ -135,9 +135,10 @@ void ServiceCore::broadcast_device_state(devices::Device device, const devices::
 
 void ServiceCore::update_status() {
   std::string text;
-  if (stopping) {
-    text = "stopping: " + stop_reason;
-  } else if (running_run() && run->progress().is_object()) {
+  const auto run = runs.going();
+  if (stopping_) {
+    text = "stopping: " + stop_reason_;
+  } else if (run && run->progress().is_object()) {
     // A run has no progress until its first report; a device may change state before that.
     const auto p = run->progress();
     text = fmt::format("{} run {}: pose {}/{} {}", to_string(run->kind()), run->id(), p.value("pose", 0),
@@ -152,7 +153,7 @@ void ServiceCore::update_status() {
     text += fmt::format("; sensor {}, robot {}", devices::to_string(sensor->status().state),
                         devices::to_string(devices.robot()->status().state));
   }
-  notifier.status(text);
+  notifier_.status(text);
 }
 
 asio::awaitable<void> ServiceCore::off_loop(std::function<void()> work) {
@@ -163,19 +164,19 @@ asio::awaitable<void> ServiceCore::off_loop(std::function<void()> work) {
     work();
     co_return;
   };
-  co_await asio::co_spawn(self->solver, std::move(on_solver), asio::use_awaitable);
+  co_await asio::co_spawn(self->solver_, std::move(on_solver), asio::use_awaitable);
 }
 
 void ServiceCore::request_stop(const std::string& reason) {
-  if (stopping) return;
-  stopping = true;
-  stop_reason = reason;
+  if (stopping_) return;
+  stopping_ = true;
+  stop_reason_ = reason;
   spdlog::info("stopping: {}", reason);
-  notifier.stopping("stopping: " + reason);
+  notifier_.stopping("stopping: " + reason);
   auto finish = [](std::shared_ptr<ServiceCore> core) -> asio::awaitable<void> {
     // STOP whatever moves the robot (a run is cancelled, a manual move stopped). The run then
     // writes its files; it is given a bounded time, and its end (on_finished) wakes this wait.
-    auto run = core->running_run() ? core->run : nullptr;
+    auto run = core->runs.going();
     WakeSignal ended(core->io.get_executor());
     if (run) {
       run->on_finished([&ended, weak = std::weak_ptr<ServiceCore>(core)](const RunRecord& record) {
@@ -183,7 +184,7 @@ void ServiceCore::request_stop(const std::string& reason) {
         ended.notify_all();
       });
     }
-    auto stopped = core->stop_motion(core->stop_reason);
+    auto stopped = core->stop_motion(core->stop_reason_);
     co_await std::move(stopped);
     if (run) {
       const auto until = std::chrono::steady_clock::now() + 20s;
@@ -193,57 +194,60 @@ void ServiceCore::request_stop(const std::string& reason) {
       run->on_finished({});
       if (!run->finished()) spdlog::error("the run did not end within 20 s of the stop request");
     }
-    if (core->shut) co_return;
+    if (core->shut_) co_return;
     core->server->stop();
     core->devices.close();
-    core->stopped = true;
+    core->stopped_ = true;
     spdlog::info("stopped");
-    if (core->on_stopped) core->on_stopped();
+    if (core->on_stopped_) core->on_stopped_();
   };
   asio::co_spawn(io, finish(shared_from_this()), logging::log_escaped_exception("the stop sequence"));
 }
 
 std::optional<std::string> ServiceCore::reload() {
+  const auto& options = config.options();
   if (options.config_file.empty()) return std::string("no configuration file to reload");
-  notifier.reloading();
+  notifier_.reloading();
   Config fresh;
   try {
     fresh = load_config_file(options.config_file);
   } catch (const Error& e) {
     const std::string error = e.what();
     spdlog::error("reload refused, keeping the running configuration: {}", error);
-    notifier.ready("reload refused: " + error);
+    notifier_.ready("reload refused: " + error);
     update_status();
     return error;
   }
-  if (fresh.daemon.socket_path != config.daemon.socket_path || fresh.daemon.state_dir != config.daemon.state_dir) {
+  const Config& running = config.current();
+  if (fresh.daemon.socket_path != running.daemon.socket_path || fresh.daemon.state_dir != running.daemon.state_dir) {
     spdlog::warn("reload: daemon.socket_path and daemon.state_dir take effect after a restart");
-    fresh.daemon.socket_path = config.daemon.socket_path;
-    fresh.daemon.state_dir = config.daemon.state_dir;
+    fresh.daemon.socket_path = running.daemon.socket_path;
+    fresh.daemon.state_dir = running.daemon.state_dir;
   }
-  const auto old_json = to_json(config, true);
+  const auto old_json = to_json(running, true);
   const auto new_json = to_json(fresh, true);
   const bool devices_changed = old_json["sensor"] != new_json["sensor"] || old_json["robot"] != new_json["robot"];
-  config = std::move(fresh);
-  if (const auto level = logging::parse_level(config.log_level)) spdlog::set_level(*level);
-  server->set_options(server_options(config));
+  config.replace(std::move(fresh));
+  const Config& now = config.current();
+  if (const auto level = logging::parse_level(now.log_level)) spdlog::set_level(*level);
+  server->set_options(server_options(now));
   if (devices_changed) {
-    if (devices.reconfigure(config.sensor, config.robot)) {
+    if (devices.reconfigure(now.sensor, now.robot)) {
       spdlog::info("reload: reconnecting the devices with the new settings");
     } else {
       spdlog::warn("reload: the device settings changed; they apply when the {} ends", *devices.holder());
     }
   }
   spdlog::info("configuration reloaded from {}", options.config_file.string());
-  notifier.ready("reloaded");
+  notifier_.ready("reloaded");
   update_status();
   return std::nullopt;
 }
 
 void ServiceCore::shut_down() {
-  shut = true;
-  on_stopped = nullptr;
-  if (run) {
+  shut_ = true;
+  on_stopped_ = nullptr;
+  if (const auto& run = runs.current()) {
     // The run may outlive the core's handle inside a suspended coroutine: it must not call back.
     run->on_progress({});
     run->on_finished({});
@@ -254,12 +258,12 @@ void ServiceCore::shut_down() {
 }
 
 devices::DeviceOwner::Lease ServiceCore::acquire(devices::Use use, const std::string& holder, const std::string& what) {
-  if (stopping) throw rpc::server_error(rpc::ServerError::shutting_down, "handeyed is shutting down");
+  if (stopping_) throw rpc::server_error(rpc::ServerError::shutting_down, "handeyed is shutting down");
   try {
     return devices.acquire(use, holder);
   } catch (const BusyError&) {
     json extra = json::object();
-    if (running_run()) extra["run"] = run->id();
+    if (const auto run = runs.going()) extra["run"] = run->id();
     throw rpc::server_error(rpc::ServerError::busy, what + " refused: " + devices.holder().value_or("busy"), extra);
   }
 }
@@ -270,7 +274,7 @@ std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease l
     if (!core) throw NetworkError("handeyed is shutting down");
     co_await core->off_loop(std::move(work));
   };
-  setup.reconnect_wait = options.reconnect_wait;
+  setup.reconnect_wait = config.options().reconnect_wait;
   // Where the run comes from, in run.json and the dataset's meta: a result read a year later still
   // says which software, sensor, controller, configuration and operator made it.
   const json robot_info = devices.robot()->info();
@@ -286,12 +290,13 @@ std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease l
        {{"uid", caller.uid}, {"user", user_name(caller.uid)}, {"pid", caller.pid}, {"client", caller.describe()}}},
       {"started_utc", utc_now_iso8601()},
       {"plan_source", setup.plan.source},
-      {"config_file", options.config_file.string()},
+      {"config_file", config.options().config_file.string()},
       {"configuration", to_json(setup.config)}};
   const std::string id = setup.id;
   spdlog::info("{} run {} started by {} ({} poses)", to_string(setup.kind), id, caller.describe(),
                setup.plan.poses.size());
-  run = std::make_shared<CalibrationRun>(io.get_executor(), std::move(setup), std::move(lease), store);
+  auto run = std::make_shared<CalibrationRun>(io.get_executor(), std::move(setup), std::move(lease), store);
+  runs.started(run);
   std::weak_ptr<ServiceCore> weak = shared_from_this();
   run->on_progress([weak](const json& progress) {
     if (auto core = weak.lock()) {
@@ -312,8 +317,9 @@ std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease l
 }
 
 void ServiceCore::prune_runs() {
-  if (config.daemon.keep_runs <= 0 || !store.writable()) return;
-  const auto keep = static_cast<std::size_t>(config.daemon.keep_runs);
+  const int keep_runs = config.current().daemon.keep_runs;
+  if (keep_runs <= 0 || !store.writable()) return;
+  const auto keep = static_cast<std::size_t>(keep_runs);
   auto prune = [self = shared_from_this(), keep]() -> asio::awaitable<void> {
     auto removed = std::make_shared<std::vector<std::string>>();
     // Deleting a few runs' files is disk work: off the loop, behind any solve.
@@ -338,7 +344,7 @@ void ServiceCore::require_devices(bool need_sensor, bool need_robot) const {
 
 asio::awaitable<void> ServiceCore::wait_connecting_devices(bool need_sensor, bool need_robot) {
   auto self = shared_from_this();
-  auto settled = self->devices.wait_connecting(need_sensor, need_robot, self->options.device_connect_wait);
+  auto settled = self->devices.wait_connecting(need_sensor, need_robot, self->config.options().device_connect_wait);
   co_await std::move(settled);
 }
 
@@ -348,7 +354,7 @@ std::string ServiceCore::create_run(const std::string& what) {
   } catch (const StorageError& e) {
     // A full disk (no room for the run's end reserve) or a directory that cannot be made.
     throw rpc::server_error(rpc::ServerError::run_failed, what + " refused: " + e.what(),
-                            {{"state_dir", config.daemon.state_dir}});
+                            {{"state_dir", config.current().daemon.state_dir}});
   }
 }
 
@@ -357,38 +363,38 @@ void ServiceCore::require_writable_state(const std::string& what) const {
   throw rpc::server_error(
       rpc::ServerError::run_failed,
       what + " refused: the state dir cannot be written (" + store.read_only_reason() + "); handeyed runs read-only",
-      {{"state_dir", config.daemon.state_dir}});
+      {{"state_dir", config.current().daemon.state_dir}});
 }
 
 json ServiceCore::status_json() const {
   const auto stats = server->stats();
   const auto holder = devices.holder();
+  const auto run = runs.going();
+  const Config& cfg = config.current();
   json j = {{"daemon",
              {{"version", version()},
               {"pid", ::getpid()},
-              {"uptime_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count()},
-              {"state", stopping        ? "stopping"
-                        : running_run() ? "running"
-                        : holder        ? "busy"
-                                        : "idle"},
+              {"uptime_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count()},
+              {"state", stopping_ ? "stopping"
+                        : run     ? "running"
+                        : holder  ? "busy"
+                                  : "idle"},
               {"devices_held_by", holder ? json(*holder) : json(nullptr)},
               {"socket", server->path()},
-              {"state_dir", config.daemon.state_dir},
+              {"state_dir", cfg.daemon.state_dir},
               {"state_dir_writable", store.writable()},
               {"state_dir_problem", store.writable() ? json(nullptr) : json(store.read_only_reason())},
-              {"config_file", options.config_file.string()},
-              {"manual_motion", config.robot.allow_manual_motion},
+              {"config_file", config.options().config_file.string()},
+              {"manual_motion", cfg.robot.allow_manual_motion},
               {"clients", stats.clients},
               {"requests", stats.requests},
               {"dropped_notifications", stats.dropped_lines},
-              {"systemd", {{"notify", notifier.enabled()}, {"status", notifier.last_status()}}}}},
+              {"systemd", {{"notify", notifier_.enabled()}, {"status", notifier_.last_status()}}}}},
             {"sensor", devices.sensor()->info()},
             {"robot", devices.robot()->info()},
-            {"run", running_run() ? run->progress() : json(nullptr)},
-            {"accepted", accepted ? to_json(*accepted) : json(nullptr)}};
-  if (run) {
-    j["last_run"] = to_headline_json(run->record());
-  }
+            {"run", run ? run->progress() : json(nullptr)},
+            {"accepted", runs.accepted() ? to_json(*runs.accepted()) : json(nullptr)}};
+  if (const auto& last = runs.current()) j["last_run"] = to_headline_json(last->record());
   return j;
 }
 
@@ -401,8 +407,8 @@ Service::~Service() {
   core_->shut_down();
   // The solver thread finishes what it has (a solve, a run-store write) before the handle goes:
   // its completion is posted to the io_context, which the owner may destroy right after this.
-  // Suspended work still holds the core; what is left of it finds `shut` set.
-  core_->solver.join();
+  // Suspended work still holds the core; what is left of it finds the core shut.
+  core_->join_solver();
 }
 
 void Service::start() {
@@ -415,10 +421,10 @@ std::optional<std::string> Service::reload() {
   return core_->reload();
 }
 void Service::on_stopped(std::function<void()> callback) {
-  core_->on_stopped = std::move(callback);
+  core_->on_stopped(std::move(callback));
 }
 const Config& Service::config() const {
-  return core_->config;
+  return core_->config.current();
 }
 const rpc::Server& Service::server() const {
   return *core_->server;
@@ -427,7 +433,7 @@ std::string Service::socket_path() const {
   return core_->server->path();
 }
 bool Service::running_run() const {
-  return core_->running_run();
+  return core_->runs.running();
 }
 devices::DeviceOwner& Service::devices() {
   return core_->devices;

@@ -1,7 +1,10 @@
 #pragma once
 // The state of handeyed behind the Service handle, shared by the control API's handlers, the
-// run's callbacks and the background loops (each holds it by shared_ptr or weak_ptr).
-#include "handeye/check/robot_check.h"
+// run's callbacks and the background loops (each holds it by shared_ptr or weak_ptr). It is made
+// of parts that own their state: the configuration (ConfigHolder), the run store (RunStore), the
+// devices (DeviceOwner), what moves the robot (RunSupervisor) and the control socket; the core
+// itself keeps only the daemon's life cycle (started, stopping, stopped, shut down) and the guards
+// that combine the parts.
 #include "handeye/devices/device_owner.h"
 #include "handeye/rpc/dispatch.h"
 #include "handeye/rpc/server.h"
@@ -9,6 +12,7 @@
 #include "handeye/run/run_store.h"
 #include "handeye/service/service.h"
 #include "handeye/service/systemd_notify.h"
+#include "run_supervisor.h"
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/thread_pool.hpp>
@@ -21,20 +25,40 @@
 
 namespace handeye {
 
+// The running configuration and the options the daemon was started with. A request copies what it
+// needs at its start: a reload during the request does not change it.
+class ConfigHolder {
+ public:
+  ConfigHolder(Config config, ServiceOptions options) : config_(std::move(config)), options_(std::move(options)) {}
+  const Config& current() const { return config_; }
+  const ServiceOptions& options() const { return options_; }
+  // Only reload() replaces it (ServiceCore::reload).
+  void replace(Config config) { config_ = std::move(config); }
+
+ private:
+  Config config_;
+  ServiceOptions options_;
+};
+
 struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
+ public:
   ServiceCore(boost::asio::io_context& io, Config config, ServiceOptions options);
 
   void start();
   void request_stop(const std::string& reason);
   std::optional<std::string> reload();
   void shut_down();  // the handle is going away: stop everything, call nobody back
+  // After shut_down(): waits for the solver thread's work in hand.
+  void join_solver() { solver_.join(); }
+  void on_stopped(std::function<void()> callback) { on_stopped_ = std::move(callback); }
+  // The handle is gone: a request that arrives now is refused.
+  bool shut() const { return shut_; }
 
   void broadcast_device_state(devices::Device device, const devices::Status& status);
   void update_status();
   boost::asio::awaitable<void> off_loop(std::function<void()> work);
   std::string start_run(RunSetup setup, devices::DeviceOwner::Lease lease, const rpc::Caller& caller);
   nlohmann::json status_json() const;
-  bool running_run() const { return run && !run->finished(); }
   // The guard: refused while stopping, or while the devices are held (a run, a move, a capture).
   devices::DeviceOwner::Lease acquire(devices::Use use, const std::string& holder, const std::string& what);
   void require_devices(bool sensor, bool robot) const;
@@ -47,33 +71,31 @@ struct ServiceCore : std::enable_shared_from_this<ServiceCore> {
   void prune_runs();
   // A new run directory from the store; a store that has no room for it refuses (run_failed).
   std::string create_run(const std::string& what);
-  // robot.stop, and the first step of a stop request: cancels a run (calibration or verify) and
-  // marks a manual move as stopped, both for `reason`, and sends STOP whatever is moving
-  // (stop_motion.cpp). The result says what was stopped and whether STOP reached the controller.
+  // robot.stop, and the first step of a stop request: RunSupervisor::stop for `reason`, then STOP
+  // to whatever is moving (stop_motion.cpp). The result says what was stopped and whether STOP
+  // reached the controller.
   boost::asio::awaitable<nlohmann::json> stop_motion(std::string reason);
 
   boost::asio::io_context& io;
-  Config config;
-  ServiceOptions options;
-  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+  ConfigHolder config;
   RunStore store;
   rpc::Dispatcher dispatcher;
   std::unique_ptr<rpc::Server> server;
-  systemd::Notifier notifier;
   devices::DeviceOwner devices;
-  std::shared_ptr<CalibrationRun> run;
-  // The cell's accepted X (calibration.accept), read from the store at start; the loop's copy.
-  std::optional<AcceptedRun> accepted;
-  // Why the manual move in flight was stopped (robot.stop, SIGTERM); reset when a move starts.
-  std::optional<std::string> manual_move_stopped_by;
-  // While a robot.check with moves runs: its connections are its own, so robot.stop ends it here.
-  std::shared_ptr<check::CheckStop> robot_check_stop;
-  bool stopping = false;
-  bool stopped = false;
-  bool shut = false;
-  std::string stop_reason;
-  boost::asio::thread_pool solver{1};
-  std::function<void()> on_stopped;
+  RunSupervisor runs;
+
+ private:
+  static boost::asio::awaitable<void> watchdog_loop(std::weak_ptr<ServiceCore> weak,
+                                                    std::chrono::microseconds interval);
+
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  systemd::Notifier notifier_;
+  bool stopping_ = false;
+  bool stopped_ = false;
+  bool shut_ = false;
+  std::string stop_reason_;
+  boost::asio::thread_pool solver_{1};
+  std::function<void()> on_stopped_;
 };
 
 }  // namespace handeye

@@ -12,18 +12,7 @@ using nlohmann::json;
 
 asio::awaitable<json> ServiceCore::stop_motion(std::string reason) {
   auto self = shared_from_this();  // the core lives until STOP is answered
-  json result = {{"run", nullptr}, {"manual_move", false}, {"robot_check", false}};
-  if (self->running_run()) {
-    result["run"] = self->run->id();
-    self->run->cancel(reason);
-  } else if (self->devices.holder_use() == devices::Use::manual_move) {
-    result["manual_move"] = true;
-    self->manual_move_stopped_by = reason;
-  } else if (self->robot_check_stop) {
-    // The check's own connection closes now; the daemon's own is closed while the check runs.
-    result["robot_check"] = true;
-    self->robot_check_stop->request(reason);
-  }
+  json result = self->runs.stop(reason, self->devices.holder_use() == devices::Use::manual_move);
   spdlog::warn("robot stop ({}){}", reason,
                !result["run"].is_null() ? fmt::format(": cancelling run {}", result["run"].get<std::string>())
                : result["manual_move"].get<bool>() ? std::string(": stopping the manual move")

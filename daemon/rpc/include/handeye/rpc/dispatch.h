@@ -1,6 +1,9 @@
 #pragma once
 // The method table: a method name maps to a coroutine that takes the params and the caller and
-// returns the result, or throws RpcException (or JsonError, reported as -32602 naming the field).
+// returns the result, or throws. The dispatcher is the control socket's one error boundary: an
+// RpcException is sent as it is, a handeye::Error as the code of its kind (error_of, the table in
+// docs/json-rpc.md), and anything else is a bug, reported as -32603 "internal error" and logged.
+#include "handeye/common/errors.h"
 #include "handeye/rpc/jsonrpc.h"
 
 #include <boost/asio/awaitable.hpp>
@@ -39,6 +42,15 @@ class Dispatcher {
  private:
   std::map<std::string, Handler, std::less<>> handlers_;
 };
+
+// The error reply of a handeye::Error, by its kind: input -32602 (naming the field when it is a
+// JsonError of the params), limit outside_limits, busy busy, network device_unavailable, timeout
+// timeout, protocol and command device_error (a CommandError's code in data.code), storage and
+// remote run_failed, plan plan_error. `extra` joins data ({"device": "robot"}).
+Error error_of(const handeye::Error& error, nlohmann::json extra = nullptr);
+// The same, to throw: a handler that adds to data (the device, the pose) and leaves the code to
+// the kind.
+RpcException rpc_exception(const handeye::Error& error, nlohmann::json extra = nullptr);
 
 // Object params (null counts as {}); arrays are refused with -32602 since every method here
 // takes named params.

@@ -62,7 +62,8 @@ class Server {
   Server& operator=(const Server&) = delete;
 
   // Binds `path` and listens: a stale socket file is replaced, one a live server answers on is
-  // an error, as is a path that exists and is not a socket. The file gets mode 0660.
+  // an error (BusyError), as is a path that exists and is not a socket (InputError); a bind that
+  // fails is a NetworkError. The file gets mode 0660 (StorageError when it cannot).
   void bind(const std::string& path);
   // Listens on a socket passed by systemd (socket activation); the file is systemd's.
   void adopt(int listening_fd);

@@ -42,7 +42,7 @@ struct StoredCalibration {
   double position_std_mm = 0.0;  // its claimed 1-sigma, largest per axis; 0 when not recorded
   double rotation_std_deg = 0.0;
 };
-// From a result.json of a calibration run; throws std::runtime_error naming the field.
+// From a result.json of a calibration run; throws InputError naming the field.
 StoredCalibration stored_calibration_from_result(const std::string& run_id, const nlohmann::json& result);
 
 struct RunSetup {
@@ -59,6 +59,8 @@ struct RunSetup {
   // How long a pose waits for a lost device to come back before the run fails.
   std::chrono::milliseconds reconnect_wait{30000};
   int attempts_per_pose = 3;
+  // The pause before a pose's next attempt (the drivers reconnect meanwhile).
+  std::chrono::milliseconds retry_pause{500};
 };
 
 class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {

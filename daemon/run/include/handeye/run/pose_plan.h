@@ -13,6 +13,7 @@
 //                  "flange": { "position_mm": [x, y, z], "quaternion": [q1, q2, q3, q4] } }, ... ] }
 //
 // Quaternions are ABB order (q1 scalar), flange = tool0 in the base frame, as everywhere.
+#include "handeye/common/errors.h"
 #include "handeye/io/config.h"
 
 #include <nlohmann/json.hpp>
@@ -29,10 +30,10 @@ namespace handeye {
 
 // A plan that cannot be made or used: a pose outside the workspace, a design the sensor's
 // measurement area cannot hold, bad planner inputs. pose_index names the pose when there is one.
-class PlanError : public std::runtime_error {
+class PlanError : public Error {
  public:
   PlanError(const std::string& what, std::optional<std::size_t> pose_index = std::nullopt)
-      : std::runtime_error(what), pose_index_(pose_index) {}
+      : Error(ErrorKind::plan, what), pose_index_(pose_index) {}
   const std::optional<std::size_t>& pose_index() const noexcept { return pose_index_; }
 
  private:

@@ -63,7 +63,7 @@ nlohmann::json to_json(const RunRecord& record);
 // The record without its provenance: what status and runs.list show (they are polled; the
 // provenance, a copy of the configuration among it, is in calibration.result).
 nlohmann::json to_headline_json(const RunRecord& record);
-// Throws std::runtime_error naming the field.
+// Throws InputError naming the field.
 RunRecord run_record_from_json(const nlohmann::json& json);
 
 // "2026-12-12T13:52:16Z"
@@ -92,7 +92,7 @@ class RunStore {
   // Takes the state dir's lock (BusyError when another handeyed holds it), creates
   // <state_dir>/runs when missing and probes whether the dir can be written; when it cannot
   // (read-only file system, permission) the store opens read-only (writable() is false). Throws
-  // std::runtime_error when the dir can be neither used nor read. `writer` replaces every file
+  // StorageError when the dir can be neither used nor read. `writer` replaces every file
   // write of the store and its runs (tests inject failures); empty: write_file_atomically.
   explicit RunStore(std::filesystem::path state_dir, FileWriter file_writer = {});
   ~RunStore();

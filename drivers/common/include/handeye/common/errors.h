@@ -18,6 +18,7 @@ enum class ErrorKind {
   busy,      // the resource is in use by another operation (the message names it)
   remote,    // the other end of handeye's own control socket answered with an error
   storage,   // a file or directory handeye keeps cannot be written: disk full, permissions, read-only
+  plan,      // a pose plan cannot be made or used: a pose outside the workspace, a design out of reach
 };
 const char* to_string(ErrorKind kind);
 
@@ -102,6 +103,8 @@ inline const char* to_string(ErrorKind kind) {
       return "remote";
     case ErrorKind::storage:
       return "storage";
+    case ErrorKind::plan:
+      return "plan";
   }
   return "unknown";
 }
