@@ -14,6 +14,6 @@ add_library(handeye_calib STATIC
   src/calibration.cpp
   src/verify.cpp)
 target_include_directories(handeye_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(handeye_calib PUBLIC handeye::types Eigen3::Eigen Ceres::ceres fmt::fmt PRIVATE Boost::headers)
+target_link_libraries(handeye_calib PUBLIC handeye::types Eigen3::Eigen Ceres::ceres fmt::fmt PRIVATE Boost::headers Threads::Threads)
 handeye_warnings(handeye_calib)
 add_library(handeye::calib ALIAS handeye_calib)

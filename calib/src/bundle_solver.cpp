@@ -260,6 +260,7 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
   }
   const double floor_r = sq_rad(stated.rotation_deg), floor_p = std::pow(stated.position_mm, 2);
   Eigen::MatrixXd cov;
+  Eigen::VectorXd last_rhs;
   const int rounds = fixed != nullptr ? 1 : kMaxStructureRounds;
   for (int round = 0; round < rounds; ++round) {
     Eigen::Matrix<double, 6, 1> info;
@@ -290,6 +291,7 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
     scaled.bottomRightCorner(m, m).diagonal().array() += 1.0;
     cov = unit.asDiagonal() * scaled.completeOrthogonalDecomposition().pseudoInverse() * unit.asDiagonal();
     const Eigen::VectorXd y = cov * rhs;
+    last_rhs = rhs;
     out.iterations = round + 1;
     out.hand_eye_shift << 2.0 * y.head(3), y.segment(3, 3);  // the quaternion tangent is half the rotation vector
     out.sphere_centre_shift = y.segment(6, 3);
@@ -331,6 +333,11 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
     if (settled) break;
   }
   out.ran = true;
+  if (cov.size() > 0) {
+    const Eigen::VectorXd y = cov * last_rhs;
+    out.coefficients.resize(6, f);
+    for (int k = 0; k < 6; ++k) out.coefficients.row(k) = y.segment(y.size() - m + k * f, f).transpose();
+  }
   out.rotation_offset_deg = degrees(std::sqrt(var[0]));
   out.rotation_deg = degrees(std::sqrt(var[1]));
   out.position_offset_mm = std::sqrt(var[2]);
@@ -347,6 +354,17 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
 
 }  // namespace
 
+Eigen::Matrix<double, 6, 1> predicted_correction(const StructuredPoseError& model, const Eigen::Isometry3d& flange) {
+  Eigen::Matrix<double, 6, 1> out = Eigen::Matrix<double, 6, 1>::Zero();
+  if (!model.ran || model.coefficients.cols() != 6) return out;
+  // The regressors of pose_features, about the mean the model was estimated with.
+  const Eigen::Vector3d z = flange.rotation().col(2);
+  const Eigen::Vector3d t = (flange.translation() - model.feature_mean_mm) / 100.0;
+  Eigen::Matrix<double, 6, 1> features;
+  features << 1.0, z.x(), z.y(), t.x(), t.y(), t.z();
+  return model.coefficients * features;
+}
+
 BundleResult solve_bundle(const BundleProblem& problem) {
   BundleResult out;
   const std::size_t n = problem.poses.size();
@@ -357,7 +375,12 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     return out;
   }
   const bool with_correction = problem.robot.position_mm > 0.0 || problem.robot.rotation_deg > 0.0;
-  Eigen::Matrix<double, 6, 1> inv_prior = inverse_prior(problem.robot);
+  RobotRepeatability start_noise = problem.robot;
+  if (problem.initial_robot_noise && problem.estimate_robot_noise) {
+    start_noise.position_mm = std::max(problem.initial_robot_noise->position_mm, problem.robot.position_mm);
+    start_noise.rotation_deg = std::max(problem.initial_robot_noise->rotation_deg, problem.robot.rotation_deg);
+  }
+  Eigen::Matrix<double, 6, 1> inv_prior = inverse_prior(start_noise);
 
   State s;
   const Eigen::Quaterniond q0(problem.initial_hand_eye.rotation());
@@ -468,7 +491,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     co.algorithm_type = ceres::SPARSE_QR;
     co.num_threads = 1;
     ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> pairs{{s.q, s.q}, {s.q, s.t}, {s.t, s.t}, {s.c, s.c}};
+    std::vector<std::pair<const double*, const double*>> pairs{{s.q, s.q}, {s.q, s.t}, {s.t, s.t},
+                                                               {s.c, s.c}, {s.q, s.c}, {s.t, s.c}};
     if (problem.fit_radius) pairs.emplace_back(s.radius, s.radius);
     if (!cov.Compute(pairs, &reduced)) return false;
     Eigen::Matrix<double, 6, 6, Eigen::RowMajor> tangent;
@@ -478,6 +502,11 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     scale.topLeftCorner<3, 3>() *= 2.0;
     const double vf = out.variance_factor;
     out.uncertainty = describe_uncertainty(vf * scale * tangent * scale);
+    Eigen::Matrix<double, 9, 9, Eigen::RowMajor> joint;
+    cov.GetCovarianceMatrixInTangentSpace({s.q, s.t, s.c}, joint.data());
+    Eigen::Matrix<double, 9, 9> joint_scale = Eigen::Matrix<double, 9, 9>::Identity();
+    joint_scale.topLeftCorner<3, 3>() *= 2.0;
+    out.joint_covariance = vf * joint_scale * joint * joint_scale;
     Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc;
     cov.GetCovarianceBlock(s.c, s.c, cc.data());
     out.sphere_centre_covariance = vf * cc;
@@ -514,7 +543,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   // corrections show and solves again (from the current solution), until the estimate settles.
   RobotNoiseEstimate& noise = out.robot_noise;
   noise.stated = problem.robot;
-  noise.used = problem.robot;
+  noise.used = start_noise;
   if (!with_correction)
     noise.not_estimated = "the robot was stated exact (0): the poses are taken as reported";
   else if (!problem.estimate_robot_noise)
@@ -553,7 +582,11 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   }
   // The corrections' structure: tested, and when they follow the pose, X and c taken from the
   // model that has the structure in it (applied below, after the covariance of the white model).
-  const bool structure_wanted = noise.ran || (problem.given_structure && problem.given_structure->applied);
+  // A leave-one-out solve of a white model (no covariance, no structure asked for or given) needs
+  // none of it.
+  const bool structure_given = problem.given_structure && problem.given_structure->applied;
+  const bool structure_wanted =
+      (noise.ran && (problem.compute_covariance || problem.model_pose_structure)) || structure_given;
   if (structure_wanted) {
     std::vector<Eigen::Isometry3d> flanges;
     for (const auto& pose : problem.poses) flanges.push_back(pose.flange);
@@ -568,6 +601,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
                                s.q,           out.variance_factor};
     const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
     out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
+    for (const auto& b : flanges)
+      out.structured.feature_mean_mm += b.translation() / static_cast<double>(flanges.size());
     out.structured.applied = out.structured.ran && out.structured.uncertainty.valid &&
                              (noise.ran ? problem.model_pose_structure && out.pose_structure.significant : true);
   } else {
@@ -581,12 +616,15 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   if (out.structured.applied) {
     // The X returned is the structured model's, and so are its covariance and the centre's.
     out.structured.white_uncertainty = out.uncertainty;
+    out.white_sphere_centre_covariance = out.sphere_centre_covariance;
     out.uncertainty = out.structured.uncertainty;
     out.sphere_centre_covariance = out.structured.sphere_centre_covariance;
   }
   out.range_noise_mm = sigma;
   out.hand_eye = hand_eye_of(s);
   out.sphere_centre_base = Eigen::Vector3d(s.c);
+  out.white_hand_eye = out.hand_eye;
+  out.white_sphere_centre_base = out.sphere_centre_base;
   if (out.structured.applied) {
     const Eigen::Vector3d w = out.structured.hand_eye_shift.head<3>();
     out.hand_eye.linear() = so3::exp(w) * out.hand_eye.rotation();

@@ -94,6 +94,218 @@ std::vector<PoseInput> prepare(const Dataset& dataset, const CalibrationOptions&
   return inputs;
 }
 
+// The white model's solution of a solve that may have taken the structured step.
+BundleResult as_white(const BundleResult& full) {
+  BundleResult white = full;
+  if (!full.structured.applied) return white;
+  white.hand_eye = full.white_hand_eye;
+  white.sphere_centre_base = full.white_sphere_centre_base;
+  white.uncertainty = full.structured.white_uncertainty;
+  white.sphere_centre_covariance = full.white_sphere_centre_covariance;
+  white.structured.applied = false;
+  return white;
+}
+
+double all_points_rms(const BundleProblem& problem, const BundleResult& r) {
+  double sum = 0.0;
+  std::size_t count = 0;
+  for (const auto& pose : problem.poses) {
+    const Eigen::Isometry3d sensor = pose.flange * r.hand_eye;
+    for (const auto& pt : pose.points_mm) {
+      const double e =
+          (sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - r.sphere_centre_base).norm() - r.sphere_radius_mm;
+      sum += e * e;
+      ++count;
+    }
+  }
+  return count > 0 ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+}
+
+// A robot error model's full solve and its leave-one-pose-out solves.
+struct ModelRun {
+  RobotModelFigure figure;
+  BundleResult solve;
+  JackknifeResult jackknife;
+};
+
+ModelRun run_model(const char* model, const char* description, const BundleProblem& problem, BundleResult solve) {
+  ModelRun run;
+  run.figure.model = model;
+  run.figure.description = description;
+  run.jackknife = jackknife_bundle(problem, solve);
+  run.figure.held_out_rms_mm = run.jackknife.held_out_rms_mm;
+  run.figure.held_out_points = run.jackknife.held_out_points;
+  run.figure.all_points_rms_mm = all_points_rms(problem, solve);
+  run.solve = std::move(solve);
+  return run;
+}
+
+// How much better a's held-out poses are predicted than b's, in standard errors of the paired
+// per-pose difference of their mean squared distances (positive: a better; 0 when it cannot say).
+double held_out_gain_se(const JackknifeResult& a, const JackknifeResult& b) {
+  std::vector<double> d;
+  for (std::size_t i = 0; i < a.held_out_residuals_mm.size() && i < b.held_out_residuals_mm.size(); ++i) {
+    const auto& ra = a.held_out_residuals_mm[i];
+    const auto& rb = b.held_out_residuals_mm[i];
+    if (ra.empty() || ra.size() != rb.size()) continue;
+    double sa = 0, sb = 0;
+    for (std::size_t j = 0; j < ra.size(); ++j) sa += ra[j] * ra[j], sb += rb[j] * rb[j];
+    d.push_back((sa - sb) / static_cast<double>(ra.size()));
+  }
+  if (d.size() < 3) return 0.0;
+  const double n = static_cast<double>(d.size());
+  double mean = 0.0;
+  for (double v : d) mean += v / n;
+  double var = 0.0;
+  for (double v : d) var += (v - mean) * (v - mean) / (n - 1.0);
+  return var > 0.0 ? -mean / std::sqrt(var / n) : 0.0;
+}
+
+// The bundle's X from the robot error model that predicts held-out poses best: the white model at
+// the estimated noise level, the white model at the stated repeatability (the poses trusted as
+// reported, their errors left in the residuals), and, when the corrections follow the pose, the
+// structured model's step. A model is chosen by what it predicts, not by a significance test: a
+// structure term confounded with X moves X as much as it explains, and only held-out poses show
+// whether that motion was right.
+std::optional<ModelRun> solve_chosen_model(const BundleProblem& bp, const CalibrationOptions& options,
+                                           RobotModelChoice& choice, std::string& failure) {
+  BundleResult full = solve_bundle(bp);
+  if (!full.ok) {
+    failure = full.reason;
+    return std::nullopt;
+  }
+  const auto unchosen = [&](std::string why) {
+    choice.not_compared = std::move(why);
+    ModelRun run;
+    run.figure.model = "white";
+    if (options.jackknife && bp.poses.size() <= options.jackknife_max_poses) run.jackknife = jackknife_bundle(bp, full);
+    if (!options.jackknife) run.jackknife.skipped = "not asked for";
+    if (bp.poses.size() > options.jackknife_max_poses)
+      run.jackknife.skipped = "more than " + std::to_string(options.jackknife_max_poses) + " poses";
+    choice.chosen = full.structured.applied ? "structured" : "white";
+    run.solve = std::move(full);
+    return run;
+  };
+  if (!options.jackknife) return unchosen("no leave-one-out solves (the jackknife was turned off)");
+  if (bp.poses.size() > options.jackknife_max_poses)
+    return unchosen("more than " + std::to_string(options.jackknife_max_poses) + " poses");
+  if (!full.robot_noise.ran) return unchosen("the robot noise was not estimated: " + full.robot_noise.not_estimated);
+
+  std::vector<ModelRun> runs;
+  runs.push_back(run_model("white", "independent pose errors at the level the run shows", bp, as_white(full)));
+  BundleProblem stated = bp;
+  stated.estimate_robot_noise = false;
+  stated.model_pose_structure = false;
+  stated.initial_hand_eye = full.white_hand_eye;
+  stated.initial_sphere_centre = full.white_sphere_centre_base;
+  BundleResult stated_full = solve_bundle(stated);
+  if (stated_full.ok) {
+    stated_full.robot_noise.estimated = full.robot_noise.estimated;
+    stated_full.pose_structure = full.pose_structure;
+    stated_full.structured = full.structured;
+    stated_full.structured.applied = false;
+    stated_full.robot_noise.not_estimated =
+        "estimated, but the stated repeatability predicts the held-out poses better";
+    runs.push_back(
+        run_model("stated", "independent pose errors at the stated repeatability", stated, std::move(stated_full)));
+  }
+  if (full.structured.applied) {
+    runs.push_back(run_model("structured", "pose errors linear in the flange's tilt and position, X moved by them", bp,
+                             std::move(full)));
+  }
+  for (auto& r : runs) r.figure.held_out_gain_se = held_out_gain_se(r.jackknife, runs[0].jackknife);
+  std::size_t best = 0;
+  for (std::size_t k = 1; k < runs.size(); ++k) {
+    const auto& j = runs[k].jackknife;
+    if (!j.valid || j.held_out_points != runs[0].jackknife.held_out_points ||
+        j.held_out_rms_mm >= runs[best].jackknife.held_out_rms_mm)
+      continue;
+    // The stated repeatability is below the noise the run's corrections show: a model the run's
+    // own estimate contradicts must predict better by more than the comparison's noise (one
+    // standard error, as the one-standard-error rule of model selection keeps the default model).
+    if (runs[k].figure.model == "stated" && runs[k].figure.held_out_gain_se <= options.model_choice_standard_errors)
+      continue;
+    best = k;
+  }
+  if (!runs[0].jackknife.valid) best = 0;
+  choice.compared = runs[0].jackknife.valid;
+  if (!choice.compared) choice.not_compared = "the white model's leave-one-out solves failed";
+  runs[best].figure.chosen = true;
+  choice.chosen = runs[best].figure.model;
+  // Pose errors that follow the pose are there (the test found them) but their model did not
+  // predict better: the white model's X still carries what such errors leave in it, which the
+  // structured model's covariance (the coefficients marginalised) describes and the white one does
+  // not. (The stated model's claim rests on its jackknife: its covariance ignores the noise the run
+  // shows, so a jackknife that disagrees with it scales it up.)
+  const BundleResult& white = runs[0].solve;
+  BundleResult& kept = runs[best].solve;
+  if (choice.chosen == "white" && white.structured.ran && white.structured.uncertainty.valid &&
+      white.pose_structure.significant && options.model_pose_structure &&
+      white.structured.uncertainty.covariance.trace() > kept.uncertainty.covariance.trace()) {
+    kept.uncertainty = white.structured.uncertainty;
+    kept.sphere_centre_covariance = white.structured.sphere_centre_covariance;
+  }
+  for (const auto& r : runs) choice.candidates.push_back(r.figure);
+  return std::move(runs[best]);
+}
+
+PartErrorBound part_error_of(const BundleProblem& bp, const BundleResult& solve, const CalibrationResult& r) {
+  PartErrorBound out;
+  if (!r.uncertainty.valid || !r.claimed.valid) return out;
+  RobotRepeatability robot = r.robot_noise.used;
+  robot.position_mm = std::max(robot.position_mm, r.robot_noise.estimated.position_mm);
+  robot.rotation_deg = std::max(robot.rotation_deg, r.robot_noise.estimated.rotation_deg);
+  const double w_var = std::pow(radians(robot.rotation_deg), 2), t_var = std::pow(robot.position_mm, 2);
+  const double n = static_cast<double>(bp.poses.size());
+  const double loo_scale = n > 1 ? n / (n - 1) : 1.0;  // a held-out pose's X is solved from one pose less
+  double x_sum = 0, robot_sum = 0, sensor_sum = 0;
+  std::size_t count = 0, covered = 0, held = 0;
+  for (std::size_t i = 0; i < bp.poses.size(); ++i) {
+    const auto& pose = bp.poses[i];
+    const Eigen::Isometry3d sensor = pose.flange * solve.hand_eye;
+    const Eigen::Vector3d view = sensor.rotation().col(2);
+    const auto& held_out = r.jackknife.held_out_residuals_mm;
+    const bool has_held_out = i < held_out.size() && held_out[i].size() == pose.points_mm.size();
+    for (std::size_t j = 0; j < pose.points_mm.size(); ++j) {
+      const Eigen::Vector3d q(pose.points_mm[j].x(), 0.0, pose.points_mm[j].y());
+      const Eigen::Vector3d p = sensor * q;
+      const Eigen::Vector3d nrm = (p - solve.sphere_centre_base).normalized();
+      const Eigen::Vector3d nf = pose.flange.rotation().transpose() * nrm;  // the normal in the flange
+      const Eigen::Vector3d s = solve.hand_eye.rotation() * q + solve.hand_eye.translation();
+      // d(distance to the sphere) / d(rotation of X, translation of X, sphere centre): the error
+      // of the point relative to the sphere it measures, X and c solved together.
+      Eigen::Matrix<double, 9, 1> jac;
+      // X <- exp(phi) X turns the point about the flange origin through X's translation, so its
+      // lever is R_X q.
+      const Eigen::Vector3d turned = solve.hand_eye.rotation() * q;
+      jac << turned.cross(nf), nf, -nrm;
+      // Per point the larger of what the covariance and the jackknife predict (as the claim, per axis).
+      const double x_var = std::max(jac.dot(solve.joint_covariance * jac),
+                                    r.jackknife.valid ? jac.dot(r.jackknife.joint_covariance * jac) : 0.0);
+      const Eigen::Vector3d arm = pose.flange.rotation() * s;
+      const double r_var = w_var * arm.cross(nrm).squaredNorm() + t_var;
+      const double s_var = std::pow(solve.range_noise_mm * nrm.dot(view), 2);
+      x_sum += x_var, robot_sum += r_var, sensor_sum += s_var;
+      ++count;
+      if (has_held_out) {
+        const double sigma = std::sqrt(loo_scale * x_var + r_var + s_var);
+        covered += std::abs(held_out[i][j]) <= 1.96 * sigma ? 1 : 0;
+        ++held;
+      }
+    }
+  }
+  if (count == 0) return out;
+  const double m = static_cast<double>(count);
+  out.valid = true;
+  out.hand_eye_sigma_mm = std::sqrt(x_sum / m);
+  out.robot_sigma_mm = std::sqrt(robot_sum / m);
+  out.sensor_sigma_mm = std::sqrt(sensor_sum / m);
+  out.bound_95_mm = 1.96 * std::sqrt((x_sum + robot_sum + sensor_sum) / m);
+  out.held_out_points = held;
+  out.held_out_coverage = held > 0 ? static_cast<double>(covered) / static_cast<double>(held) : 0.0;
+  return out;
+}
+
 void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, const std::vector<PoseInput>& inputs,
                    const std::vector<bool>& enabled, CalibrationResult& result) {
   const std::size_t n = inputs.size();
@@ -168,6 +380,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
                               "): " + result.observability.weakest_direction);
   }
 
+  std::optional<BundleProblem> bundle_problem;
+  std::optional<BundleResult> bundle_solution;
   if (options.method == Method::centres) {
     take_solution(centres, result);
     result.robot_noise.stated = result.robot_noise.used = options.robot;
@@ -189,18 +403,17 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     bp.initial_hand_eye = centres.hand_eye;
     bp.initial_sphere_centre = centres.sphere_centre_base;
     for (auto i : bundle_index) bp.poses.push_back(BundlePose{dataset.poses[i].flange, inputs[i].arc_points});
-    const BundleResult bundle = solve_bundle(bp);
-    if (bundle.ok && options.jackknife) {
-      if (bp.poses.size() <= options.jackknife_max_poses)
-        result.jackknife = jackknife_bundle(bp, bundle);
-      else
-        result.jackknife.skipped = "more than " + std::to_string(options.jackknife_max_poses) + " poses";
-    }
-    if (!bundle.ok) {
+    std::string failure;
+    std::optional<ModelRun> chosen = solve_chosen_model(bp, options, result.robot_model, failure);
+    if (!chosen) {
       result.status = CalibrationStatus::failed;
-      result.reason = bundle.reason;
+      result.reason = failure;
       return;
     }
+    const BundleResult& bundle = chosen->solve;
+    result.jackknife = chosen->jackknife;
+    bundle_problem = bp;
+    bundle_solution = chosen->solve;
     for (auto i : bundle_index) result.poses[i].in_bundle = true;
     take_solution(bundle, result);
     result.range_noise_mm = bundle.range_noise_mm;
@@ -218,6 +431,7 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
   if (const auto sentence = disagreement_sentence(result.uncertainty, result.jackknife, result.claimed)) {
     result.warnings.push_back(*sentence);
   }
+  if (bundle_problem) result.part_error = part_error_of(*bundle_problem, *bundle_solution, result);
 
   // Diagnostics at the solution, the same for both methods.
   const Eigen::Isometry3d x = result.hand_eye;
@@ -343,15 +557,43 @@ const char* to_string(CalibrationStatus status) {
 
 namespace {
 
+// The robot pose noise a solution's residuals show. The bundle estimates it from its pose
+// corrections; the centres method has none, so the position noise that would explain its centre
+// residuals beyond what the arc fits predict is taken (the rotation at the stated), so that the
+// two methods' gates judge an X by the same noise.
+RobotRepeatability shown_robot_noise(const Dataset& dataset, const std::vector<PoseInput>& inputs,
+                                     const CalibrationResult& r, const CalibrationOptions& options) {
+  RobotRepeatability shown = r.robot_noise.used;
+  shown.position_mm = std::max(shown.position_mm, r.robot_noise.estimated.position_mm);
+  shown.rotation_deg = std::max(shown.rotation_deg, r.robot_noise.estimated.rotation_deg);
+  if (r.method != Method::centres) return shown;
+  std::vector<double> excess;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    const auto& report = r.poses[i];
+    if (report.dropped || !report.centre_used || !report.centre_distance_mm) continue;
+    const Eigen::Vector3d lever = r.hand_eye * report.centre_sensor.value_or(Eigen::Vector3d::Zero());
+    const double fit_sigma = predicted_centre_sigma_mm(inputs[i].fit, lever, RobotRepeatability{0.0, 0.0});
+    excess.push_back(std::pow(*report.centre_distance_mm, 2) / 3.0 - fit_sigma * fit_sigma);
+  }
+  (void)dataset;
+  if (excess.size() >= options.min_poses) {
+    const double m = median(excess);
+    shown.position_mm = std::max(shown.position_mm, std::sqrt(std::max(m, 0.0)));
+  }
+  return shown;
+}
+
 PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput>& inputs, const CalibrationResult& r,
                              const CalibrationOptions& options) {
   PlausibilityProblem p;
   p.hand_eye = r.hand_eye;
-  // The pose noise the run showed, up to the limit of what is still a robot.
-  p.robot.position_mm = std::min(r.robot_noise.used.position_mm,
-                                 std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
-  p.robot.rotation_deg = std::min(r.robot_noise.used.rotation_deg,
-                                  std::max(options.robot_noise_limit.rotation_deg, options.robot.rotation_deg));
+  // The pose noise the run showed (whichever model X was solved with), up to the limit of what is
+  // still a robot.
+  const RobotRepeatability shown = shown_robot_noise(dataset, inputs, r, options);
+  p.robot.position_mm =
+      std::min(shown.position_mm, std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
+  p.robot.rotation_deg =
+      std::min(shown.rotation_deg, std::max(options.robot_noise_limit.rotation_deg, options.robot.rotation_deg));
   p.ratio_limit = options.plausibility_ratio;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     const auto& report = r.poses[i];

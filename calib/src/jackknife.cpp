@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
+#include <thread>
 
 namespace handeye::calib {
 namespace {
@@ -83,15 +85,24 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
   BundleProblem loo;
   loo.sphere_radius_mm = full.sphere_radius_mm;
   loo.fit_radius = problem.fit_radius;
-  loo.robot = full.robot_noise.used;
-  loo.estimate_robot_noise = false;
+  loo.robot = problem.robot;
+  loo.estimate_robot_noise = full.robot_noise.ran;
+  if (full.robot_noise.ran) loo.initial_robot_noise = full.robot_noise.used;
+  loo.model_pose_structure = false;
   loo.initial_hand_eye = full.hand_eye;
   loo.initial_sphere_centre = full.sphere_centre_base;
   loo.huber_sigmas = problem.huber_sigmas;
   loo.compute_covariance = false;
   loo.given_range_noise_mm = full.range_noise_mm;
   loo.max_iterations = problem.max_iterations;
-  if (full.structured.applied) loo.given_structure = full.structured;
+  if (full.structured.applied) {
+    // The structured model's sigmas as given: one pose less cannot estimate them again (the
+    // test needs ten poses), and its white part is the noise.
+    loo.given_structure = full.structured;
+    loo.robot = full.robot_noise.used;
+    loo.estimate_robot_noise = false;
+    loo.initial_robot_noise.reset();
+  }
   std::size_t with_points = 0;
   for (const auto& p : problem.poses) with_points += p.points_mm.empty() ? 0 : 1;
   if (with_points < kMinPoses) {
@@ -99,25 +110,75 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
     out.skipped = "fewer than " + std::to_string(kMinPoses) + " poses";
     return out;
   }
-  std::vector<Eigen::Isometry3d> solutions;
-  std::size_t failed = 0;
-  for (std::size_t left = 0; left < problem.poses.size(); ++left) {
-    if (problem.poses[left].points_mm.empty()) continue;
-    loo.poses.clear();
-    loo.initial_corrections.clear();
-    for (std::size_t i = 0; i < problem.poses.size(); ++i) {
+  const std::size_t n = problem.poses.size();
+  std::vector<std::optional<BundleResult>> solved(n);
+  const auto solve_left_out = [&](std::size_t left) {
+    BundleProblem mine = loo;
+    for (std::size_t i = 0; i < n; ++i) {
       if (i == left) continue;
-      loo.poses.push_back(problem.poses[i]);
-      if (full.pose_corrections.size() == problem.poses.size())
-        loo.initial_corrections.push_back(full.pose_corrections[i]);
+      mine.poses.push_back(problem.poses[i]);
+      if (full.pose_corrections.size() == n) mine.initial_corrections.push_back(full.pose_corrections[i]);
     }
-    const BundleResult r = solve_bundle(loo);
-    if (r.ok)
-      solutions.push_back(r.hand_eye);
-    else
-      ++failed;
+    solved[left] = solve_bundle(mine);
+  };
+  // Each solve is independent (its own Ceres problem, one thread each): two workers, interleaved.
+  std::vector<std::size_t> lefts;
+  for (std::size_t left = 0; left < n; ++left) {
+    if (!problem.poses[left].points_mm.empty()) lefts.push_back(left);
   }
-  return jackknife_spread(full.hand_eye, solutions, failed);
+  {
+    std::thread second([&] {
+      for (std::size_t k = 1; k < lefts.size(); k += 2) solve_left_out(lefts[k]);
+    });
+    for (std::size_t k = 0; k < lefts.size(); k += 2) solve_left_out(lefts[k]);
+    second.join();
+  }
+  std::vector<Eigen::Isometry3d> solutions;
+  std::vector<Eigen::Matrix<double, 9, 1>> deviations;
+  std::vector<std::vector<double>> held_out(n);
+  std::size_t failed = 0, points = 0;
+  double sum_sq = 0.0;
+  for (const std::size_t left : lefts) {
+    const BundleResult& r = *solved[left];
+    if (!r.ok) {
+      ++failed;
+      continue;
+    }
+    solutions.push_back(r.hand_eye);
+    Eigen::Matrix<double, 9, 1> v;
+    v << so3::log(r.hand_eye.rotation() * full.hand_eye.rotation().transpose()),
+        r.hand_eye.translation() - full.hand_eye.translation(), r.sphere_centre_base - full.sphere_centre_base;
+    deviations.push_back(v);
+    // Each model predicts the held-out pose with the correction it expects there: the
+    // structured model its C f, the white models none.
+    Eigen::Isometry3d flange = problem.poses[left].flange;
+    if (r.structured.applied) {
+      const Eigen::Matrix<double, 6, 1> c = predicted_correction(r.structured, flange);
+      flange.linear() = so3::exp(c.head<3>()) * flange.rotation();
+      flange.translation() += c.tail<3>();
+    }
+    const Eigen::Isometry3d sensor = flange * r.hand_eye;
+    for (const auto& pt : problem.poses[left].points_mm) {
+      const double e =
+          (sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - r.sphere_centre_base).norm() - r.sphere_radius_mm;
+      held_out[left].push_back(e);
+      sum_sq += e * e;
+    }
+    points += problem.poses[left].points_mm.size();
+  }
+  JackknifeResult out = jackknife_spread(full.hand_eye, solutions, failed);
+  if (!deviations.empty()) {
+    Eigen::Matrix<double, 9, 1> mean = Eigen::Matrix<double, 9, 1>::Zero();
+    for (const auto& v : deviations) mean += v;
+    mean /= static_cast<double>(deviations.size());
+    for (const auto& v : deviations) out.joint_covariance += (v - mean) * (v - mean).transpose();
+    const double m = static_cast<double>(deviations.size());
+    out.joint_covariance *= (m - 1.0) / m;
+  }
+  out.held_out_residuals_mm = std::move(held_out);
+  out.held_out_points = points;
+  out.held_out_rms_mm = points > 0 ? std::sqrt(sum_sq / static_cast<double>(points)) : 0.0;
+  return out;
 }
 
 JackknifeResult jackknife_centres(const CentresProblem& problem, const CentresResult& full) {
@@ -157,7 +218,12 @@ ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const Jackknif
   }
   // The jackknife's variance over the covariance's, pooled over the three axes of a group: a
   // per-axis jackknife of 15 poses is uncertain by about 40 %, and the larger of two noisy
-  // figures axis by axis claims too much when the noise model is right.
+  // figures axis by axis claims too much when the noise model is right (and the leave-one-out
+  // variance overestimates, by about 15-25 % in rotation on 15 poses: Efron-Stein). So a group
+  // whose pooled ratio exceeds the disagreement ratio is scaled by it, and in such a group every
+  // axis whose own jackknife exceeds its covariance by more than the disagreement ratio is claimed
+  // at the jackknife's 1-sigma: no axis of a group the jackknife shows the noise model wrong for
+  // is claimed more than that ratio short of its jackknife.
   const auto pooled_ratio = [](const std::array<double, 3>& cov, const std::array<double, 3>& jack) {
     double sum = 0.0;
     int count = 0;
@@ -170,14 +236,19 @@ ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const Jackknif
   };
   c.position_ratio = pooled_ratio(covariance.position_std_mm, jackknife.position_std_mm);
   c.rotation_ratio = pooled_ratio(covariance.rotation_std_deg, jackknife.rotation_std_deg);
-  // The jackknife is larger when its pooled ratio exceeds the disagreement ratio: below it, the
-  // two agree within the jackknife's own noise and its upward bias (Efron-Stein: a
-  // leave-one-out variance overestimates, by about 15-25 % in rotation on 15 poses).
   const double pos_scale = c.position_ratio > disagreement_ratio ? c.position_ratio : 1.0;
   const double rot_scale = c.rotation_ratio > disagreement_ratio ? c.rotation_ratio : 1.0;
+  // Within a group the jackknife agrees with (pooled ratio within the disagreement ratio), one
+  // axis's larger jackknife is its sampling noise (the largest of six noisy figures on 15 poses),
+  // and the covariance stands.
+  const auto axis = [&](double cov, double jack, double scale) {
+    return std::max(cov * scale, scale > 1.0 && jack > disagreement_ratio * cov ? jack : 0.0);
+  };
   for (int k = 0; k < 3; ++k) {
-    c.position_std_mm[k] = covariance.position_std_mm[k] * pos_scale;
-    c.rotation_std_deg[k] = covariance.rotation_std_deg[k] * rot_scale;
+    c.position_std_mm[k] = axis(covariance.position_std_mm[k], jackknife.position_std_mm[k], pos_scale);
+    c.rotation_std_deg[k] = axis(covariance.rotation_std_deg[k], jackknife.rotation_std_deg[k], rot_scale);
+    c.axes_from_jackknife += c.position_std_mm[k] > covariance.position_std_mm[k] * pos_scale ? 1 : 0;
+    c.axes_from_jackknife += c.rotation_std_deg[k] > covariance.rotation_std_deg[k] * rot_scale ? 1 : 0;
   }
   c.jackknife_larger = pos_scale > 1.0 || rot_scale > 1.0;
   return c;

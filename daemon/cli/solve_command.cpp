@@ -93,6 +93,24 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
                                     : std::string("(none)"))
       << "\n";
   }
+  const auto& model = r.robot_model;
+  if (model.compared) {
+    s << "  robot error model: " << model.chosen << " (held-out poses' points against the sphere solved without them:";
+    for (const auto& c : model.candidates) s << " " << c.model << " " << f(c.held_out_rms_mm, 4) << " mm rms";
+    s << ")\n";
+  } else if (!model.not_compared.empty()) {
+    s << "  robot error model: " << model.chosen << " (not compared: " << model.not_compared << ")\n";
+  }
+  if (r.part_error.valid) {
+    const auto& e = r.part_error;
+    s << "  error at the part: 95 % of points measured on the sphere within " << f(e.bound_95_mm, 3)
+      << " mm along its normal (1-sigma parts: X " << f(e.hand_eye_sigma_mm, 4) << ", robot " << f(e.robot_sigma_mm, 4)
+      << ", sensor " << f(e.sensor_sigma_mm, 4) << " mm)";
+    if (e.held_out_points > 0)
+      s << "; held-out poses: " << f(100.0 * e.held_out_coverage, 1) << " % of " << e.held_out_points
+        << " points within their bound";
+    s << "\n";
+  }
   s << "  sphere centre base mm [" << f(r.sphere_centre_base.x()) << ", " << f(r.sphere_centre_base.y()) << ", "
     << f(r.sphere_centre_base.z()) << "]  radius " << f(r.sphere_radius_mm, 4) << " mm"
     << (r.radius_fitted ? " (fitted +- " + f(r.sphere_radius_std_mm, 4) + ")" : " (given)") << "\n";

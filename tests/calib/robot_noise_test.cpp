@@ -343,7 +343,7 @@ TEST(Jackknife, SpreadIsTheJackknifeStandardDeviation) {
   EXPECT_FALSE(jackknife_spread(full, {full, full}, 0).valid);
 }
 
-TEST(Jackknife, ClaimIsTheLargerWithThePooledRatioAndDisagreementIsSaid) {
+TEST(Jackknife, ClaimIsTheLargerWithThePooledRatioAndPerAxisAndDisagreementIsSaid) {
   HandEyeUncertainty cov;
   cov.valid = true;
   cov.position_std_mm = {0.01, 0.02, 0.03};
@@ -354,7 +354,9 @@ TEST(Jackknife, ClaimIsTheLargerWithThePooledRatioAndDisagreementIsSaid) {
   jack.rotation_std_deg = {0.005, 0.005, 0.005};
   const ClaimedUncertainty c = claim_of(cov, jack, 2.0);
   EXPECT_NEAR(c.position_ratio, 3.0, 1e-12);
-  EXPECT_NEAR(c.position_std_mm[0], 0.03, 1e-12);
+  // The group scaled by its pooled ratio, and x, whose own jackknife is 5x its covariance, claimed
+  // at the jackknife's (the pooled 3x would leave it short).
+  EXPECT_NEAR(c.position_std_mm[0], 0.05, 1e-12);
   EXPECT_NEAR(c.position_std_mm[2], 0.09, 1e-12);
   EXPECT_EQ(c.rotation_std_deg, cov.rotation_std_deg);  // the jackknife smaller: the covariance
   EXPECT_TRUE(c.jackknife_larger);
@@ -364,6 +366,12 @@ TEST(Jackknife, ClaimIsTheLargerWithThePooledRatioAndDisagreementIsSaid) {
   EXPECT_NE(sentence->find("3.0x what the covariance predicts"), std::string::npos) << *sentence;
   jack.position_std_mm = {0.015, 0.03, 0.03};
   EXPECT_FALSE(claim_of(cov, jack, 2.0).jackknife_larger);
+  EXPECT_NEAR(claim_of(cov, jack, 2.0).position_std_mm[1], 0.02, 1e-12);  // 1.5x: within the jackknife's noise
+  // With a lower disagreement ratio the group (pooled 1.35x) is scaled, and x and y (1.5x each)
+  // take the jackknife's.
+  EXPECT_NEAR(claim_of(cov, jack, 1.2).position_std_mm[0], 0.015, 1e-12);
+  EXPECT_NEAR(claim_of(cov, jack, 1.2).position_std_mm[1], 0.03, 1e-12);
+  EXPECT_NEAR(claim_of(cov, jack, 1.2).position_std_mm[2], 0.03 * std::sqrt((2.25 + 2.25 + 1.0) / 3.0), 1e-12);
   EXPECT_FALSE(disagreement_sentence(cov, jack, claim_of(cov, jack, 2.0)));
   jack.valid = false;
   EXPECT_EQ(claim_of(cov, jack).position_std_mm, cov.position_std_mm);

@@ -273,7 +273,36 @@ json jackknife_json(const calib::JackknifeResult& k) {
   return json{{"position_std_mm", k.position_std_mm},
               {"rotation_std_deg", k.rotation_std_deg},
               {"solves", k.solves},
-              {"failed", k.failed}};
+              {"failed", k.failed},
+              {"held_out_rms_mm", k.held_out_points > 0 ? json(k.held_out_rms_mm) : json(nullptr)},
+              {"held_out_points", k.held_out_points}};
+}
+
+// Which robot error model X was solved with, and each candidate's held-out prediction.
+json robot_model_json(const calib::RobotModelChoice& c) {
+  json candidates = json::array();
+  for (const auto& f : c.candidates) {
+    candidates.push_back({{"model", f.model},
+                          {"description", f.description},
+                          {"held_out_rms_mm", f.held_out_rms_mm},
+                          {"held_out_points", f.held_out_points},
+                          {"all_points_rms_mm", f.all_points_rms_mm},
+                          {"held_out_gain_se", f.held_out_gain_se},
+                          {"chosen", f.chosen}});
+  }
+  json j{{"chosen", c.chosen}, {"compared", c.compared}, {"candidates", candidates}};
+  if (!c.not_compared.empty()) j["not_compared"] = c.not_compared;
+  return j;
+}
+
+json part_error_json(const calib::PartErrorBound& e) {
+  if (!e.valid) return nullptr;
+  return json{
+      {"bound_95_mm", e.bound_95_mm},
+      {"sigma_mm", {{"hand_eye", e.hand_eye_sigma_mm}, {"robot", e.robot_sigma_mm}, {"sensor", e.sensor_sigma_mm}}},
+      {"held_out_coverage", e.held_out_points > 0 ? json(e.held_out_coverage) : json(nullptr)},
+      {"held_out_points", e.held_out_points},
+      {"note", "a point measured on the sphere, along its normal: 95 % of such errors within the bound"}};
 }
 
 // The claimed 1-sigma under the names readers have always taken as the 1-sigma of X; the
@@ -282,12 +311,15 @@ json uncertainty_json(const calib::HandEyeUncertainty& u, const calib::Jackknife
                       const calib::ClaimedUncertainty& c) {
   return json{{"position_std_mm", c.valid ? json(c.position_std_mm) : json(nullptr)},
               {"rotation_std_deg", c.valid ? json(c.rotation_std_deg) : json(nullptr)},
-              {"claim", "per axis the larger of the covariance's and the jackknife's 1-sigma"},
+              {"claim",
+               "per axis the larger of the covariance's (its group scaled by the pooled jackknife ratio beyond "
+               "1.5x) and the jackknife's where that exceeds the axis's covariance by 1.5x"},
               {"covariance",
                {{"position_std_mm", u.valid ? json(u.position_std_mm) : json(nullptr)},
                 {"rotation_std_deg", u.valid ? json(u.rotation_std_deg) : json(nullptr)}}},
               {"jackknife", jackknife_json(k)},
               {"jackknife_larger", c.jackknife_larger},
+              {"axes_from_jackknife", c.axes_from_jackknife},
               {"rotation_axes", "about flange x, y, z (X <- exp(w) X)"}};
 }
 
@@ -458,6 +490,8 @@ json result_to_json(const calib::CalibrationResult& r, const ToolLoad& load) {
          {"range_noise_mm", r.range_noise_mm},
          {"robot_noise", robot_noise_json(r.robot_noise)},
          {"pose_structure", pose_structure_json(r.pose_structure, r.structured_error)},
+         {"robot_model", robot_model_json(r.robot_model)},
+         {"part_error", part_error_json(r.part_error)},
          {"variance_factor", number_or_null(r.variance_factor)},
          {"converged", r.converged},
          {"warnings", r.warnings},

@@ -46,8 +46,16 @@ struct StructuredPoseError {
   // rad) and translation (mm) of X, the sphere centre (mm).
   Eigen::Matrix<double, 6, 1> hand_eye_shift = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector3d sphere_centre_shift = Eigen::Vector3d::Zero();
+  // The coefficients' posterior mean (correction axis k on feature j at (k, j)) and the mean flange
+  // position the features were taken about: what the model predicts for a pose it has not seen.
+  Eigen::Matrix<double, 6, Eigen::Dynamic> coefficients;
+  Eigen::Vector3d feature_mean_mm = Eigen::Vector3d::Zero();
   bool applied = false;  // the corrections follow the pose: X, c and the claim are this model's
 };
+
+// The correction the structured model predicts for a flange pose (rotation vector rad, base
+// frame; translation mm): C f(flange), zero when the model did not run.
+Eigen::Matrix<double, 6, 1> predicted_correction(const StructuredPoseError& model, const Eigen::Isometry3d& flange);
 
 struct BundleProblem {
   std::vector<BundlePose> poses;
@@ -59,6 +67,9 @@ struct BundleProblem {
   // Warm start (the jackknife's leave-one-out solves): the range noise taken as given instead of
   // estimated, and the pose corrections started here (one per pose) instead of at 0.
   double given_range_noise_mm = 0.0;  // 0: estimated
+  // The robot noise estimate started here (floored at `robot`) instead of at the stated: a
+  // leave-one-out solve estimates its noise as the full solve does, from the full solve's level.
+  std::optional<RobotRepeatability> initial_robot_noise;
   std::vector<Eigen::Matrix<double, 6, 1>> initial_corrections;
   // The jackknife's solves of a run whose corrections follow the pose: that model's sigmas as
   // given, and its step applied to each solution.
@@ -91,6 +102,11 @@ struct BundleResult {
   int iterations = 0;
   Eigen::Isometry3d hand_eye = Eigen::Isometry3d::Identity();
   Eigen::Vector3d sphere_centre_base = Eigen::Vector3d::Zero();
+  // The white model's solution: hand_eye and sphere_centre_base unless the structured step was
+  // applied.
+  Eigen::Isometry3d white_hand_eye = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d white_sphere_centre_base = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d white_sphere_centre_covariance = Eigen::Matrix3d::Zero();
   double sphere_radius_mm = 0.0;
   double sphere_radius_std_mm = 0.0;
   std::vector<std::vector<double>> residuals_mm;  // per pose, per point: |B X q - c| - R
@@ -104,6 +120,8 @@ struct BundleResult {
   double variance_factor = 0.0;        // of the whitened residuals; about 1 when the noise model fits
   HandEyeUncertainty uncertainty;      // of the X returned (the structured model's when applied)
   Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
+  // X (as uncertainty.covariance) and the sphere centre together, variance-scaled (the white model's).
+  Eigen::Matrix<double, 9, 9> joint_covariance = Eigen::Matrix<double, 9, 9>::Zero();
   double initial_cost = 0.0;
   double final_cost = 0.0;
 };

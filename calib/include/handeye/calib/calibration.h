@@ -34,6 +34,9 @@ struct CalibrationOptions {
   // When the bundle's pose corrections follow the pose, solve X with that structure in the model
   // (false: the white model's X, with the structure only said in words).
   bool model_pose_structure = true;
+  // The stated repeatability's model replaces the white one only when it predicts the held-out
+  // poses better by more than this many standard errors (the run's estimate contradicts it).
+  double model_choice_standard_errors = 1.5;
   std::size_t jackknife_max_poses = 60;  // above this many poses it is skipped (cost: one solve per pose)
   double disagreement_ratio = 1.5;       // pooled jackknife / covariance 1-sigma above this: the claim, said in words
   ArcFitOptions arc;
@@ -89,6 +92,47 @@ struct PoseReport {
   bool dropped = false;
 };
 
+// One robot error model of the bundle, judged by leave-one-pose-out prediction: X and c solved
+// without pose i predict pose i's points, by their distance to the sphere.
+struct RobotModelFigure {
+  std::string model;             // "white", "stated" or "structured" (robot_model_names)
+  std::string description;       // in words
+  double held_out_rms_mm = 0.0;  // over every held-out point
+  std::size_t held_out_points = 0;
+  double all_points_rms_mm = 0.0;  // every inlier point against the full solve's sphere (its X, no corrections)
+  // How much better than the white model it predicts, in standard errors of the paired per-pose
+  // difference of held-out mean squared distances (0 for the white model itself).
+  double held_out_gain_se = 0.0;
+  bool chosen = false;
+};
+
+// Which robot error model X was solved with: the one whose leave-one-out solves predict the
+// held-out poses best (the white model at the estimated noise level is always a candidate, so the
+// choice is never worse at it than the white model).
+struct RobotModelChoice {
+  bool compared = false;
+  std::string chosen = "white";
+  std::string not_compared;  // why, when not (the white model then)
+  std::vector<RobotModelFigure> candidates;
+};
+
+// The error at the part: a point measured on the sphere and mapped to the base with X, how far
+// it lies from the sphere it measures, along the normal, from the covariance of X and the sphere
+// centre solved together (per point the larger of what the covariance and the jackknife's
+// covariance predict), the robot's estimated pose error at the point's lever arm and the range
+// noise along the view. A 95 % bound (1.96 sigma, the rms sigma over the inlier points), checked
+// on held-out poses: each held-out point's distance to the sphere of the solve without its pose
+// against its own bound (bundle only).
+struct PartErrorBound {
+  bool valid = false;
+  double bound_95_mm = 0.0;
+  double hand_eye_sigma_mm = 0.0;  // the parts of the 1-sigma (rms over the points)
+  double robot_sigma_mm = 0.0;
+  double sensor_sigma_mm = 0.0;
+  double held_out_coverage = 0.0;  // fraction of held-out points within their bound
+  std::size_t held_out_points = 0;
+};
+
 struct CalibrationResult {
   CalibrationStatus status = CalibrationStatus::failed;
   std::string reason;  // empty when ok
@@ -124,6 +168,8 @@ struct CalibrationResult {
   // Those corrections' structure as a random effect, and X's covariance with it marginalised: the
   // claim's covariance when the corrections follow the pose (bundle only).
   StructuredPoseError structured_error;
+  RobotModelChoice robot_model;  // bundle only
+  PartErrorBound part_error;     // bundle only
   PlausibilityCheck plausibility;
   std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
   ToleranceVerdict verdict;

@@ -1,0 +1,78 @@
+// The default solve of a real recording (tests/calib/data/README.md): a 12.7 mm ball seen from
+// 10 poses by a line scanner on a real robot. Nothing is known about the cell beyond the
+// recording, so the figures asserted are the ones the data can check: how close every inlier
+// point lies to the solved sphere, and whether the claimed 1-sigma of X agrees with the spread of
+// the leave-one-pose-out solves (the claim is per axis the larger of the two, so the jackknife
+// may not exceed it, and a claim far above the jackknife would be a claim the data do not show).
+#include "handeye/calib/calibration.h"
+#include "handeye/io/dataset_json.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <iostream>
+
+#ifndef HANDEYE_CALIB_TEST_DATA
+#error "HANDEYE_CALIB_TEST_DATA must name tests/calib/data"
+#endif
+
+namespace handeye::calib {
+namespace {
+
+const char* const kBall = HANDEYE_CALIB_TEST_DATA "/ball-12.7mm-10-poses.json";
+
+TEST(RealData, BallDefaultSolveFitsThePointsAndClaimsWhatTheJackknifeShows) {
+  const Dataset dataset = load_dataset_file(kBall);
+  ASSERT_EQ(dataset.poses.size(), 10u);
+  CalibrationOptions options;
+  options.accept_beyond_tolerance = true;  // the tolerance is the cell's business, not this test's
+  const CalibrationResult r = calibrate(dataset, options);
+  ASSERT_TRUE(r.ok()) << to_string(r.status) << ": " << r.reason;
+  ASSERT_TRUE(r.jackknife.valid) << r.jackknife.skipped;
+  ASSERT_TRUE(r.claimed.valid);
+
+  std::cout << "all-points sphere rms " << r.residual_rms_mm << " mm, range noise " << r.range_noise_mm
+            << " mm, robot noise used " << r.robot_noise.used.position_mm << " mm "
+            << r.robot_noise.used.rotation_deg << " deg; robot model " << r.robot_model.chosen << "\n";
+  for (const auto& c : r.robot_model.candidates)
+    std::cout << "  " << c.model << ": held-out rms " << c.held_out_rms_mm << " mm, all points " << c.all_points_rms_mm
+              << " mm, " << c.held_out_gain_se << " standard errors better than white\n";
+  std::cout << "part error 95 % " << r.part_error.bound_95_mm << " mm, held-out coverage "
+            << r.part_error.held_out_coverage << " of " << r.part_error.held_out_points << "\n";
+  // Every inlier point's distance to the solved sphere with the bundle's X.
+  EXPECT_LE(r.residual_rms_mm, 0.39);
+
+  for (int a = 0; a < 3; ++a) {
+    const double jp = r.jackknife.position_std_mm[a], cp = r.claimed.position_std_mm[a];
+    const double jr = r.jackknife.rotation_std_deg[a], cr = r.claimed.rotation_std_deg[a];
+    std::cout << "axis " << a << ": position jackknife " << jp << " claim " << cp << " mm (covariance "
+              << r.uncertainty.position_std_mm[a] << "); rotation jackknife " << jr << " claim " << cr
+              << " deg (covariance " << r.uncertainty.rotation_std_deg[a] << ")\n";
+    EXPECT_LE(jp, 1.5 * cp) << "position axis " << a;
+    EXPECT_LE(jr, 1.5 * cr) << "rotation axis " << a;
+    EXPECT_LE(cp, 2.5 * jp) << "position axis " << a;
+    EXPECT_LE(cr, 2.5 * jr) << "rotation axis " << a;
+  }
+}
+
+TEST(RealData, CentresAndBundleGatesAgreeWhenTheirXAgree) {
+  const Dataset dataset = load_dataset_file(kBall);
+  CalibrationOptions options;
+  options.accept_beyond_tolerance = true;
+  options.jackknife = false;  // the gate's verdict, not the claim
+  const CalibrationResult bundle = calibrate(dataset, options);
+  options.method = Method::centres;
+  const CalibrationResult centres = calibrate(dataset, options);
+  const double angle_deg =
+      Eigen::AngleAxisd(bundle.hand_eye.rotation().transpose() * centres.hand_eye.rotation()).angle() * 180.0 /
+      3.14159265358979;
+  std::cout << "bundle " << to_string(bundle.status) << ", centres " << to_string(centres.status) << " ("
+            << centres.reason << "); X differ by " << angle_deg << " deg, "
+            << (bundle.hand_eye.translation() - centres.hand_eye.translation()).norm() << " mm\n";
+  ASSERT_TRUE(bundle.ok()) << bundle.reason;
+  ASSERT_LT(angle_deg, 0.5);
+  EXPECT_EQ(centres.plausibility.plausible, bundle.plausibility.plausible) << centres.reason;
+}
+
+}  // namespace
+}  // namespace handeye::calib
