@@ -561,8 +561,8 @@ namespace {
 // corrections; the centres method has none, so the position noise that would explain its centre
 // residuals beyond what the arc fits predict is taken (the rotation at the stated), so that the
 // two methods' gates judge an X by the same noise.
-RobotRepeatability shown_robot_noise(const Dataset& dataset, const std::vector<PoseInput>& inputs,
-                                     const CalibrationResult& r, const CalibrationOptions& options) {
+RobotRepeatability shown_robot_noise(const std::vector<PoseInput>& inputs, const CalibrationResult& r,
+                                     const CalibrationOptions& options) {
   RobotRepeatability shown = r.robot_noise.used;
   shown.position_mm = std::max(shown.position_mm, r.robot_noise.estimated.position_mm);
   shown.rotation_deg = std::max(shown.rotation_deg, r.robot_noise.estimated.rotation_deg);
@@ -575,7 +575,6 @@ RobotRepeatability shown_robot_noise(const Dataset& dataset, const std::vector<P
     const double fit_sigma = predicted_centre_sigma_mm(inputs[i].fit, lever, RobotRepeatability{0.0, 0.0});
     excess.push_back(std::pow(*report.centre_distance_mm, 2) / 3.0 - fit_sigma * fit_sigma);
   }
-  (void)dataset;
   if (excess.size() >= options.min_poses) {
     const double m = median(excess);
     shown.position_mm = std::max(shown.position_mm, std::sqrt(std::max(m, 0.0)));
@@ -589,7 +588,7 @@ PlausibilityProblem evidence(const Dataset& dataset, const std::vector<PoseInput
   p.hand_eye = r.hand_eye;
   // The pose noise the run showed (whichever model X was solved with), up to the limit of what is
   // still a robot.
-  const RobotRepeatability shown = shown_robot_noise(dataset, inputs, r, options);
+  const RobotRepeatability shown = shown_robot_noise(inputs, r, options);
   p.robot.position_mm =
       std::min(shown.position_mm, std::max(options.robot_noise_limit.position_mm, options.robot.position_mm));
   p.robot.rotation_deg =

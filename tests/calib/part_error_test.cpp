@@ -29,9 +29,9 @@ TEST(PartError, HeldOutPointsFallWithinTheirBoundAtTheStatedRate) {
     const PartErrorBound& e = r.part_error;
     ASSERT_TRUE(e.valid);
     ASSERT_GT(e.held_out_points, 100u);
-    std::cout << "seed " << seed << ": model " << r.robot_model.chosen << ", bound " << e.bound_95_mm
-              << " mm (X " << e.hand_eye_sigma_mm << ", robot " << e.robot_sigma_mm << ", sensor "
-              << e.sensor_sigma_mm << "), held-out coverage " << e.held_out_coverage << "\n";
+    std::cout << "seed " << seed << ": model " << r.robot_model.chosen << ", bound " << e.bound_95_mm << " mm (X "
+              << e.hand_eye_sigma_mm << ", robot " << e.robot_sigma_mm << ", sensor " << e.sensor_sigma_mm
+              << "), held-out coverage " << e.held_out_coverage << "\n";
     EXPECT_GT(e.bound_95_mm, 1.96 * e.sensor_sigma_mm);
     points += e.held_out_points;
     covered += e.held_out_coverage * static_cast<double>(e.held_out_points);

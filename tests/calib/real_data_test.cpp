@@ -32,8 +32,8 @@ TEST(RealData, BallDefaultSolveFitsThePointsAndClaimsWhatTheJackknifeShows) {
   ASSERT_TRUE(r.claimed.valid);
 
   std::cout << "all-points sphere rms " << r.residual_rms_mm << " mm, range noise " << r.range_noise_mm
-            << " mm, robot noise used " << r.robot_noise.used.position_mm << " mm "
-            << r.robot_noise.used.rotation_deg << " deg; robot model " << r.robot_model.chosen << "\n";
+            << " mm, robot noise used " << r.robot_noise.used.position_mm << " mm " << r.robot_noise.used.rotation_deg
+            << " deg; robot model " << r.robot_model.chosen << "\n";
   for (const auto& c : r.robot_model.candidates)
     std::cout << "  " << c.model << ": held-out rms " << c.held_out_rms_mm << " mm, all points " << c.all_points_rms_mm
               << " mm, " << c.held_out_gain_se << " standard errors better than white\n";
