@@ -28,6 +28,6 @@ add_test(NAME calib_solve_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/solve_cli_test
 set_tests_properties(calib_solve_cli PROPERTIES TIMEOUT 300)
 
 # A real recording (tests/calib/data/README.md): the default solve's fit and claim.
-handeye_add_test(calib_real_data_test SOURCES real_data_test.cpp LIBS handeye::calib handeye::io)
+handeye_add_test(calib_real_data_test SOURCES real_data_test.cpp LIBS handeye::calib handeye::records)
 target_compile_definitions(calib_real_data_test PRIVATE HANDEYE_CALIB_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 handeye_add_test(calib_part_error_test SOURCES part_error_test.cpp LIBS handeye_calib_synthetic)

@@ -5,7 +5,7 @@
 // the leave-one-pose-out solves (the claim is per axis the larger of the two, so the jackknife
 // may not exceed it, and a claim far above the jackknife would be a claim the data do not show).
 #include "handeye/calib/calibration.h"
-#include "handeye/io/dataset_json.h"
+#include "handeye/records/dataset_json.h"
 
 #include <gtest/gtest.h>
 
