@@ -2,6 +2,7 @@
 add_library(handeye_calib STATIC
   src/circle_fit.cpp
   src/sphere_arc.cpp
+  src/optics.cpp
   src/pose_fit.cpp
   src/plausibility.cpp
   src/uncertainty.cpp

@@ -18,13 +18,8 @@ PoseFit fit_pose(const DatasetPose& pose, double sphere_radius_mm, const ArcFitO
 }
 
 std::vector<Eigen::Vector2d> arc_points(const DatasetPose& pose, const PoseFit& fit) {
-  std::vector<Eigen::Vector2d> out;
-  if (!fit.usable()) return out;
-  const std::vector<Eigen::Vector2d> points = merged_points(pose);
-  for (auto k : fit.arc.inliers) {
-    if (k < points.size()) out.push_back(points[k]);
-  }
-  return out;
+  if (!fit.usable()) return {};
+  return corrected_inliers(merged_points(pose), fit.arc, fit.sphere_radius_mm);
 }
 
 PoseFit fit_of(const DatasetPose& pose, double sphere_radius_mm, const ArcFitOptions& options) {

@@ -3,6 +3,8 @@
 
 #include "handeye/calib/number_text.h"
 
+#include <Eigen/Dense>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -55,6 +57,45 @@ double robust_rms(const std::vector<Eigen::Vector2d>& pts, const Circle& c) {
   auto mid = r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2);
   std::nth_element(r.begin(), mid, r.end());
   return 1.4826 * *mid;
+}
+
+// a of optics.h for the points near `circle`: one Gauss-Newton step of the circle's residuals
+// with a as a fourth unknown (the circle absorbs a constant and a tilt; the grazing growth is a's).
+struct BiasStep {
+  double delta_mm = 0.0;
+  double std_mm = 0.0;
+  std::size_t grazing = 0;
+};
+
+BiasStep bias_step(const std::vector<Eigen::Vector2d>& corrected, const std::vector<Eigen::Vector2d>& raw,
+                   const Circle& circle, double big_r, const OpticsOptions& optics) {
+  BiasStep step;
+  Eigen::Matrix4d jtj = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d jte = Eigen::Vector4d::Zero();
+  double ee = 0.0;
+  for (std::size_t i = 0; i < corrected.size(); ++i) {
+    const Eigen::Vector2d v = corrected[i] - circle.centre;
+    const double dist = v.norm();
+    if (dist <= 0.0) continue;
+    const Eigen::Vector2d u = v / dist;
+    const double c = incidence_cos(raw[i], circle, big_r);
+    const double g = range_bias_mm(c, 1.0, optics);
+    if (g > 0.0) ++step.grazing;
+    // The residual of a corrected point falls by u_z per unit of extra range correction.
+    const Eigen::Vector4d j(-u.x(), -u.y(), -1.0, -g * u.y());
+    const double e = dist - circle.radius;
+    jtj += j * j.transpose();
+    jte += j * e;
+    ee += e * e;
+  }
+  if (corrected.size() < 8) return step;
+  const Eigen::Vector4d x = jtj.ldlt().solve(jte);
+  const double dof = static_cast<double>(corrected.size()) - 4.0;
+  const double var = std::max(ee - x.dot(jte), 0.0) / dof;
+  const Eigen::Matrix4d inv = jtj.inverse();
+  step.delta_mm = -x(3);
+  step.std_mm = std::sqrt(std::max(inv(3, 3) * var, 0.0));
+  return step;
 }
 
 ArcFitResult refuse(ArcFitResult r, ArcFitStatus status, std::string reason) {
@@ -134,7 +175,8 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
 
   // Refine: Hyper seed, geometric fit, re-select with a band from the robust rms; then drop the
   // grazing-angle points (sphere normal far from the view direction: (z - zc) / R small).
-  const double min_height = big_r * std::cos(opt.max_incidence_deg / kDegPerRad);
+  const double trim_deg = opt.optics.correct ? opt.optics.max_incidence_deg : opt.max_incidence_deg;
+  const double min_height = big_r * std::cos(trim_deg / kDegPerRad);
   Circle circle = *best;
   std::vector<std::size_t> inliers = points_near(pts, circle, opt.ransac_threshold_mm, 0.0);
   std::optional<GeometricCircleFit> fit;
@@ -152,6 +194,47 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
       selected = select(pts, inliers);
       if (selected.size() >= 4) fit = geometric_circle_fit(selected, circle);
     }
+  }
+  // The optics correction: estimate a with the circle, correct, refit, re-select; a profile
+  // without enough grazing points to show a takes the sensor-class default.
+  result.optics = opt.optics;
+  if (fit && opt.optics.correct) {
+    double bias = opt.optics.default_bias_mm;
+    bool estimated = false;
+    double bias_std = 0.0;
+    for (int round = 0; round < 4 && fit; ++round) {
+      result.grazing_bias_mm = bias;
+      result.inliers = inliers;
+      const auto raw = select(pts, inliers);
+      auto corrected = corrected_inliers(pts, result, big_r);
+      if (corrected.size() < 4) break;
+      fit = geometric_circle_fit(corrected, circle);
+      if (!fit) break;
+      circle = fit->circle;
+      result.circle = circle;
+      corrected = corrected_inliers(pts, result, big_r);
+      const BiasStep step = bias_step(corrected, raw, circle, big_r, opt.optics);
+      if (step.grazing >= opt.optics.min_grazing_points && step.std_mm <= opt.optics.max_bias_std_mm) {
+        bias += step.delta_mm;
+        estimated = true;
+        bias_std = step.std_mm;
+      }
+      // Re-select among all points, corrected with this circle and bias.
+      std::vector<std::size_t> next;
+      const double band = std::max(3.5 * robust_rms(corrected, circle), opt.min_inlier_band_mm);
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        if (pts[i].y() - circle.centre.y() <= min_height) continue;
+        const Eigen::Vector2d q = corrected_point(pts[i], circle, big_r, bias, opt.optics);
+        if (std::abs((q - circle.centre).norm() - circle.radius) < band) next.push_back(i);
+      }
+      inliers = next;
+    }
+    result.grazing_bias_mm = bias;
+    result.grazing_bias_std_mm = bias_std;
+    result.grazing_bias_estimated = estimated;
+    result.inliers = inliers;
+    const auto corrected = corrected_inliers(pts, result, big_r);
+    if (corrected.size() >= 4) fit = geometric_circle_fit(corrected, circle);
   }
   if (!fit || inliers.size() < opt.min_inliers) {
     result.inliers = inliers;
@@ -199,6 +282,18 @@ ArcFitResult fit_sphere_arc(const ArcFitProblem& problem) {
   }
   result.status = ArcFitStatus::ok;
   return result;
+}
+
+std::vector<Eigen::Vector2d> corrected_inliers(const std::vector<Eigen::Vector2d>& points_mm,
+                                               const ArcFitResult& result, double sphere_radius_mm) {
+  std::vector<Eigen::Vector2d> out;
+  out.reserve(result.inliers.size());
+  for (auto k : result.inliers) {
+    if (k < points_mm.size())
+      out.push_back(
+          corrected_point(points_mm[k], result.circle, sphere_radius_mm, result.grazing_bias_mm, result.optics));
+  }
+  return out;
 }
 
 }  // namespace handeye::calib

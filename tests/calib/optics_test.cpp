@@ -1,0 +1,85 @@
+// The grazing-incidence range correction (calib/optics.h) on the real 12.7 mm ball
+// (tests/calib/data/README.md): the residuals of every profile's arc against incidence, read as
+// the median per 10 deg band, with and without the correction.
+#include "handeye/calib/dataset.h"
+#include "handeye/calib/pose_fit.h"
+#include "handeye/records/dataset_json.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <map>
+
+#ifndef HANDEYE_CALIB_TEST_DATA
+#error "HANDEYE_CALIB_TEST_DATA must name tests/calib/data"
+#endif
+
+namespace handeye::calib {
+namespace {
+
+const char* const kBall = HANDEYE_CALIB_TEST_DATA "/ball-12.7mm-10-poses.json";
+
+double median(std::vector<double> v) {
+  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+struct Bands {
+  std::map<int, double> median_mm;  // band start (deg) -> median residual
+  double spread_mm = 0.0;           // largest minus smallest band median
+  double mean_bias_mm = 0.0;
+};
+
+// Residuals to each pose's own circle of the points that circle was fitted to; bands of fewer
+// than 50 points are left out (too few to read a median to 0.01 mm at this noise).
+Bands residual_bands(const Dataset& dataset, const ArcFitOptions& options, double lo_deg, double hi_deg) {
+  std::map<int, std::vector<double>> by_band;
+  double bias_sum = 0.0;
+  int fits = 0;
+  for (const auto& pose : dataset.poses) {
+    const PoseFit fit = fit_pose(pose, dataset.sphere_radius_mm, options);
+    if (!fit.usable()) continue;
+    bias_sum += fit.arc.grazing_bias_mm;
+    ++fits;
+    for (const auto& p : arc_points(pose, fit)) {
+      const double theta = std::acos(incidence_cos(p, fit.arc.circle, dataset.sphere_radius_mm)) * 180.0 / M_PI;
+      if (theta < lo_deg || theta >= hi_deg) continue;
+      by_band[static_cast<int>(theta / 10.0) * 10].push_back((p - fit.arc.circle.centre).norm() - fit.arc.circle.radius);
+    }
+  }
+  Bands bands;
+  double lo = 1e9, hi = -1e9;
+  for (auto& [band, e] : by_band) {
+    if (e.size() < 50) continue;
+    const double m = median(e);
+    bands.median_mm[band] = m;
+    lo = std::min(lo, m);
+    hi = std::max(hi, m);
+  }
+  bands.spread_mm = hi - lo;
+  bands.mean_bias_mm = fits > 0 ? bias_sum / fits : 0.0;
+  return bands;
+}
+
+TEST(Optics, GrazingCorrectionFlattensTheResidualsAgainstIncidence) {
+  const Dataset dataset = load_dataset_file(kBall);
+  ArcFitOptions as_read;
+  as_read.max_incidence_deg = 85.0;  // the same points, not corrected
+  ArcFitOptions corrected;
+  corrected.optics.correct = true;
+  const Bands before = residual_bands(dataset, as_read, 0.0, 85.0);
+  const Bands after = residual_bands(dataset, corrected, 0.0, 85.0);
+  for (const auto& [band, m] : before.median_mm)
+    std::cout << band << "-" << band + 10 << " deg: median " << m << " mm as read, "
+              << (after.median_mm.count(band) ? after.median_mm.at(band) : 0.0) << " mm corrected\n";
+  std::cout << "spread " << before.spread_mm << " mm as read, " << after.spread_mm << " mm corrected; mean a "
+            << after.mean_bias_mm << " mm\n";
+  EXPECT_GT(after.mean_bias_mm, 0.0);
+  EXPECT_LT(after.spread_mm, 0.5 * before.spread_mm);
+}
+
+}  // namespace
+}  // namespace handeye::calib
