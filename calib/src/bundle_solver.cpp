@@ -428,6 +428,14 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>> factors;
   std::vector<int> factor_sizes;
   std::vector<std::size_t> factor_pose;  // the pose each factor belongs to
+  // A fitted radius is held at its seed in the first pass: from the centres' seed X, a free radius
+  // trades against the sphere centre along the points' mean normal and can run off to a plane
+  // (a radius of metres, with singular normal equations). Freed once X and c are near, it stays
+  // within half the stated radius of it; it is held again, at that value, while the robot priors
+  // are re-weighted: with priors loosened to the noise the corrections show, each pose's offset
+  // from the sphere centre is free and the radius with it (on the real ball it then runs to its
+  // bound). The covariance has the radius free.
+  bool hold_radius = problem.fit_radius;
   auto solve = [&](double noise_sigma) {
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::TAKE_OWNERSHIP;
@@ -451,7 +459,12 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       factor_pose.push_back(i);
     }
     cp.SetManifold(s.q, new ceres::QuaternionManifold);
-    if (!problem.fit_radius) cp.SetParameterBlockConstant(s.radius);
+    if (!problem.fit_radius || hold_radius) {
+      cp.SetParameterBlockConstant(s.radius);
+    } else {
+      cp.SetParameterLowerBound(s.radius, 0, 0.5 * problem.sphere_radius_mm);
+      cp.SetParameterUpperBound(s.radius, 0, 1.5 * problem.sphere_radius_mm);
+    }
     for (double* b : {s.q, s.t, s.c, s.radius}) ordering->AddElementToGroup(b, 1);
     ceres::Solver::Options options;
     if (with_correction) {
@@ -532,6 +545,12 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   solve(sigma);
   out.initial_cost = summary.initial_cost;
   int iterations = static_cast<int>(summary.iterations.size());
+  if (hold_radius) {
+    hold_radius = false;
+    solve(sigma);
+    iterations += static_cast<int>(summary.iterations.size());
+    hold_radius = true;
+  }
   const double final_sigma = sigma_given ? sigma : range_sigma_at_solution();
   if (std::abs(final_sigma / sigma - 1.0) > 0.1) {
     sigma = final_sigma;

@@ -47,7 +47,8 @@ Bands residual_bands(const Dataset& dataset, const ArcFitOptions& options, doubl
     for (const auto& p : arc_points(pose, fit)) {
       const double theta = std::acos(incidence_cos(p, fit.arc.circle, dataset.sphere_radius_mm)) * 180.0 / M_PI;
       if (theta < lo_deg || theta >= hi_deg) continue;
-      by_band[static_cast<int>(theta / 10.0) * 10].push_back((p - fit.arc.circle.centre).norm() - fit.arc.circle.radius);
+      by_band[static_cast<int>(theta / 10.0) * 10].push_back((p - fit.arc.circle.centre).norm() -
+                                                             fit.arc.circle.radius);
     }
   }
   Bands bands;

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 
 #ifndef HANDEYE_CALIB_TEST_DATA
@@ -72,6 +73,37 @@ TEST(RealData, CentresAndBundleGatesAgreeWhenTheirXAgree) {
   ASSERT_TRUE(bundle.ok()) << bundle.reason;
   ASSERT_LT(angle_deg, 0.5);
   EXPECT_EQ(centres.plausibility.plausible, bundle.plausibility.plausible) << centres.reason;
+}
+
+}  // namespace
+}  // namespace handeye::calib
+
+namespace handeye::calib {
+namespace {
+
+// The sphere's optical radius as a parameter: the bundle must converge to a radius near the
+// stated one (a free radius once ran off to metres here) and agree with the centres method's
+// radius within their combined 2-sigma.
+TEST(RealData, FittedRadiusConvergesAndAgreesWithTheCentres) {
+  const Dataset dataset = load_dataset_file(kBall);
+  CalibrationOptions options;
+  options.accept_beyond_tolerance = true;
+  options.jackknife = false;
+  options.fit_radius = true;
+  const CalibrationResult bundle = calibrate(dataset, options);
+  options.method = Method::centres;
+  const CalibrationResult centres = calibrate(dataset, options);
+  std::cout << "fitted radius: bundle " << bundle.sphere_radius_mm << " +- " << bundle.sphere_radius_std_mm << " mm ("
+            << to_string(bundle.status) << "), centres " << centres.sphere_radius_mm << " +- "
+            << centres.sphere_radius_std_mm << " mm (" << to_string(centres.status) << ")\n";
+  ASSERT_TRUE(bundle.ok()) << bundle.reason;
+  ASSERT_TRUE(centres.ok()) << centres.reason;
+  ASSERT_TRUE(bundle.radius_fitted);
+  ASSERT_TRUE(centres.radius_fitted);
+  EXPECT_GT(bundle.sphere_radius_std_mm, 0.0);
+  EXPECT_LT(std::abs(bundle.sphere_radius_mm - dataset.sphere_radius_mm), 0.1 * dataset.sphere_radius_mm);
+  const double combined = std::hypot(bundle.sphere_radius_std_mm, centres.sphere_radius_std_mm);
+  EXPECT_LE(std::abs(bundle.sphere_radius_mm - centres.sphere_radius_mm), 2.0 * combined);
 }
 
 }  // namespace

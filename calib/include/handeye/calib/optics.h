@@ -16,12 +16,12 @@
 namespace handeye::calib {
 
 struct OpticsOptions {
-  bool correct = false;                // off by default: on the real ball it predicts held-out poses worse
-  double onset_deg = 55.0;             // below this incidence the range reads true
-  double default_bias_mm = 0.5;        // a for a line-laser profiler (the real ball's estimate)
-  double max_incidence_deg = 85.0;     // beyond this the reading is not used at all
+  bool correct = false;                 // off by default: on the real ball it predicts held-out poses worse
+  double onset_deg = 55.0;              // below this incidence the range reads true
+  double default_bias_mm = 0.5;         // a for a line-laser profiler (the real ball's estimate)
+  double max_incidence_deg = 85.0;      // beyond this the reading is not used at all
   std::size_t min_grazing_points = 20;  // beyond the onset, to estimate a from the profile
-  double max_bias_std_mm = 0.1;        // a's 1-sigma above this: the default is used
+  double max_bias_std_mm = 0.1;         // a's 1-sigma above this: the default is used
 };
 
 // cos(theta) of a point of the laser plane on the sphere whose cut is `circle`.
