@@ -1,6 +1,7 @@
 // The grazing-incidence range correction (calib/optics.h) on the real 12.7 mm ball
 // (tests/calib/data/README.md): the residuals of every profile's arc against incidence, read as
 // the median per 10 deg band, with and without the correction.
+#include "handeye/calib/calibration.h"
 #include "handeye/calib/dataset.h"
 #include "handeye/calib/pose_fit.h"
 #include "handeye/records/dataset_json.h"
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <iostream>
 #include <map>
+#include <string>
 
 #ifndef HANDEYE_CALIB_TEST_DATA
 #error "HANDEYE_CALIB_TEST_DATA must name tests/calib/data"
@@ -75,11 +77,29 @@ TEST(Optics, GrazingCorrectionFlattensTheResidualsAgainstIncidence) {
   const Bands after = residual_bands(dataset, corrected, 0.0, 85.0);
   for (const auto& [band, m] : before.median_mm)
     std::cout << band << "-" << band + 10 << " deg: median " << m << " mm as read, "
-              << (after.median_mm.count(band) ? after.median_mm.at(band) : 0.0) << " mm corrected\n";
+              << (after.median_mm.count(band) ? std::to_string(after.median_mm.at(band)) : "(under 50 points)")
+              << " corrected\n";
   std::cout << "spread " << before.spread_mm << " mm as read, " << after.spread_mm << " mm corrected; mean a "
             << after.mean_bias_mm << " mm\n";
   EXPECT_GT(after.mean_bias_mm, 0.0);
   EXPECT_LT(after.spread_mm, 0.5 * before.spread_mm);
+}
+
+// What the correction does to the run (docs/calibration.md reports these): it is off by default
+// because the real X's held-out prediction does not improve with it.
+TEST(Optics, RunFiguresWithAndWithoutTheCorrection) {
+  const Dataset dataset = load_dataset_file(kBall);
+  for (const bool correct : {false, true}) {
+    CalibrationOptions options;
+    options.accept_beyond_tolerance = true;
+    options.arc.optics.correct = correct;
+    const CalibrationResult r = calibrate(dataset, options);
+    ASSERT_TRUE(r.ok()) << r.reason;
+    std::cout << (correct ? "corrected" : "as read") << ": model " << r.robot_model.chosen << ", all-points rms "
+              << r.residual_rms_mm << " mm";
+    for (const auto& c : r.robot_model.candidates) std::cout << "; " << c.model << " held-out " << c.held_out_rms_mm;
+    std::cout << "\n";
+  }
 }
 
 }  // namespace
