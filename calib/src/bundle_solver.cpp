@@ -14,6 +14,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
 
 namespace handeye::calib {
@@ -365,6 +366,68 @@ Eigen::Matrix<double, 6, 1> predicted_correction(const StructuredPoseError& mode
   return model.coefficients * features;
 }
 
+// The covariance of X, c (and R) from the pose factors at the solution, variance-scaled.
+struct CovarianceInput {
+  const std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>>& factors;
+  const std::vector<int>& factor_sizes;
+  bool with_correction = false;
+  const Eigen::Matrix<double, 6, 1>& inv_prior;
+  bool fit_radius = false;
+  double variance_factor = 1.0;
+};
+
+struct CovarianceFigures {
+  HandEyeUncertainty uncertainty;
+  Eigen::Matrix<double, 9, 9> joint_covariance = Eigen::Matrix<double, 9, 9>::Zero();
+  Eigen::Matrix3d sphere_centre_covariance = Eigen::Matrix3d::Zero();
+  double sphere_radius_std_mm = 0.0;
+};
+
+// Nullopt when Ceres cannot compute it. The state's blocks are the factors' parameter blocks
+// (the quaternion's manifold is set on them here).
+std::optional<CovarianceFigures> solution_covariance(const CovarianceInput& in, State& s) {
+  ceres::Problem::Options po;
+  po.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem reduced(po);
+  for (const auto& [factor, blocks] : in.factors) {
+    reduced.AddResidualBlock(new FixedJacobianCost(factor, in.factor_sizes), nullptr, blocks);
+    if (in.with_correction) reduced.AddResidualBlock(new PosePrior(in.inv_prior), nullptr, blocks.back());
+  }
+  reduced.SetManifold(s.q, new ceres::QuaternionManifold);
+  if (!in.fit_radius) reduced.SetParameterBlockConstant(s.radius);
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.num_threads = 1;
+  ceres::Covariance cov(co);
+  std::vector<std::pair<const double*, const double*>> pairs{{s.q, s.q}, {s.q, s.t}, {s.t, s.t},
+                                                             {s.c, s.c}, {s.q, s.c}, {s.t, s.c}};
+  if (in.fit_radius) pairs.emplace_back(s.radius, s.radius);
+  if (!cov.Compute(pairs, &reduced)) return std::nullopt;
+  CovarianceFigures out;
+  Eigen::Matrix<double, 6, 6, Eigen::RowMajor> tangent;
+  cov.GetCovarianceMatrixInTangentSpace({s.q, s.t}, tangent.data());
+  // Ceres' quaternion tangent is half the rotation vector (Plus = [cos|d|, sin|d| d/|d|] * q).
+  Eigen::Matrix<double, 6, 6> scale = Eigen::Matrix<double, 6, 6>::Identity();
+  scale.topLeftCorner<3, 3>() *= 2.0;
+  const double vf = in.variance_factor;
+  out.uncertainty = describe_uncertainty(vf * scale * tangent * scale);
+  Eigen::Matrix<double, 9, 9, Eigen::RowMajor> joint;
+  cov.GetCovarianceMatrixInTangentSpace({s.q, s.t, s.c}, joint.data());
+  Eigen::Matrix<double, 9, 9> joint_scale = Eigen::Matrix<double, 9, 9>::Identity();
+  joint_scale.topLeftCorner<3, 3>() *= 2.0;
+  out.joint_covariance = vf * joint_scale * joint * joint_scale;
+  Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc;
+  cov.GetCovarianceBlock(s.c, s.c, cc.data());
+  out.sphere_centre_covariance = vf * cc;
+  if (in.fit_radius) {
+    double rr = 0.0;
+    cov.GetCovarianceBlock(s.radius, s.radius, &rr);
+    out.sphere_radius_std_mm = std::sqrt(std::max(vf * rr, 0.0));
+  }
+  return out;
+}
+
 BundleResult solve_bundle(const BundleProblem& problem) {
   BundleResult out;
   const std::size_t n = problem.poses.size();
@@ -489,48 +552,6 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     if (!pose_costs.empty()) factor_sizes = pose_costs.front().first->parameter_block_sizes();
   };
 
-  auto covariance = [&]() -> bool {
-    ceres::Problem::Options po;
-    po.manifold_ownership = ceres::TAKE_OWNERSHIP;
-    po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-    ceres::Problem reduced(po);
-    for (const auto& [factor, blocks] : factors) {
-      reduced.AddResidualBlock(new FixedJacobianCost(factor, factor_sizes), nullptr, blocks);
-      if (with_correction) reduced.AddResidualBlock(new PosePrior(inv_prior), nullptr, blocks.back());
-    }
-    reduced.SetManifold(s.q, new ceres::QuaternionManifold);
-    if (!problem.fit_radius) reduced.SetParameterBlockConstant(s.radius);
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::SPARSE_QR;
-    co.num_threads = 1;
-    ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> pairs{{s.q, s.q}, {s.q, s.t}, {s.t, s.t},
-                                                               {s.c, s.c}, {s.q, s.c}, {s.t, s.c}};
-    if (problem.fit_radius) pairs.emplace_back(s.radius, s.radius);
-    if (!cov.Compute(pairs, &reduced)) return false;
-    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> tangent;
-    cov.GetCovarianceMatrixInTangentSpace({s.q, s.t}, tangent.data());
-    // Ceres' quaternion tangent is half the rotation vector (Plus = [cos|d|, sin|d| d/|d|] * q).
-    Eigen::Matrix<double, 6, 6> scale = Eigen::Matrix<double, 6, 6>::Identity();
-    scale.topLeftCorner<3, 3>() *= 2.0;
-    const double vf = out.variance_factor;
-    out.uncertainty = describe_uncertainty(vf * scale * tangent * scale);
-    Eigen::Matrix<double, 9, 9, Eigen::RowMajor> joint;
-    cov.GetCovarianceMatrixInTangentSpace({s.q, s.t, s.c}, joint.data());
-    Eigen::Matrix<double, 9, 9> joint_scale = Eigen::Matrix<double, 9, 9>::Identity();
-    joint_scale.topLeftCorner<3, 3>() *= 2.0;
-    out.joint_covariance = vf * joint_scale * joint * joint_scale;
-    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc;
-    cov.GetCovarianceBlock(s.c, s.c, cc.data());
-    out.sphere_centre_covariance = vf * cc;
-    if (problem.fit_radius) {
-      double rr = 0.0;
-      cov.GetCovarianceBlock(s.radius, s.radius, &rr);
-      out.sphere_radius_std_mm = std::sqrt(std::max(vf * rr, 0.0));
-    }
-    return true;
-  };
-
   auto range_sigma_at_solution = [&] {
     std::vector<double> all;
     for (std::size_t i = 0; i < n; ++i) {
@@ -627,7 +648,18 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   } else {
     out.structured.not_estimated = noise.not_estimated;
   }
-  const bool covariance_ok = problem.compute_covariance && covariance();
+  bool covariance_ok = false;
+  if (problem.compute_covariance) {
+    const CovarianceInput cov_in{factors,   factor_sizes,       with_correction,
+                                 inv_prior, problem.fit_radius, out.variance_factor};
+    if (const auto figures = solution_covariance(cov_in, s)) {
+      out.uncertainty = figures->uncertainty;
+      out.joint_covariance = figures->joint_covariance;
+      out.sphere_centre_covariance = figures->sphere_centre_covariance;
+      out.sphere_radius_std_mm = figures->sphere_radius_std_mm;
+      covariance_ok = true;
+    }
+  }
   out.converged = summary.termination_type == ceres::CONVERGENCE;
   out.final_cost = summary.final_cost;
   out.iterations = iterations;
