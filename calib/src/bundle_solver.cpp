@@ -428,6 +428,84 @@ std::optional<CovarianceFigures> solution_covariance(const CovarianceInput& in, 
   return out;
 }
 
+// One Ceres solve of the bundle from the state (changed in place to the solution).
+struct PassInput {
+  const BundleProblem& problem;
+  const std::vector<std::vector<double>>& weights;  // range weights per pose and point
+  const Eigen::Matrix<double, 6, 1>& inv_prior;
+  bool with_correction = false;
+  bool hold_radius = false;  // a fitted radius held at its current value
+  std::size_t point_count = 0;
+  double noise_sigma = 1.0;
+};
+
+struct PassResult {
+  ceres::Solver::Summary summary;
+  double variance_factor = 0.0;
+  // Each pose's Jacobian at the solution, reduced to its QR factor: the covariance problem and
+  // the redundancy of the priors both need only J^T J (computed only when something needs them).
+  std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>> factors;
+  std::vector<int> factor_sizes;
+  std::vector<std::size_t> factor_pose;  // the pose each factor belongs to
+};
+
+PassResult solve_pass(const PassInput& in, State& s) {
+  PassResult pass;
+  ceres::Problem::Options po;
+  po.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem cp(po);
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  const Huber huber{in.problem.huber_sigmas};
+  std::vector<std::pair<const PosePointsCost*, std::vector<double*>>> pose_costs;
+  for (std::size_t i = 0; i < in.problem.poses.size(); ++i) {
+    if (in.problem.poses[i].points_mm.empty()) continue;
+    auto* cost =
+        new PosePointsCost(in.problem.poses[i], in.weights[i], 1.0 / in.noise_sigma, huber, in.with_correction);
+    std::vector<double*> blocks{s.q, s.t, s.c, s.radius};
+    if (in.with_correction) {
+      blocks.push_back(s.corrections[i].data());
+      cp.AddResidualBlock(new PosePrior(in.inv_prior), nullptr, s.corrections[i].data());
+      ordering->AddElementToGroup(s.corrections[i].data(), 0);
+    }
+    cp.AddResidualBlock(cost, nullptr, blocks);
+    pose_costs.emplace_back(cost, blocks);
+    pass.factor_pose.push_back(i);
+  }
+  cp.SetManifold(s.q, new ceres::QuaternionManifold);
+  if (!in.problem.fit_radius || in.hold_radius) {
+    cp.SetParameterBlockConstant(s.radius);
+  } else {
+    cp.SetParameterLowerBound(s.radius, 0, 0.5 * in.problem.sphere_radius_mm);
+    cp.SetParameterUpperBound(s.radius, 0, 1.5 * in.problem.sphere_radius_mm);
+  }
+  for (double* b : {s.q, s.t, s.c, s.radius}) ordering->AddElementToGroup(b, 1);
+  ceres::Solver::Options options;
+  if (in.with_correction) {
+    options.linear_solver_type = ceres::DENSE_SCHUR;
+    options.linear_solver_ordering = ordering;
+  } else {
+    options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  }
+  options.max_num_iterations = in.problem.max_iterations;
+  options.function_tolerance = 1e-10;
+  options.gradient_tolerance = 1e-12;
+  options.parameter_tolerance = 1e-10;
+  options.num_threads = 1;
+  ceres::Solve(options, &cp, &pass.summary);
+  const double m = static_cast<double>(in.point_count) +
+                   (in.with_correction ? 6.0 * static_cast<double>(in.problem.poses.size()) : 0.0);
+  const double p = 9.0 + (in.problem.fit_radius ? 1.0 : 0.0) +
+                   (in.with_correction ? 6.0 * static_cast<double>(in.problem.poses.size()) : 0.0);
+  pass.variance_factor = m > p ? 2.0 * pass.summary.final_cost / (m - p) : std::numeric_limits<double>::infinity();
+  const bool structure_given = in.problem.given_structure && in.problem.given_structure->applied;
+  if (!in.problem.compute_covariance && !(in.with_correction && (in.problem.estimate_robot_noise || structure_given)))
+    return pass;
+  for (const auto& [cost, blocks] : pose_costs) pass.factors.emplace_back(jacobian_factor(*cost, blocks), blocks);
+  if (!pose_costs.empty()) pass.factor_sizes = pose_costs.front().first->parameter_block_sizes();
+  return pass;
+}
+
 BundleResult solve_bundle(const BundleProblem& problem) {
   BundleResult out;
   const std::size_t n = problem.poses.size();
@@ -485,12 +563,6 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   const bool sigma_given = problem.given_range_noise_mm > 0.0;
   if (sigma_given) sigma = problem.given_range_noise_mm;
 
-  ceres::Solver::Summary summary;
-  // Each pose's Jacobian at the solution, reduced to its QR factor: the covariance problem and
-  // the redundancy of the priors both need only J^T J.
-  std::vector<std::pair<Eigen::MatrixXd, std::vector<double*>>> factors;
-  std::vector<int> factor_sizes;
-  std::vector<std::size_t> factor_pose;  // the pose each factor belongs to
   // A fitted radius is held at its seed in the first pass: from the centres' seed X, a free radius
   // trades against the sphere centre along the points' mean normal and can run off to a plane
   // (a radius of metres, with singular normal equations). Freed once X and c are near, it stays
@@ -499,57 +571,9 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   // from the sphere centre is free and the radius with it (on the real ball it then runs to its
   // bound). The covariance has the radius free.
   bool hold_radius = problem.fit_radius;
-  auto solve = [&](double noise_sigma) {
-    ceres::Problem::Options po;
-    po.manifold_ownership = ceres::TAKE_OWNERSHIP;
-    po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-    ceres::Problem cp(po);
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    const Huber huber{problem.huber_sigmas};
-    std::vector<std::pair<const PosePointsCost*, std::vector<double*>>> pose_costs;
-    factor_pose.clear();
-    for (std::size_t i = 0; i < n; ++i) {
-      if (problem.poses[i].points_mm.empty()) continue;
-      auto* cost = new PosePointsCost(problem.poses[i], weights[i], 1.0 / noise_sigma, huber, with_correction);
-      std::vector<double*> blocks{s.q, s.t, s.c, s.radius};
-      if (with_correction) {
-        blocks.push_back(s.corrections[i].data());
-        cp.AddResidualBlock(new PosePrior(inv_prior), nullptr, s.corrections[i].data());
-        ordering->AddElementToGroup(s.corrections[i].data(), 0);
-      }
-      cp.AddResidualBlock(cost, nullptr, blocks);
-      pose_costs.emplace_back(cost, blocks);
-      factor_pose.push_back(i);
-    }
-    cp.SetManifold(s.q, new ceres::QuaternionManifold);
-    if (!problem.fit_radius || hold_radius) {
-      cp.SetParameterBlockConstant(s.radius);
-    } else {
-      cp.SetParameterLowerBound(s.radius, 0, 0.5 * problem.sphere_radius_mm);
-      cp.SetParameterUpperBound(s.radius, 0, 1.5 * problem.sphere_radius_mm);
-    }
-    for (double* b : {s.q, s.t, s.c, s.radius}) ordering->AddElementToGroup(b, 1);
-    ceres::Solver::Options options;
-    if (with_correction) {
-      options.linear_solver_type = ceres::DENSE_SCHUR;
-      options.linear_solver_ordering = ordering;
-    } else {
-      options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    }
-    options.max_num_iterations = problem.max_iterations;
-    options.function_tolerance = 1e-10;
-    options.gradient_tolerance = 1e-12;
-    options.parameter_tolerance = 1e-10;
-    options.num_threads = 1;
-    ceres::Solve(options, &cp, &summary);
-    const double m = static_cast<double>(point_count) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
-    const double p = 9.0 + (problem.fit_radius ? 1.0 : 0.0) + (with_correction ? 6.0 * static_cast<double>(n) : 0.0);
-    out.variance_factor = m > p ? 2.0 * summary.final_cost / (m - p) : std::numeric_limits<double>::infinity();
-    factors.clear();
-    const bool structure_given = problem.given_structure && problem.given_structure->applied;
-    if (!problem.compute_covariance && !(with_correction && (problem.estimate_robot_noise || structure_given))) return;
-    for (const auto& [cost, blocks] : pose_costs) factors.emplace_back(jacobian_factor(*cost, blocks), blocks);
-    if (!pose_costs.empty()) factor_sizes = pose_costs.front().first->parameter_block_sizes();
+  PassResult pass;
+  auto pass_input = [&](double noise_sigma) {
+    return PassInput{problem, weights, inv_prior, with_correction, hold_radius, point_count, noise_sigma};
   };
 
   auto range_sigma_at_solution = [&] {
@@ -563,20 +587,20 @@ BundleResult solve_bundle(const BundleProblem& problem) {
 
   // First pass with the seed's noise estimate; the noise re-estimated at the solution decides
   // the weight of the points against the robot priors, so a second pass uses it if it differs.
-  solve(sigma);
-  out.initial_cost = summary.initial_cost;
-  int iterations = static_cast<int>(summary.iterations.size());
+  pass = solve_pass(pass_input(sigma), s);
+  out.initial_cost = pass.summary.initial_cost;
+  int iterations = static_cast<int>(pass.summary.iterations.size());
   if (hold_radius) {
     hold_radius = false;
-    solve(sigma);
-    iterations += static_cast<int>(summary.iterations.size());
+    pass = solve_pass(pass_input(sigma), s);
+    iterations += static_cast<int>(pass.summary.iterations.size());
     hold_radius = true;
   }
   const double final_sigma = sigma_given ? sigma : range_sigma_at_solution();
   if (std::abs(final_sigma / sigma - 1.0) > 0.1) {
     sigma = final_sigma;
-    solve(sigma);
-    iterations += static_cast<int>(summary.iterations.size());
+    pass = solve_pass(pass_input(sigma), s);
+    iterations += static_cast<int>(pass.summary.iterations.size());
   }
 
   // Variance components of the robot priors: each round re-weights the priors by the noise the
@@ -591,7 +615,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   if (with_correction && problem.estimate_robot_noise) {
     noise.ran = true;
     for (int round = 0; round < kMaxNoiseRounds; ++round) {
-      const PriorRedundancy red = prior_redundancy(factors, factor_sizes, inv_prior, problem.fit_radius, s.q);
+      const PriorRedundancy red = prior_redundancy(pass.factors, pass.factor_sizes, inv_prior, problem.fit_radius, s.q);
       double pos_sq = 0.0, rot_sq = 0.0;
       for (const auto& corr : s.corrections) {
         rot_sq += corr.head<3>().squaredNorm();
@@ -615,8 +639,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       if (settled) break;
       noise.used = next;
       inv_prior = inverse_prior(noise.used);
-      solve(sigma);
-      iterations += static_cast<int>(summary.iterations.size());
+      pass = solve_pass(pass_input(sigma), s);
+      iterations += static_cast<int>(pass.summary.iterations.size());
       sigma = range_sigma_at_solution();
     }
   }
@@ -624,6 +648,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   // model that has the structure in it (applied below, after the covariance of the white model).
   // A leave-one-out solve of a white model (no covariance, no structure asked for or given) needs
   // none of it.
+  out.variance_factor = pass.variance_factor;
   const bool structure_given = problem.given_structure && problem.given_structure->applied;
   const bool structure_wanted =
       (noise.ran && (problem.compute_covariance || problem.model_pose_structure)) || structure_given;
@@ -636,9 +661,9 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       test.corrections = s.corrections;
       out.pose_structure = test_pose_structure(test);
     }
-    const StructureInput input{factors,       factor_pose,        pose_features(flanges),
-                               s.corrections, inv_prior,          problem.fit_radius,
-                               s.q,           out.variance_factor};
+    const StructureInput input{pass.factors,  pass.factor_pose,    pose_features(flanges),
+                               s.corrections, inv_prior,           problem.fit_radius,
+                               s.q,           pass.variance_factor};
     const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
     out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
     for (const auto& b : flanges)
@@ -650,8 +675,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   }
   bool covariance_ok = false;
   if (problem.compute_covariance) {
-    const CovarianceInput cov_in{factors,   factor_sizes,       with_correction,
-                                 inv_prior, problem.fit_radius, out.variance_factor};
+    const CovarianceInput cov_in{pass.factors, pass.factor_sizes,  with_correction,
+                                 inv_prior,    problem.fit_radius, pass.variance_factor};
     if (const auto figures = solution_covariance(cov_in, s)) {
       out.uncertainty = figures->uncertainty;
       out.joint_covariance = figures->joint_covariance;
@@ -660,8 +685,8 @@ BundleResult solve_bundle(const BundleProblem& problem) {
       covariance_ok = true;
     }
   }
-  out.converged = summary.termination_type == ceres::CONVERGENCE;
-  out.final_cost = summary.final_cost;
+  out.converged = pass.summary.termination_type == ceres::CONVERGENCE;
+  out.final_cost = pass.summary.final_cost;
   out.iterations = iterations;
   if (!covariance_ok) out.uncertainty.valid = false;
   if (out.structured.applied) {
@@ -696,7 +721,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     out.pose_rms_mm.push_back(r.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(r.size())));
     out.residuals_mm.push_back(std::move(r));
   }
-  out.ok = std::isfinite(summary.final_cost) && out.hand_eye.matrix().allFinite();
+  out.ok = std::isfinite(pass.summary.final_cost) && out.hand_eye.matrix().allFinite();
   if (!out.ok) out.reason = "the bundle adjustment did not reach a finite solution";
   return out;
 }
