@@ -306,36 +306,53 @@ PartErrorBound part_error_of(const BundleProblem& bp, const BundleResult& solve,
   return out;
 }
 
-void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, const std::vector<PoseInput>& inputs,
-                   const std::vector<bool>& enabled, CalibrationResult& result) {
-  const std::size_t n = inputs.size();
-  std::vector<std::size_t> centre_index, bundle_index;
-  for (std::size_t i = 0; i < n; ++i) {
-    auto& report = result.poses[i];
+// The enabled poses each method can use; each pose's report says why it is left out.
+struct PoseSelection {
+  std::vector<std::size_t> centre_index;  // a usable sphere centre
+  std::vector<std::size_t> bundle_index;  // arc points for the bundle
+};
+
+PoseSelection select_poses(const std::vector<PoseInput>& inputs, const std::vector<bool>& enabled,
+                           std::vector<PoseReport>& reports) {
+  PoseSelection selection;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    auto& report = reports[i];
     report.centre_used = report.in_bundle = false;
     report.excluded_reason.clear();
     if (!enabled[i]) {
       report.excluded_reason = "dropped as an outlier";
       continue;
     }
-    if (inputs[i].centre) centre_index.push_back(i);
-    if (!inputs[i].arc_points.empty()) bundle_index.push_back(i);
+    if (inputs[i].centre) selection.centre_index.push_back(i);
+    if (!inputs[i].arc_points.empty()) selection.bundle_index.push_back(i);
     if (!inputs[i].centre && inputs[i].arc_points.empty()) report.excluded_reason = inputs[i].centre_problem;
   }
-  auto refusal_detail = [&] {
-    std::string s;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!result.poses[i].excluded_reason.empty())
-        s += "; pose " + std::to_string(i) + ": " + result.poses[i].excluded_reason;
-      else if (!inputs[i].centre && enabled[i])
-        s += "; pose " + std::to_string(i) + ": " + inputs[i].centre_problem;
-    }
-    return s;
-  };
+  return selection;
+}
+
+// Why each pose is left out, appended to a refusal.
+std::string refusal_detail(const std::vector<PoseInput>& inputs, const std::vector<bool>& enabled,
+                           const std::vector<PoseReport>& reports) {
+  std::string s;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    if (!reports[i].excluded_reason.empty())
+      s += "; pose " + std::to_string(i) + ": " + reports[i].excluded_reason;
+    else if (!inputs[i].centre && enabled[i])
+      s += "; pose " + std::to_string(i) + ": " + inputs[i].centre_problem;
+  }
+  return s;
+}
+
+void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, const std::vector<PoseInput>& inputs,
+                   const std::vector<bool>& enabled, CalibrationResult& result) {
+  const std::size_t n = inputs.size();
+  const PoseSelection selection = select_poses(inputs, enabled, result.poses);
+  const std::vector<std::size_t>& centre_index = selection.centre_index;
+  const std::vector<std::size_t>& bundle_index = selection.bundle_index;
   if (centre_index.size() < options.min_poses) {
     result.status = CalibrationStatus::too_few_poses;
     result.reason = std::to_string(centre_index.size()) + " poses give a usable sphere centre, need at least " +
-                    std::to_string(options.min_poses) + refusal_detail();
+                    std::to_string(options.min_poses) + refusal_detail(inputs, enabled, result.poses);
     return;
   }
   std::vector<Eigen::Isometry3d> flanges;
@@ -392,7 +409,8 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     if (bundle_index.size() < options.min_poses) {
       result.status = CalibrationStatus::too_few_poses;
       result.reason = std::to_string(bundle_index.size()) + " poses have profile points on the sphere, need at least " +
-                      std::to_string(options.min_poses) + " for the bundle (try --method centres)" + refusal_detail();
+                      std::to_string(options.min_poses) + " for the bundle (try --method centres)" +
+                      refusal_detail(inputs, enabled, result.poses);
       return;
     }
     BundleProblem bp;
