@@ -12,6 +12,7 @@
 #include <cmath>
 #include <iostream>
 #include <map>
+#include <random>
 #include <string>
 
 #ifndef HANDEYE_CALIB_TEST_DATA
@@ -83,6 +84,45 @@ TEST(Optics, GrazingCorrectionFlattensTheResidualsAgainstIncidence) {
             << after.mean_bias_mm << " mm\n";
   EXPECT_GT(after.mean_bias_mm, 0.0);
   EXPECT_LT(after.spread_mm, 0.5 * before.spread_mm);
+}
+
+// A profile across a sphere read with the model's own grazing error: the arc fit with the
+// correction recovers a and the cut offset d; as read, trimmed at 75 deg, d is off.
+TEST(Optics, RecoversAKnownGrazingErrorAndTheOffset) {
+  const double big_r = 12.7, d = 7.0, a = 0.3, noise = 0.02;
+  const double r = std::sqrt(big_r * big_r - d * d);
+  const Circle truth{{1.0, 60.0}, r};
+  OpticsOptions optics;
+  optics.correct = true;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> gauss(0.0, noise);
+  std::vector<Eigen::Vector2d> points;
+  for (double phi = -89.0; phi <= 89.0; phi += 0.25) {
+    const Eigen::Vector2d p(truth.centre.x() + r * std::sin(phi * M_PI / 180.0),
+                            truth.centre.y() + r * std::cos(phi * M_PI / 180.0));
+    // The model is a function of the incidence of the point as read: the reading z solves
+    // z - bias(z) = true z (monotone in z, so bisection).
+    double lo = p.y(), hi = p.y() + 10.0;
+    for (int k = 0; k < 60; ++k) {
+      const double z = 0.5 * (lo + hi);
+      const Eigen::Vector2d q(p.x(), z);
+      (z - range_bias_mm(incidence_cos(q, truth, big_r), a, optics) < p.y() ? lo : hi) = z;
+    }
+    points.emplace_back(p.x(), 0.5 * (lo + hi) + gauss(rng));
+  }
+  ArcFitProblem problem{points, big_r, {}};
+  problem.options.optics = optics;
+  const ArcFitResult corrected = fit_sphere_arc(problem);
+  problem.options.optics.correct = false;
+  const ArcFitResult as_read = fit_sphere_arc(problem);
+  ASSERT_TRUE(corrected.ok()) << corrected.reason;
+  ASSERT_TRUE(as_read.ok()) << as_read.reason;
+  std::cout << "a " << corrected.grazing_bias_mm << " +- " << corrected.grazing_bias_std_mm << " (true " << a << "); d "
+            << corrected.offset_mm << " corrected, " << as_read.offset_mm << " as read (true " << d << ")\n";
+  EXPECT_TRUE(corrected.grazing_bias_estimated);
+  EXPECT_NEAR(corrected.grazing_bias_mm, a, 3.0 * corrected.grazing_bias_std_mm + 0.01);
+  EXPECT_NEAR(corrected.offset_mm, d, 3.0 * corrected.offset_std_mm + 0.01);
+  EXPECT_LT(std::abs(corrected.offset_mm - d), std::abs(as_read.offset_mm - d));
 }
 
 // What the correction does to the run (docs/calibration.md reports these): it is off by default

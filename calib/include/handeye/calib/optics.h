@@ -8,7 +8,10 @@
 // The model: the outward error along the normal grows as a * s^2, s = (theta - onset) / (90 deg
 // - onset) clamped to [0, 1], read along the range axis as a * s^2 / cos(theta). a is estimated
 // per profile where the profile's grazing points make it observable, else the sensor-class
-// default. The arc fit and the bundle see the same corrected points (corrected_point).
+// default. theta is the incidence of the point as read (the correction needs no iteration; near
+// grazing, where the error moves the point by millimetres along z, an iteration on the corrected
+// point's own incidence would not converge). The arc fit and the bundle see the same corrected
+// points (corrected_point).
 #include "handeye/calib/circle_fit.h"
 
 #include <Eigen/Core>
