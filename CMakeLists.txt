@@ -56,9 +56,12 @@ add_link_options(-fuse-ld=${HANDEYE_LINKER})
 # Warnings are per target so that third-party headers (system includes) stay quiet.
 # GCC 12 pairs the operator new/delete of Asio's coroutine frames wrongly at -O1 and above
 # (-Wmismatched-new-delete, a false positive): the one place that silences it.
+# -Wsubobject-linkage is meant for headers: in a unity build every source is included by a batch
+# file, so a class with a member from the source's anonymous namespace would warn there.
 function(handeye_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
-                                           $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
+                                           $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>
+                                           $<$<AND:$<CXX_COMPILER_ID:GNU>,$<BOOL:${CMAKE_UNITY_BUILD}>>:-Wno-subobject-linkage>)
   if(HANDEYE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

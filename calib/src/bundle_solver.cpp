@@ -1,9 +1,11 @@
 #include "handeye/calib/bundle_solver.h"
+#include "handeye/calib/optics.h"
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/pose_structure.h"
 
 #include "bundle_cost.h"
+#include "robust_stats.h"
 #include "so3.h"
 
 #include <ceres/ceres.h>
@@ -19,8 +21,6 @@
 
 namespace handeye::calib {
 namespace {
-
-constexpr double kMinIncidenceCos = 0.25;
 
 using detail::Huber;
 using detail::PosePointsCost;
@@ -78,13 +78,6 @@ Eigen::MatrixXd jacobian_factor(const ceres::CostFunction& cost, const std::vect
   if (rows <= total) return j;
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(j);
   return qr.matrixQR().topRows(total).triangularView<Eigen::Upper>();
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
 }
 
 double mad_sigma(const std::vector<double>& v) {

@@ -2,6 +2,7 @@
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/number_text.h"
+#include "robust_stats.h"
 
 #include <algorithm>
 #include <array>
@@ -24,17 +25,6 @@ void take_solution(const Solution& solution, CalibrationResult& result) {
   result.sphere_centre_covariance = solution.sphere_centre_covariance;
   result.variance_factor = solution.variance_factor;
   result.converged = solution.converged;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
-double max_of(const std::array<double, 3>& v) {
-  return std::max({v[0], v[1], v[2]});
 }
 
 // Why the centres method reports the stated robot noise only (docs/calibration.md, section 3).

@@ -1,5 +1,6 @@
 #include "handeye/calib/centres_solver.h"
 
+#include "robust_stats.h"
 #include "so3.h"
 
 #include <ceres/ceres.h>
@@ -441,13 +442,6 @@ struct CentreCost {
     return true;
   }
 };
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 
 }  // namespace
 

@@ -2,6 +2,7 @@
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/number_text.h"
+#include "robust_stats.h"
 #include "so3.h"
 
 #include <algorithm>
@@ -14,11 +15,7 @@ namespace handeye::calib {
 namespace {
 // Fewer poses leave too few to solve from (the centres seed needs 5), and the spread of a
 // handful of solutions says little.
-constexpr std::size_t kMinPoses = 6;
-
-double max_of(const std::array<double, 3>& v) {
-  return std::max({v[0], v[1], v[2]});
-}
+constexpr std::size_t kMinJackknifePoses = 6;
 
 std::string noise_text(const RobotRepeatability& r) {
   return fixed_text(r.position_mm, 3) + " mm, " + fixed_text(r.rotation_deg, 3) + " deg";
@@ -105,9 +102,9 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
   }
   std::size_t with_points = 0;
   for (const auto& p : problem.poses) with_points += p.points_mm.empty() ? 0 : 1;
-  if (with_points < kMinPoses) {
+  if (with_points < kMinJackknifePoses) {
     JackknifeResult out;
-    out.skipped = "fewer than " + std::to_string(kMinPoses) + " poses";
+    out.skipped = "fewer than " + std::to_string(kMinJackknifePoses) + " poses";
     return out;
   }
   const std::size_t n = problem.poses.size();
@@ -182,7 +179,7 @@ JackknifeResult jackknife_bundle(const BundleProblem& problem, const BundleResul
 }
 
 JackknifeResult jackknife_centres(const CentresProblem& problem, const CentresResult& full) {
-  if (full.signs.signs.size() != problem.observations.size() || problem.observations.size() < kMinPoses) {
+  if (full.signs.signs.size() != problem.observations.size() || problem.observations.size() < kMinJackknifePoses) {
     JackknifeResult out;
     out.skipped = "no sign per observation, or too few to leave one out";
     return out;

@@ -1,4 +1,5 @@
 #include "handeye/calib/plan_information.h"
+#include "handeye/calib/optics.h"
 #include "handeye/common/angles.h"
 
 #include "so3.h"
@@ -14,10 +15,6 @@
 
 namespace handeye::calib {
 namespace {
-
-// As the bundle: a range error e moves a point by e * n_z along the sphere normal, so the radial
-// residual over n_z has the range noise's variance; flatter than this is clamped.
-constexpr double kMinIncidenceCos = 0.25;
 
 // The smallest eigenvalue of a determined information, relative to its largest.
 constexpr double kDeterminedRatio = 1e-12;

@@ -2,6 +2,7 @@
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/number_text.h"
+#include "robust_stats.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,13 +12,6 @@ namespace handeye::calib {
 namespace {
 
 constexpr double kGivenCentreSigmaMm = 0.02;  // per component, for a centre given without a fit
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 
 double robot_variance(const RobotRepeatability& robot, double lever_mm) {
   const double rot = radians(robot.rotation_deg);

@@ -11,7 +11,7 @@ namespace handeye::calib {
 namespace {
 
 constexpr int kRegressors = 6;  // 1, tilt x, tilt y, position x, y, z
-constexpr std::size_t kMinPoses = 10;
+constexpr std::size_t kMinStructurePoses = 10;
 
 struct GroupFit {
   double f = 0.0;
@@ -53,7 +53,7 @@ Eigen::MatrixXd pose_features(const std::vector<Eigen::Isometry3d>& flanges) {
 PoseStructureResult test_pose_structure(const PoseStructureProblem& problem) {
   PoseStructureResult out;
   const std::size_t n = problem.flanges.size();
-  if (n < kMinPoses || problem.corrections.size() != n) return out;
+  if (n < kMinStructurePoses || problem.corrections.size() != n) return out;
   const Eigen::MatrixXd features = pose_features(problem.flanges);
   Eigen::MatrixXd rotation(static_cast<Eigen::Index>(n), 3), position(static_cast<Eigen::Index>(n), 3);
   for (std::size_t i = 0; i < n; ++i) {

@@ -6,6 +6,7 @@
 #include "handeye/common/errors.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/mock/abb_controller.h"
+#include "support/coro_sleep.h"
 
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/detached.hpp>
@@ -44,11 +45,7 @@ namespace {
 // Flange pointing down (180 deg about y): the calibration's typical orientation.
 constexpr std::array<double, 4> kDown{0.0, 0.0, 1.0, 0.0};
 
-asio::awaitable<void> sleep_for(std::chrono::milliseconds d) {
-  asio::steady_timer t(co_await asio::this_coro::executor);
-  t.expires_after(d);
-  co_await t.async_wait(asio::use_awaitable);
-}
+using handeye::testing::sleep_for;
 
 class ClientAgainstMock : public ::testing::Test {
  protected:

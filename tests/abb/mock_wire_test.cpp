@@ -3,6 +3,7 @@
 #include "handeye/abb/protocol.h"
 #include "handeye/common/run_blocking.h"
 #include "handeye/mock/abb_controller.h"
+#include "support/coro_sleep.h"
 
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
@@ -22,11 +23,7 @@ using testing::StartsWith;
 
 namespace {
 
-asio::awaitable<void> sleep_for(std::chrono::milliseconds d) {
-  asio::steady_timer t(co_await asio::this_coro::executor);
-  t.expires_after(d);
-  co_await t.async_wait(asio::use_awaitable);
-}
+using handeye::testing::sleep_for;
 
 // Runs the io_context (the mock) for a while.
 void run_for(asio::io_context& io, std::chrono::milliseconds d) {

@@ -5,6 +5,7 @@
 #include "handeye/calib/dataset.h"
 #include "handeye/calib/pose_fit.h"
 #include "handeye/records/dataset_json.h"
+#include "real_recordings.h"
 
 #include <gtest/gtest.h>
 
@@ -22,7 +23,7 @@
 namespace handeye::calib {
 namespace {
 
-const char* const kBall = HANDEYE_CALIB_TEST_DATA "/ball-12.7mm-10-poses.json";
+using testing::kBall;
 
 double median(std::vector<double> v) {
   auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);

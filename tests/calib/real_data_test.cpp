@@ -6,6 +6,7 @@
 // may not exceed it, and a claim far above the jackknife would be a claim the data do not show).
 #include "handeye/calib/calibration.h"
 #include "handeye/records/dataset_json.h"
+#include "real_recordings.h"
 
 #include <gtest/gtest.h>
 
@@ -20,7 +21,7 @@
 namespace handeye::calib {
 namespace {
 
-const char* const kBall = HANDEYE_CALIB_TEST_DATA "/ball-12.7mm-10-poses.json";
+using testing::kBall;
 
 TEST(RealData, BallDefaultSolveFitsThePointsAndClaimsWhatTheJackknifeShows) {
   const Dataset dataset = load_dataset_file(kBall);

@@ -97,7 +97,7 @@ expect_in "$err" "robot-sigma" "robot sigma named"
 run 2 "bad --method" "$handeye" solve "$example" --method magic
 run 2 "no DATASET" "$handeye" solve
 expect_in "$err" "DATASET is required" "missing DATASET named"
-# --format: each ready-to-paste format on stdout (parsed back in calib_dataset_json_test), the
+# --format: each ready-to-paste format on stdout (parsed back in tests/calib/transform_formats_test.cpp), the
 # summary on stderr; the load of a configuration's robot.tool_load, a placeholder and a warning without.
 json_tooldata=$("$handeye" solve "$example" 2>/dev/null | sed -n 's/.*"rapid_tooldata": "\(.*\)",\{0,1\}$/\1/p')
 run 0 "solve --format rapid" "$handeye" solve "$example" --format rapid

@@ -1,10 +1,8 @@
 # The simulated cell: renderer against analytic geometry, the pose planner, and the cell over
 # loopback.
-handeye_add_test(sim_renderer_test SOURCES profile_renderer_test.cpp LIBS handeye::sensor_model)
-handeye_add_test(sim_pose_plan_test SOURCES pose_plan_test.cpp LIBS handeye::run handeye::sensor_model)
-handeye_add_test(sim_plan_prediction_test SOURCES plan_prediction_test.cpp LIBS handeye::run handeye::sensor_model)
-handeye_add_test(sim_cell_test SOURCES cell_test.cpp LIBS handeye::sim_cell handeye::run handeye::abb handeye::gocator)
-
+handeye_add_test(sim_tests
+  SOURCES profile_renderer_test.cpp pose_plan_test.cpp plan_prediction_test.cpp cell_test.cpp
+  LIBS handeye::sim_cell handeye::run handeye::sensor_model handeye::abb handeye::gocator)
 if(HANDEYE_BUILD_BENCHMARKS AND benchmark_FOUND)
   add_executable(sim_render_bench render_bench.cpp)
   target_link_libraries(sim_render_bench PRIVATE handeye::sensor_model benchmark::benchmark)

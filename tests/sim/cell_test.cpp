@@ -11,6 +11,7 @@
 #include "handeye/sensor_model/profile_renderer.h"
 #include "handeye/sim/scene_file.h"
 #include "handeye/sim/truth_check.h"
+#include "sim_cell_config.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -24,14 +25,12 @@
 namespace handeye::sim {
 namespace {
 
+using handeye::sim_cell_testing::sim_config;
+
 using namespace std::chrono_literals;
 using ::testing::HasSubstr;
 
 const std::filesystem::path kSource(HANDEYE_SOURCE_DIR);
-
-Config sim_config() {
-  return load_config_file(kSource / "config/sim.json");
-}
 
 Eigen::Isometry3d iso(const abb::FlangePose& p) {
   return to_isometry({p.position_mm, p.quaternion});

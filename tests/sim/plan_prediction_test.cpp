@@ -6,6 +6,7 @@
 #include "handeye/io/config.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/sensor_model/profile_renderer.h"
+#include "sim_cell_config.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -19,18 +20,13 @@
 namespace handeye {
 namespace {
 
-using ::testing::HasSubstr;
+using sim_cell_testing::iso;
+using sim_cell_testing::sim_config;
 
-Config sim_config() {
-  return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
-}
+using ::testing::HasSubstr;
 
 double largest(const std::array<double, 3>& v) {
   return *std::max_element(v.begin(), v.end());
-}
-
-Eigen::Isometry3d iso(const Pose& p) {
-  return calib::isometry_from_abb(p.position_mm, p.quaternion);
 }
 
 // A capture of the plan in the simulated cell (its sphere and X a few mm and degrees off the

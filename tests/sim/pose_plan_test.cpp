@@ -6,6 +6,7 @@
 #include "handeye/gocator/sensor_geometry.h"
 #include "handeye/io/config.h"
 #include "handeye/sensor_model/profile_renderer.h"
+#include "sim_cell_config.h"
 #include "sim_test_support.h"
 
 #include <gmock/gmock.h>
@@ -21,20 +22,11 @@
 namespace handeye {
 namespace {
 
+using sim_cell_testing::iso;
+using sim_cell_testing::sim_config;
+
 namespace g2340 = gocator::g2340;
 using ::testing::HasSubstr;
-
-Config sim_config() {
-  return load_config_file(std::filesystem::path(HANDEYE_SOURCE_DIR) / "config/sim.json");
-}
-
-Eigen::Isometry3d iso(const Pose& p) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() =
-      Eigen::Quaterniond(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]).toRotationMatrix();
-  t.translation() = Eigen::Vector3d(p.position_mm.data());
-  return t;
-}
 
 double abb_distance(const PlannedPose& a, const PlannedPose& b) {
   return (Eigen::Vector3d(a.flange.position_mm.data()) - Eigen::Vector3d(b.flange.position_mm.data())).norm();

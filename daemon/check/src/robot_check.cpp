@@ -33,7 +33,6 @@ namespace proto = abb::protocol;
 using asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
-constexpr const char* kReachable = "reachable";
 constexpr const char* kHello = "HELLO and version";
 constexpr const char* kPing = "ping latency";
 constexpr const char* kPose = "pose and joints";

@@ -18,7 +18,6 @@ using Clock = std::chrono::steady_clock;
 namespace go = gocator;
 
 // The step names, in order: the table and the tests use them.
-constexpr const char* kReachable = "reachable";
 constexpr const char* kProtocol = "protocol and firmware";
 constexpr const char* kModel = "model";
 constexpr const char* kStates = "states";

@@ -18,6 +18,11 @@
 
 namespace handeye::calib {
 
+// A range error e moves a point by e * n_z along the sphere normal, so a radial residual over n_z
+// has the range noise's variance; the bundle and the plan's information weigh the residuals that
+// way, and clamp n_z at this floor near grazing.
+constexpr double kMinIncidenceCos = 0.25;
+
 struct OpticsOptions {
   bool correct = false;                 // off by default: on the real ball it predicts held-out poses worse
   double onset_deg = 55.0;              // below this incidence the range reads true

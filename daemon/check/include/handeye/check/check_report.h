@@ -10,6 +10,9 @@
 namespace handeye::check {
 
 enum class Verdict { pass, warn, fail, skipped };
+
+// The first step of every check, the sensor's and the robot's: did the device answer at all.
+constexpr const char* kReachable = "reachable";
 const char* to_string(Verdict verdict);
 
 struct CheckLine {

@@ -27,10 +27,11 @@ class NoDaemonError : public NetworkError {
 };
 
 // The daemon answered with a JSON-RPC error.
-class CallError : public Error {
+// handeye::Error, spelled out: jsonrpc.h has an rpc::Error (the wire's error object).
+class CallError : public handeye::Error {
  public:
   CallError(int code, std::string message, nlohmann::json data)
-      : Error(ErrorKind::remote, message), code_(code), data_(std::move(data)) {}
+      : handeye::Error(ErrorKind::remote, message), code_(code), data_(std::move(data)) {}
   int code() const { return code_; }
   const nlohmann::json& data() const { return data_; }
   std::string kind() const { return data_.is_object() ? data_.value("kind", "") : ""; }
