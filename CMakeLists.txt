@@ -80,18 +80,7 @@ if(HANDEYE_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-find_program(CLANG_FORMAT_EXE NAMES clang-format clang-format-14)
-if(CLANG_FORMAT_EXE)
-  file(GLOB_RECURSE HANDEYE_FORMAT_SOURCES CONFIGURE_DEPENDS
-       ${PROJECT_SOURCE_DIR}/calib/*.[ch]pp ${PROJECT_SOURCE_DIR}/calib/*.h
-       ${PROJECT_SOURCE_DIR}/drivers/*.[ch]pp ${PROJECT_SOURCE_DIR}/drivers/*.h
-       ${PROJECT_SOURCE_DIR}/sensor_model/*.[ch]pp ${PROJECT_SOURCE_DIR}/sensor_model/*.h
-       ${PROJECT_SOURCE_DIR}/daemon/*.[ch]pp ${PROJECT_SOURCE_DIR}/daemon/*.h
-       ${PROJECT_SOURCE_DIR}/sim/*.[ch]pp ${PROJECT_SOURCE_DIR}/sim/*.h
-       ${PROJECT_SOURCE_DIR}/tests/*.[ch]pp ${PROJECT_SOURCE_DIR}/tests/*.h)
-  add_custom_target(format COMMAND ${CLANG_FORMAT_EXE} -i ${HANDEYE_FORMAT_SOURCES}
-                    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} COMMENT "clang-format")
-endif()
+# Formatting: scripts/format (and scripts/format --check, a stage of scripts/test).
 
 include(GNUInstallDirs)
 include(packaging.cmake)

@@ -16,6 +16,8 @@ inline double median(std::vector<double> v) {
   return *mid;
 }
 
-inline double max_of(const std::array<double, 3>& v) { return std::max({v[0], v[1], v[2]}); }
+inline double max_of(const std::array<double, 3>& v) {
+  return std::max({v[0], v[1], v[2]});
+}
 
 }  // namespace handeye::calib
