@@ -126,7 +126,10 @@ std::optional<PredictionNoise> noise_of_result(const nlohmann::json& result, con
   };
   if (!result.is_object() || !result.contains("robot_noise")) return std::nullopt;
   const auto& robot = result["robot_noise"];
-  if (!robot.is_object() || !robot.value("estimated_from_run", false) || !robot.contains("used")) return std::nullopt;
+  // `used` is the robot noise the run's chosen model solved with: the estimate, or the stated
+  // repeatability where that model predicted the held-out poses better (estimated_from_run is then
+  // false, yet the choice is the run's own finding, as its range noise is).
+  if (!robot.is_object() || !robot.contains("used")) return std::nullopt;
   const auto range = number(result, "range_noise_mm");
   const auto position = number(robot["used"], "position_mm");
   const auto rotation = number(robot["used"], "rotation_deg");
