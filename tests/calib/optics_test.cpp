@@ -6,6 +6,7 @@
 #include "handeye/calib/pose_fit.h"
 #include "handeye/records/dataset_json.h"
 #include "real_recordings.h"
+#include "robust_stats.h"
 
 #include <gtest/gtest.h>
 
@@ -16,20 +17,10 @@
 #include <random>
 #include <string>
 
-#ifndef HANDEYE_CALIB_TEST_DATA
-#error "HANDEYE_CALIB_TEST_DATA must name tests/calib/data"
-#endif
-
 namespace handeye::calib {
 namespace {
 
 using testing::kBall;
-
-double median(std::vector<double> v) {
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 
 struct Bands {
   std::map<int, double> median_mm;  // band start (deg) -> median residual

@@ -14,10 +14,6 @@
 #include <cmath>
 #include <iostream>
 
-#ifndef HANDEYE_CALIB_TEST_DATA
-#error "HANDEYE_CALIB_TEST_DATA must name tests/calib/data"
-#endif
-
 namespace handeye::calib {
 namespace {
 
