@@ -65,6 +65,9 @@ class ServerTest : public ::testing::Test {
       co_await t.async_wait(boost::asio::use_awaitable);
       co_return "slept";
     });
+    dispatcher.add("bulk", [](const json& params, const Caller&) -> boost::asio::awaitable<json> {
+      co_return std::string(params.value("bytes", std::size_t{0}), 'b');
+    });
     dispatcher.add("subscribe", [this](const json& params, const Caller& c) -> boost::asio::awaitable<json> {
       co_return server->subscribe(c.client_id, object_params(params).value("topics", std::vector<std::string>{}));
     });
@@ -287,6 +290,32 @@ TEST_F(ServerTest, StuckSubscriberDropsItsOwnLinesAndDelaysNoOne) {
   std::this_thread::sleep_for(2500ms);
   EXPECT_GE(on_loop([&] { return server->stats().write_timeouts; }), 1u);
   ::close(stuck);
+}
+
+TEST_F(ServerTest, ASlowButSteadyReaderOfALongReplyIsServed) {
+  ServerOptions options;
+  options.write_timeout = 300ms;
+  start(options);
+  const int fd = raw_connect(path);
+  ASSERT_GE(fd, 0);
+  // A 2 MB reply read 64 kB every 20 ms: about 0.65 s in all, longer than write_timeout, but the
+  // client never stops taking bytes, so it is not the stuck client the timeout is for. (The
+  // socket wakes its writer only once most of its buffer is read, ~4 reads here.)
+  const std::string request = R"({"jsonrpc":"2.0","method":"bulk","id":1,"params":{"bytes":2000000}})"
+                              "\n";
+  ASSERT_EQ(::send(fd, request.data(), request.size(), MSG_NOSIGNAL), static_cast<ssize_t>(request.size()));
+  std::string received;
+  char chunk[65536];
+  while (received.find('\n') == std::string::npos) {
+    std::this_thread::sleep_for(20ms);
+    const ssize_t n = ::recv(fd, chunk, sizeof(chunk), 0);
+    ASSERT_GT(n, 0) << "closed after " << received.size() << " bytes";
+    received.append(chunk, static_cast<std::size_t>(n));
+  }
+  const json reply = json::parse(received.substr(0, received.find('\n')));
+  EXPECT_EQ(reply["result"].get<std::string>().size(), 2000000u);
+  EXPECT_EQ(on_loop([&] { return server->stats().write_timeouts; }), 0u);
+  ::close(fd);
 }
 
 TEST_F(ServerTest, SubscriptionsAreChecked) {

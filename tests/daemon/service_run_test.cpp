@@ -10,6 +10,7 @@
 #include "handeye/records/dataset_json.h"
 #include "handeye/run/plan_prediction.h"
 #include "support/command_runner.h"
+#include "support/sanitizers.h"
 
 #include <Eigen/Geometry>
 
@@ -378,7 +379,10 @@ TEST_F(ServiceRun, FullRunWithSixtyFourClientsWatching) {
   EXPECT_GT(calls, 64);
   std::printf("[ figures  ] %d status calls from 64 clients during the run, worst latency %.1f ms\n", calls.load(),
               worst_us / 1000.0);
-  EXPECT_LT(worst_us, 2'000'000) << "a status call waited on the run";
+  // Measured worst: 18 ms plain, 240 ms under ASan, 1.4 s under TSan (whose 64 instrumented client
+  // threads share two cores with the loop), so the bound under a sanitizer is wider.
+  const long bound_us = testing::kSlowSanitizer ? 6'000'000 : 2'000'000;
+  EXPECT_LT(worst_us, bound_us) << "a status call waited on the run";
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
   EXPECT_GT(progress, 10);
   EXPECT_TRUE(stages.contains("moving"));

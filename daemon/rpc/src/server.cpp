@@ -45,6 +45,10 @@ struct Session {
 
 namespace {
 
+// What one write hands the socket at most; write_timeout is the longest a client may take to
+// read this much.
+constexpr std::size_t kWriteSliceBytes = 65536;
+
 Caller peer_of(local::socket& socket, std::uint64_t id) {
   Caller caller;
   caller.client_id = id;
@@ -378,17 +382,25 @@ asio::awaitable<void> Server::Impl::write_loop(std::shared_ptr<Impl> self, std::
       if (self->stopped) co_return;
       continue;
     }
-    Deadline deadline(session->socket.get_executor(), self->options.write_timeout, [s = session.get()] {
-      boost::system::error_code ignored;
-      s->socket.close(ignored);
-    });
+    // The deadline is for progress, not for the whole chunk: each slice has write_timeout to go, so
+    // a client that reads a long reply (a capture with points is megabytes) steadily, slower than
+    // the loop writes it, is served, and one that stops reading is closed.
     boost::system::error_code ec;
-    co_await asio::async_write(session->socket, asio::buffer(chunk), asio::redirect_error(asio::use_awaitable, ec));
-    if (self->stopped) co_return;
-    if (deadline.expired()) {
-      ++self->stats.write_timeouts;
-      spdlog::warn("control socket: {} did not read for {} ms; closed", session->caller.describe(),
-                   self->options.write_timeout.count());
+    for (std::size_t sent = 0; sent < chunk.size() && !ec;) {
+      const std::size_t slice = std::min(kWriteSliceBytes, chunk.size() - sent);
+      Deadline deadline(session->socket.get_executor(), self->options.write_timeout, [s = session.get()] {
+        boost::system::error_code ignored;
+        s->socket.close(ignored);
+      });
+      co_await asio::async_write(session->socket, asio::buffer(chunk.data() + sent, slice),
+                                 asio::redirect_error(asio::use_awaitable, ec));
+      if (self->stopped) co_return;
+      if (deadline.expired()) {
+        ++self->stats.write_timeouts;
+        spdlog::warn("control socket: {} did not read for {} ms; closed", session->caller.describe(),
+                     self->options.write_timeout.count());
+      }
+      sent += slice;
     }
     if (ec) break;
   }

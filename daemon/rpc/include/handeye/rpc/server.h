@@ -3,7 +3,7 @@
 // Each client has a reader (requests handled one after another, in order) and a writer draining
 // a bounded outgoing queue; notifications are pushed onto every subscriber's queue without ever
 // waiting, so a slow or stuck client delays nobody: its queue drops the oldest lines (counted)
-// and a write that does not finish within write_timeout closes that client.
+// and a client that takes no part of a write for write_timeout (64 KiB at a time) is closed.
 // A client that sends nothing for idle_timeout, is not subscribed and has no request in flight
 // is closed, so idle connections cannot hold every slot. A client over max_clients still has its
 // first request read: a method of served_when_full (the ones that stop things, and status) is
