@@ -6,11 +6,13 @@
 #include "handeye/calib/jackknife.h"
 #include "handeye/calib/pose_structure.h"
 #include "handeye/calib/verify.h"
+#include "support/sanitizers.h"
 #include "synthetic_cell.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <numbers>
@@ -93,9 +95,20 @@ struct Case {
   bool model_pose_structure = true;
 };
 
+// The figures over seeds are statistics of the arithmetic, which a sanitizer does not change; what
+// a sanitizer build checks is the code each run goes through. So under one the same runs go
+// through it for the first few seeds only (the whole count took ~15 minutes under ASan + UBSan),
+// and the statistics are asserted in the build without, which runs every seed.
+constexpr int kSeedsUnderASanitizer = 3;
+constexpr bool kStatisticsAsserted = !handeye::testing::kSlowSanitizer;
+
+int seeds_run(int seeds) {
+  return handeye::testing::kSlowSanitizer ? std::min(seeds, kSeedsUnderASanitizer) : seeds;
+}
+
 Honesty over_seeds(const Case& c) {
   Honesty h;
-  for (int k = 0; k < c.seeds; ++k) {
+  for (int k = 0; k < seeds_run(c.seeds); ++k) {
     const auto seed = static_cast<std::uint32_t>(31 + k);
     const synthetic::RobotNoise robot{c.noise_factor * kStated.position_mm, c.noise_factor * kStated.rotation_deg};
     Capture cap = capture_for(seed, robot);
@@ -118,7 +131,8 @@ Honesty over_seeds(double noise_factor) {
 }
 
 void expect_honest(const Honesty& h, int seeds = kSeeds) {
-  ASSERT_GE(h.n, seeds - 1);
+  ASSERT_GE(h.n, seeds_run(seeds) - 1);
+  if (!kStatisticsAsserted) return;
   EXPECT_GT(h.ratio_t(), 1.0 / 1.5);
   EXPECT_LT(h.ratio_t(), 1.5);
   EXPECT_GT(h.ratio_r(), 1.0 / 1.5);
@@ -132,6 +146,7 @@ TEST_P(NoisierRobot, ClaimedOneSigmaMatchesTheRealError) {
   const Honesty h = over_seeds(factor);
   h.print(("white robot noise " + std::to_string(factor) + "x the stated").c_str());
   expect_honest(h);
+  if (!kStatisticsAsserted) return;
   // The estimate finds the noise (isotropic, per group) to within a third.
   EXPECT_NEAR(h.used_pos / h.n, factor * kStated.position_mm, factor * kStated.position_mm / 3.0);
   EXPECT_NEAR(h.used_rot / h.n, factor * kStated.rotation_deg, factor * kStated.rotation_deg / 3.0);
@@ -152,6 +167,12 @@ void expect_structure_modelled(const Case& c, const char* label) {
   const Honesty h = over_seeds(c);
   h.print(label);
   expect_honest(h, c.seeds);
+  Case white = c;
+  white.model_pose_structure = false;
+  const Honesty w = over_seeds(white);
+  w.print((std::string(label) + ", the white model's X").c_str());
+  EXPECT_EQ(w.modelled, 0);
+  if (!kStatisticsAsserted) return;
   // Most runs model the structure (with the white noise on top, not all: a small draw hides in
   // it), and those where it is clear say so.
   EXPECT_GE(3 * h.modelled, 2 * h.n);
@@ -160,11 +181,6 @@ void expect_structure_modelled(const Case& c, const char* label) {
   EXPECT_EQ(h.said, h.structured);
   // Where it is not modelled, the white model's claim stays within 1.5x.
   EXPECT_LT(h.plain_ratio_t(), 1.5);
-  Case white = c;
-  white.model_pose_structure = false;
-  const Honesty w = over_seeds(white);
-  w.print((std::string(label) + ", the white model's X").c_str());
-  EXPECT_EQ(w.modelled, 0);
   EXPECT_LT(h.rms_r(), 0.8 * w.rms_r());
   EXPECT_LT(h.rms_t(), 1.05 * w.rms_t());
 }
@@ -245,6 +261,7 @@ TEST(RobotNoise, WellSpecifiedRobotStaysHonestAndAtTheFloor) {
   const Honesty h = over_seeds(1.0);
   h.print("robot as stated");
   expect_honest(h);
+  if (!kStatisticsAsserted) return;
   // The stated repeatability is the floor, and the run does not find much more.
   EXPECT_GE(h.used_pos / h.n, kStated.position_mm);
   EXPECT_LT(h.used_pos / h.n, 1.3 * kStated.position_mm);
