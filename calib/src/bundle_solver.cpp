@@ -62,7 +62,7 @@ Eigen::MatrixXd jacobian_factor(const ceres::CostFunction& cost, const std::vect
   std::vector<std::vector<double>> storage(sizes.size());
   std::vector<double*> jacobians(sizes.size());
   for (std::size_t b = 0; b < sizes.size(); ++b) {
-    storage[b].resize(static_cast<std::size_t>(rows * sizes[b]));
+    storage[b].resize(static_cast<std::size_t>(rows) * static_cast<std::size_t>(sizes[b]));
     jacobians[b] = storage[b].data();
   }
   std::vector<double> residuals(static_cast<std::size_t>(rows));
@@ -71,7 +71,9 @@ Eigen::MatrixXd jacobian_factor(const ceres::CostFunction& cost, const std::vect
   Eigen::Index col = 0;
   for (std::size_t b = 0; b < sizes.size(); ++b) {
     for (int row = 0; row < rows; ++row) {
-      for (int k = 0; k < sizes[b]; ++k) j(row, col + k) = storage[b][static_cast<std::size_t>(row * sizes[b] + k)];
+      for (int k = 0; k < sizes[b]; ++k)
+        j(row, col + k) = storage[b][static_cast<std::size_t>(row) * static_cast<std::size_t>(sizes[b]) +
+                                     static_cast<std::size_t>(k)];
     }
     col += sizes[b];
   }
@@ -236,12 +238,15 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
   const Eigen::Matrix<double, 6, 1> solved_info = in.solved_inv_prior.cwiseProduct(in.solved_inv_prior);
   const int f = static_cast<int>(in.features.cols());
   const int m = 6 * f;  // coefficient of correction axis k on feature j at k * f + j
-  auto component = [f](int k) { return static_cast<std::size_t>((k < 3 * f ? 0 : 2) + (k % f == 0 ? 0 : 1)); };
+  auto component = [f](int k) {
+    return (k < 3 * f ? std::size_t{0} : std::size_t{2}) + (k % f == 0 ? std::size_t{0} : std::size_t{1});
+  };
   std::vector<Eigen::MatrixXd> feature_rows(in.factors.size());  // F_i, 6 x m
   for (std::size_t i = 0; i < in.factors.size(); ++i) {
     feature_rows[i] = Eigen::MatrixXd::Zero(6, m);
     const auto row = static_cast<Eigen::Index>(in.factor_pose[i]);
-    for (int k = 0; k < 6; ++k) feature_rows[i].row(k).segment(k * f, f) = in.features.row(row);
+    for (int k = 0; k < 6; ++k)
+      feature_rows[i].row(k).segment(static_cast<Eigen::Index>(k) * f, f) = in.features.row(row);
   }
   const auto sq_rad = [](double deg) { return std::pow(radians(deg), 2); };
   double white_r = sq_rad(used.rotation_deg), white_p = std::pow(used.position_mm, 2);
@@ -330,7 +335,8 @@ StructuredPoseError structured_pose_error(const StructureInput& in, const RobotR
   if (cov.size() > 0) {
     const Eigen::VectorXd y = cov * last_rhs;
     out.coefficients.resize(6, f);
-    for (int k = 0; k < 6; ++k) out.coefficients.row(k) = y.segment(y.size() - m + k * f, f).transpose();
+    for (int k = 0; k < 6; ++k)
+      out.coefficients.row(k) = y.segment(y.size() - m + static_cast<Eigen::Index>(k) * f, f).transpose();
   }
   out.rotation_offset_deg = degrees(std::sqrt(var[0]));
   out.rotation_deg = degrees(std::sqrt(var[1]));

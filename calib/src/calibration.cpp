@@ -346,6 +346,7 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
     return;
   }
   std::vector<Eigen::Isometry3d> flanges;
+  flanges.reserve(centre_index.size());
   for (auto i : centre_index) flanges.push_back(dataset.poses[i].flange);
   if (auto why = check_rotation_diversity(flanges)) {
     result.status = CalibrationStatus::degenerate;

@@ -108,7 +108,7 @@ RotationSpread rotation_spread(const std::vector<Eigen::Isometry3d>& flanges) {
     }
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
-  const Eigen::Vector3d ev = eig.eigenvalues();  // ascending
+  const Eigen::Vector3d& ev = eig.eigenvalues();  // ascending
   out.second_axis_ratio = ev(2) > 0 ? std::sqrt(std::max(ev(1), 0.0) / ev(2)) : 0.0;
   out.second_axis_spread_deg =
       flanges.empty() ? 0.0 : std::sqrt(std::max(ev(1), 0.0) / static_cast<double>(flanges.size())) * kDegPerRad;

@@ -74,7 +74,7 @@ PoseInformation pose_information(const BundlePose& pose, const InformationModel&
     h.selfadjointView<Eigen::Lower>().rankUpdate(j);
   }
   h = h.selfadjointView<Eigen::Lower>();
-  const PoseInformation h_gg = h.topLeftCorner<9, 9>();
+  PoseInformation h_gg = h.topLeftCorner<9, 9>();
   const bool with_correction = model.robot.position_mm > 0.0 || model.robot.rotation_deg > 0.0;
   if (!with_correction) return h_gg;
   Eigen::Matrix<double, 6, 6> h_cc = h.bottomRightCorner<6, 6>();

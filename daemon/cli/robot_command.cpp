@@ -135,7 +135,7 @@ void add_robot_command(CLI::App& root, Runner& selected) {
   cmd->add_option("--timeout-ms", args->timeout_ms, "Request timeout (default: robot.request_timeout_ms)")
       ->check(CLI::Range(100, 600000));
 
-  const auto on = [&selected, args](std::string action) {
+  const auto on = [&selected, args](const std::string& action) {
     return [&selected, args, action] { selected = [args, action] { return run_robot(*args, action); }; };
   };
   cmd->add_subcommand("hello", "Handshake: protocol version and the module's limits")->callback(on("hello"));

@@ -93,6 +93,7 @@ std::string suggestion(const CLI::App& app, int argc, const char* const* argv) {
     const auto subs = current->get_subcommands([](const CLI::App*) { return true; });
     if (subs.empty()) continue;  // a positional argument
     std::vector<std::string> names;
+    names.reserve(subs.size());
     for (const CLI::App* sub : subs) names.push_back(sub->get_name());
     const std::string near = nearest(word, names);
     return near.empty() ? std::string() : "did you mean '" + near + "'?";

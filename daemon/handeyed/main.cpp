@@ -13,10 +13,13 @@
 #include <boost/asio/signal_set.hpp>
 
 #include <csignal>
+#include <exception>
 #include <functional>
 #include <iostream>
 
-int main(int argc, char** argv) {
+namespace {
+
+int run_daemon(int argc, char** argv) {
   CLI::App app{"handeyed: hand-eye calibration daemon (JSON-RPC on a Unix socket)", "handeyed"};
   std::string config_path = "/etc/handeyed/handeyed.json";
   std::string log_level;
@@ -99,4 +102,19 @@ int main(int argc, char** argv) {
   signals.cancel();
   service.reset();
   return 0;
+}
+
+}  // namespace
+
+// Everything, the logger's set-up included, runs inside the try: an exception escaping main would
+// end in std::terminate (an abort without a message) instead of an exit code and the error.
+int main(int argc, char** argv) {
+  try {
+    return run_daemon(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "handeyed: " << e.what() << "\n";
+  } catch (...) {
+    std::cerr << "handeyed: an unknown exception\n";
+  }
+  return 1;
 }

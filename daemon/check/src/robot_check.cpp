@@ -59,7 +59,7 @@ std::string where_of(const abb::ClientOptions& o) {
 // (an 80-character line, silence). Bytes are framed and parsed by the driver's codec.
 class RawSession {
  public:
-  explicit RawSession(asio::any_io_executor executor)
+  explicit RawSession(const asio::any_io_executor& executor)
       : executor_(executor), socket_(std::make_shared<tcp::socket>(executor)) {}
   ~RawSession() { close(); }
 
@@ -141,7 +141,7 @@ std::optional<abb::FlangePose> nearby_target(const abb::FlangePose& start, const
 
 // A move running beside the check's other requests; done is notified when it ends.
 struct PendingMove {
-  explicit PendingMove(asio::any_io_executor ex) : done(ex) {}
+  explicit PendingMove(asio::any_io_executor ex) : done(std::move(ex)) {}
   WakeSignal done;
   bool finished = false;
   std::optional<abb::FlangePose> reached;

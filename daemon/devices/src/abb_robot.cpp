@@ -15,7 +15,7 @@ namespace {
 
 class AbbRobot final : public Robot, public std::enable_shared_from_this<AbbRobot> {
  public:
-  AbbRobot(boost::asio::any_io_executor executor, const RobotConfig& config)
+  AbbRobot(const boost::asio::any_io_executor& executor, const RobotConfig& config)
       : executor_(executor), client_(executor, abb_client_options(config)) {}
   ~AbbRobot() override { client_.close(); }
 
@@ -165,8 +165,8 @@ abb::ClientOptions abb_client_options(const RobotConfig& c) {
   return o;
 }
 
-std::shared_ptr<Robot> make_abb_robot(boost::asio::any_io_executor executor, const RobotConfig& config) {
-  return std::make_shared<AbbRobot>(std::move(executor), config);
+std::shared_ptr<Robot> make_abb_robot(const boost::asio::any_io_executor& executor, const RobotConfig& config) {
+  return std::make_shared<AbbRobot>(executor, config);
 }
 
 }  // namespace handeye::devices

@@ -30,7 +30,7 @@ const char* to_string(Use use) {
 }
 
 DeviceFactory production_devices() {
-  return [](boost::asio::any_io_executor executor, const SensorConfig& sensor, const RobotConfig& robot) {
+  return [](const boost::asio::any_io_executor& executor, const SensorConfig& sensor, const RobotConfig& robot) {
     return DeviceSet{make_gocator_sensor(executor, sensor), make_abb_robot(executor, robot)};
   };
 }
@@ -155,7 +155,12 @@ DeviceOwner::DeviceOwner(boost::asio::any_io_executor executor, SensorConfig sen
     : impl_(std::make_shared<Impl>(std::move(executor), std::move(sensor), std::move(robot), std::move(factory))) {}
 
 DeviceOwner::~DeviceOwner() {
-  close();
+  // A destructor must not throw (it is noexcept, and may run while an exception unwinds): closing
+  // the devices on the way out is best effort.
+  try {
+    close();
+  } catch (...) {
+  }
 }
 
 void DeviceOwner::start() {

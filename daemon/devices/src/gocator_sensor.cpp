@@ -13,7 +13,7 @@ namespace {
 
 class GocatorSensor final : public Sensor, public std::enable_shared_from_this<GocatorSensor> {
  public:
-  GocatorSensor(boost::asio::any_io_executor executor, const SensorConfig& config)
+  GocatorSensor(const boost::asio::any_io_executor& executor, const SensorConfig& config)
       : trigger_(config.trigger == "software" ? gocator::TriggerMode::software : gocator::TriggerMode::free),
         idle_stop_(config.idle_stop_ms),
         client_(executor, gocator_client_config(config)),
@@ -178,8 +178,8 @@ gocator::ClientConfig gocator_client_config(const SensorConfig& c) {
   return g;
 }
 
-std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config) {
-  return std::make_shared<GocatorSensor>(std::move(executor), config);
+std::shared_ptr<Sensor> make_gocator_sensor(const boost::asio::any_io_executor& executor, const SensorConfig& config) {
+  return std::make_shared<GocatorSensor>(executor, config);
 }
 
 }  // namespace handeye::devices

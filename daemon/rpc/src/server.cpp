@@ -66,7 +66,7 @@ Caller peer_of(local::socket& socket, std::uint64_t id) {
 
 struct Server::Impl {
   Impl(asio::io_context& context, const Dispatcher& table, ServerOptions opts)
-      : io(context), dispatcher(table), options(opts), acceptor(context) {}
+      : io(context), dispatcher(table), options(std::move(opts)), acceptor(context) {}
 
   void bind(const std::string& file);
   void adopt(int listening_fd);
@@ -445,10 +445,15 @@ ServerStats Server::Impl::current_stats() const {
   return s;
 }
 
-Server::Server(asio::io_context& io, const Dispatcher& dispatcher, ServerOptions options)
+Server::Server(asio::io_context& io, const Dispatcher& dispatcher, const ServerOptions& options)
     : impl_(std::make_shared<Impl>(io, dispatcher, options)) {}
 Server::~Server() {
-  impl_->stop();
+  // A destructor must not throw (it is noexcept, and may run while an exception unwinds): closing
+  // the listener and the clients on the way out is best effort.
+  try {
+    impl_->stop();
+  } catch (...) {
+  }
 }
 void Server::bind(const std::string& path) {
   impl_->bind(path);

@@ -89,7 +89,7 @@ struct CalibrationRun::PoseOutcome {
   std::string reason;
 };
 
-CalibrationRun::CalibrationRun(asio::any_io_executor executor, RunSetup setup, devices::DeviceOwner::Lease lease,
+CalibrationRun::CalibrationRun(const asio::any_io_executor& executor, RunSetup setup, devices::DeviceOwner::Lease lease,
                                const RunStore& store)
     : executor_(executor),
       setup_(std::move(setup)),
@@ -328,9 +328,7 @@ asio::awaitable<std::shared_ptr<const calib::CalibrationResult>> CalibrationRun:
     calib::CalibrationOptions options) {
   const calib::Dataset snapshot = dataset_;
   auto solved = std::make_shared<calib::CalibrationResult>();
-  std::function<void()> work = [solved, snapshot, options = std::move(options)] {
-    *solved = calib::calibrate(snapshot, options);
-  };
+  std::function<void()> work = [solved, snapshot, options] { *solved = calib::calibrate(snapshot, options); };
   auto task = setup_.run_off_loop(std::move(work));
   co_await std::move(task);
   co_return solved;

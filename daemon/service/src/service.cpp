@@ -292,7 +292,7 @@ std::string ServiceCore::start_run(RunSetup setup, devices::DeviceOwner::Lease l
       {"plan_source", setup.plan.source},
       {"config_file", config.options().config_file.string()},
       {"configuration", to_json(setup.config)}};
-  const std::string id = setup.id;
+  std::string id = setup.id;
   spdlog::info("{} run {} started by {} ({} poses)", to_string(setup.kind), id, caller.describe(),
                setup.plan.poses.size());
   auto run = std::make_shared<CalibrationRun>(io.get_executor(), std::move(setup), std::move(lease), store);

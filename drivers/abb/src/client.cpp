@@ -371,7 +371,12 @@ struct Client::Impl : std::enable_shared_from_this<Impl> {
     }
     ~CommandGuard() {
       impl_.command_active = false;
-      if (impl_.connected && impl_.state == ClientState::busy) impl_.set_state(ClientState::ready, "idle");
+      // A destructor must not throw (it runs while the command's own exception may be unwinding):
+      // a failed "idle" notice (its allocation, the callback) is dropped.
+      try {
+        if (impl_.connected && impl_.state == ClientState::busy) impl_.set_state(ClientState::ready, "idle");
+      } catch (...) {
+      }
     }
     CommandGuard(const CommandGuard&) = delete;
     CommandGuard& operator=(const CommandGuard&) = delete;
@@ -421,7 +426,11 @@ Client::Client(boost::asio::any_io_executor executor, ClientOptions options)
 // No callback from the destructor: what it captured may already be gone.
 Client::~Client() {
   impl_->callback = nullptr;
-  impl_->close();
+  // A destructor must not throw (it may run during unwinding): a failure to close is dropped.
+  try {
+    impl_->close();
+  } catch (...) {
+  }
 }
 
 asio::awaitable<protocol::HelloInfo> Client::connect() {

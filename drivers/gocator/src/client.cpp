@@ -51,7 +51,7 @@ namespace {
 // Small reads keep few decoded profiles alive at once: with glibc's default trim threshold
 // (128 kB) a read of 256 kB (~100 profiles, 1.5 MB of points) made the heap shrink and grow back
 // on every read, and page faults tripled the client's CPU per profile (bench: 13k -> 39k/s).
-constexpr std::size_t kReadChunk = 16 * 1024;
+constexpr std::size_t kReadChunk = std::size_t{16} * 1024;
 
 std::string ms(std::chrono::milliseconds d) {
   return std::to_string(d.count()) + " ms";
@@ -242,7 +242,13 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     co_await lock_commands(deadline_at, name);
     struct Unlock {
       Impl* impl;
-      ~Unlock() { impl->unlock_commands(); }
+      ~Unlock() {
+        // A destructor must not throw (it runs while the command's exception may be unwinding).
+        try {
+          impl->unlock_commands();
+        } catch (...) {
+        }
+      }
     } unlock{this};
     if (!s->alive) throw NetworkError("gocator " + name + ": sensor link lost");
 
@@ -498,7 +504,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
 
   static awaitable<void> health_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> s) {
     while (s->alive) {
-      auto space = s->health_decoder->prepare(16 * 1024);
+      auto space = s->health_decoder->prepare(std::size_t{16} * 1024);
       boost::system::error_code ec;
       const std::size_t n = co_await s->health.async_read_some(asio::buffer(space.data(), space.size()),
                                                                asio::redirect_error(use_awaitable, ec));
@@ -644,7 +650,11 @@ Client::Client(asio::any_io_executor executor, ClientConfig config)
 
 Client::~Client() {
   impl_->on_state = nullptr;  // the owner of the callback may be gone after this
-  impl_->close();
+  // A destructor must not throw (it may run during unwinding): a failure to close is dropped.
+  try {
+    impl_->close();
+  } catch (...) {
+  }
 }
 
 awaitable<void> Client::connect() {

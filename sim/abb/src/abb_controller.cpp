@@ -33,7 +33,7 @@ constexpr std::size_t kMaxArgs = 8;  // the module's args{8}
 }  // namespace
 
 struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
-  Impl(asio::any_io_executor ex, MockAbbOptions opts)
+  Impl(const asio::any_io_executor& ex, MockAbbOptions opts)
       : executor(ex),
         options(std::move(opts)),
         acceptor(ex),
@@ -202,7 +202,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     }
   }
 
-  void begin_session(std::shared_ptr<tcp::socket> sock) {
+  void begin_session(const std::shared_ptr<tcp::socket>& sock) {
     client = sock;
     const std::uint64_t sess = ++session;
     ++session_count;
@@ -526,7 +526,7 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
   }
 };
 
-MockAbbController::MockAbbController(boost::asio::any_io_executor executor, MockAbbOptions options)
+MockAbbController::MockAbbController(const boost::asio::any_io_executor& executor, MockAbbOptions options)
     : impl_(std::make_shared<Impl>(executor, std::move(options))) {
   const tcp::endpoint endpoint(asio::ip::make_address(impl_->options.bind_address), impl_->options.port);
   impl_->acceptor.open(endpoint.protocol());
@@ -537,7 +537,11 @@ MockAbbController::MockAbbController(boost::asio::any_io_executor executor, Mock
 }
 
 MockAbbController::~MockAbbController() {
-  impl_->close();
+  // A destructor must not throw (it may run during unwinding): a failure to close is dropped.
+  try {
+    impl_->close();
+  } catch (...) {
+  }
 }
 
 std::uint16_t MockAbbController::port() const {

@@ -37,7 +37,7 @@ struct SimulatedCell::Impl {
   }
 };
 
-SimulatedCell::SimulatedCell(boost::asio::any_io_executor executor, CellOptions options)
+SimulatedCell::SimulatedCell(const boost::asio::any_io_executor& executor, const CellOptions& options)
     : impl_(std::make_unique<Impl>()) {
   if (!(options.speedup > 0.0)) throw std::invalid_argument("speed-up factor must be positive");
   impl_->scene = options.scene;

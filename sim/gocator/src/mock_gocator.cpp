@@ -198,7 +198,8 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
   }
 
   void drop_all() {
-    for (auto list : {control_clients, data_clients, health_clients}) {
+    // The initializer list holds copies of the lists: close_connection() removes from the members.
+    for (const auto& list : {control_clients, data_clients, health_clients}) {
       for (auto& c : list) close_connection(c);
     }
   }
@@ -694,7 +695,11 @@ MockGocator::MockGocator(asio::any_io_executor executor, MockGocatorConfig confi
 }
 
 MockGocator::~MockGocator() {
-  impl_->close();
+  // A destructor must not throw (it may run during unwinding): a failure to close is dropped.
+  try {
+    impl_->close();
+  } catch (...) {
+  }
 }
 
 std::uint16_t MockGocator::control_port() const {

@@ -97,8 +97,8 @@ class Robot {
 gocator::ClientConfig gocator_client_config(const SensorConfig& config);
 abb::ClientOptions abb_client_options(const RobotConfig& config);
 
-std::shared_ptr<Sensor> make_gocator_sensor(boost::asio::any_io_executor executor, const SensorConfig& config);
-std::shared_ptr<Robot> make_abb_robot(boost::asio::any_io_executor executor, const RobotConfig& config);
+std::shared_ptr<Sensor> make_gocator_sensor(const boost::asio::any_io_executor& executor, const SensorConfig& config);
+std::shared_ptr<Robot> make_abb_robot(const boost::asio::any_io_executor& executor, const RobotConfig& config);
 
 nlohmann::json to_json(const Status& status);
 nlohmann::json to_json(const abb::FlangePose& pose);

@@ -16,6 +16,10 @@
 
 namespace handeye::report {
 
+// Its implicit default constructor is noexcept, and of its members' constructors only
+// nlohmann::json's has a throw: in a branch that a null value never takes. clang-tidy 14 reports
+// it all the same (nlohmann's header suppresses the same finding on that constructor).
+// NOLINTNEXTLINE(bugprone-exception-escape): a false positive, for the reason above
 struct RunReportInput {
   std::string title;                      // what the report is of: "run 20261220T153304Z"
   nlohmann::json result;                  // result.json (a calibration's, ok or refused)

@@ -30,7 +30,7 @@ class NoDaemonError : public NetworkError {
 // handeye::Error, spelled out: jsonrpc.h has an rpc::Error (the wire's error object).
 class CallError : public handeye::Error {
  public:
-  CallError(int code, std::string message, nlohmann::json data)
+  CallError(int code, const std::string& message, nlohmann::json data)
       : handeye::Error(ErrorKind::remote, message), code_(code), data_(std::move(data)) {}
   int code() const { return code_; }
   const nlohmann::json& data() const { return data_; }

@@ -59,6 +59,10 @@ RpcException invalid_params(const std::string& field, const std::string& message
 // A server error -32000..-32099 with data {"kind": ..., ...extra}.
 RpcException server_error(ServerError code, const std::string& message, nlohmann::json extra = nullptr);
 
+// Its implicit default constructor is noexcept, and of its members' constructors only
+// nlohmann::json's has a throw: in a branch that a null value never takes. clang-tidy 14 reports
+// it all the same (nlohmann's header suppresses the same finding on that constructor).
+// NOLINTNEXTLINE(bugprone-exception-escape): a false positive, for the reason above
 struct Request {
   nlohmann::json id;          // string, number or null; meaningless for notifications
   bool notification = false;  // no "id" member: no reply, whatever happens

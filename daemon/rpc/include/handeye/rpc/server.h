@@ -56,7 +56,7 @@ inline const std::vector<std::string> kTopics = {"run.progress", "run.finished",
 
 class Server {
  public:
-  Server(boost::asio::io_context& io, const Dispatcher& dispatcher, ServerOptions options = {});
+  Server(boost::asio::io_context& io, const Dispatcher& dispatcher, const ServerOptions& options = {});
   ~Server();
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;

@@ -68,7 +68,7 @@ class CalibrationRun : public std::enable_shared_from_this<CalibrationRun> {
   using ProgressCallback = std::function<void(const nlohmann::json& progress)>;
   using FinishedCallback = std::function<void(const RunRecord& record)>;
 
-  CalibrationRun(boost::asio::any_io_executor executor, RunSetup setup, devices::DeviceOwner::Lease lease,
+  CalibrationRun(const boost::asio::any_io_executor& executor, RunSetup setup, devices::DeviceOwner::Lease lease,
                  const RunStore& store);
 
   void on_progress(ProgressCallback callback) { on_progress_ = std::move(callback); }

@@ -38,6 +38,10 @@ enum class RunState { running, succeeded, failed, cancelled, interrupted };
 const char* to_string(RunState state);
 std::optional<RunState> run_state_from_string(const std::string& text);
 
+// Its implicit default constructor is noexcept, and of its members' constructors only
+// nlohmann::json's has a throw: in a branch that a null value never takes. clang-tidy 14 reports
+// it all the same (nlohmann's header suppresses the same finding on that constructor).
+// NOLINTNEXTLINE(bugprone-exception-escape): a false positive, for the reason above
 struct RunRecord {
   std::string id;
   RunKind kind = RunKind::calibration;

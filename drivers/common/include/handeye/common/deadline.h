@@ -28,7 +28,14 @@ class Deadline {
   }
   Deadline(const Deadline&) = delete;
   Deadline& operator=(const Deadline&) = delete;
-  ~Deadline() { disarm(); }
+  ~Deadline() {
+    // A destructor must not throw (it may run during unwinding): a timer that cannot be cancelled
+    // is disarmed anyway and its handler returns without calling on_expire.
+    try {
+      disarm();
+    } catch (...) {
+    }
+  }
 
   // Stops the deadline from firing; safe to call more than once.
   void disarm() {

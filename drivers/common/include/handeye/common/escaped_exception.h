@@ -11,7 +11,7 @@ namespace handeye {
 
 struct LogEscapedException {
   const char* loop;
-  void operator()(std::exception_ptr escaped) const {
+  void operator()(const std::exception_ptr& escaped) const {
     if (!escaped) return;
     try {
       std::rethrow_exception(escaped);

@@ -76,7 +76,7 @@ struct MockAbbFaults {
 
 class MockAbbController {
  public:
-  MockAbbController(boost::asio::any_io_executor executor, MockAbbOptions options = {});
+  MockAbbController(const boost::asio::any_io_executor& executor, MockAbbOptions options = {});
   ~MockAbbController();  // closes the listener and the client; the robot stops
   MockAbbController(const MockAbbController&) = delete;
   MockAbbController& operator=(const MockAbbController&) = delete;

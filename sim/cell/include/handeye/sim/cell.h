@@ -31,7 +31,7 @@ struct CellOptions {
 
 class SimulatedCell {
  public:
-  SimulatedCell(boost::asio::any_io_executor executor, CellOptions options);
+  SimulatedCell(const boost::asio::any_io_executor& executor, const CellOptions& options);
   ~SimulatedCell();
   SimulatedCell(const SimulatedCell&) = delete;
   SimulatedCell& operator=(const SimulatedCell&) = delete;
