@@ -45,8 +45,8 @@ struct Session {
 
 namespace {
 
-// What one write hands the socket at most; write_timeout is the longest a client may take to
-// read this much.
+// What one write hands the socket at most (queued lines are gathered up to it, a longer line is
+// sent in slices of it); write_timeout is the longest a client may take to read this much.
 constexpr std::size_t kWriteSliceBytes = 65536;
 
 Caller peer_of(local::socket& socket, std::uint64_t id) {
@@ -369,7 +369,7 @@ asio::awaitable<void> Server::Impl::write_loop(std::shared_ptr<Impl> self, std::
   for (;;) {
     chunk.clear();
     // Several queued lines go out in one write.
-    while (chunk.size() < 65536) {
+    while (chunk.size() < kWriteSliceBytes) {
       auto line = session->outgoing.pop();
       if (!line) break;
       chunk += *line;
