@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <optional>
 #include <thread>
 
 namespace handeye::rpc {
@@ -370,6 +371,49 @@ TEST(ServerFile, StaleSocketReplacedLiveOneAndOtherFilesRefused) {
 
 TEST(ClientErrors, NoDaemon) {
   EXPECT_THROW(Client("/nonexistent/handeyed.sock"), NoDaemonError);
+}
+
+// A caller that polls with a zero timeout (a test reading a capture between status calls) must
+// get a long line however slowly its own clock runs: each call takes what the socket has ready.
+// The line is long enough (48 MB) that searching it from its start at every read takes longer
+// than a millisecond, which used to end each call before it read a byte, for ever.
+TEST(ClientReads, AZeroTimeoutTakesWhatIsReadyHoweverLongTheLineSoFar) {
+  const auto dir = temp_dir("rpc_client_reads");
+  const auto path = (dir / "s.sock").string();
+  const int listener = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strcpy(a.sun_path, path.c_str());
+  ASSERT_EQ(::bind(listener, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+  ASSERT_EQ(::listen(listener, 1), 0);
+  Client client(path);
+  const int peer = ::accept(listener, nullptr, nullptr);
+  ASSERT_GE(peer, 0);
+  constexpr std::size_t kLineBytes = 48u << 20;
+  std::thread writer([peer] {
+    const std::string line = std::string(kLineBytes, 'x') + "\n";
+    std::size_t sent = 0;
+    while (sent < line.size()) {
+      const ssize_t n = ::send(peer, line.data() + sent, line.size() - sent, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      sent += static_cast<std::size_t>(n);
+    }
+  });
+  std::optional<std::string> line;
+  const auto give_up = std::chrono::steady_clock::now() + 20s;
+  int calls = 0;
+  while (!line && std::chrono::steady_clock::now() < give_up) {
+    line = client.next_line(0ms);
+    ++calls;
+    if (!line) std::this_thread::sleep_for(1ms);
+  }
+  ::shutdown(peer, SHUT_RDWR);
+  writer.join();
+  ::close(peer);
+  ::close(listener);
+  fs::remove_all(dir);
+  ASSERT_TRUE(line) << "no line after " << calls << " calls of next_line(0 ms)";
+  EXPECT_EQ(line->size(), kLineBytes);
 }
 
 // The control socket cannot be locked: a server full of idle clients still serves the methods

@@ -7,6 +7,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -63,13 +64,19 @@ void Client::send_line(const std::string& line) {
 std::optional<std::string> Client::next_line(std::chrono::milliseconds timeout) {
   const auto until = Clock::now() + timeout;
   for (;;) {
-    if (const auto nl = buffer_.find('\n'); nl != std::string::npos) {
+    // Only the bytes that came since the last look are searched: a long line arrives in many
+    // reads, and scanning it from its start each time costs more than the timeout of a poll.
+    if (const auto nl = buffer_.find('\n', scanned_); nl != std::string::npos) {
       std::string line = buffer_.substr(0, nl);
       buffer_.erase(0, nl + 1);
+      scanned_ = 0;
       return line;
     }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now());
-    if (left.count() < 0) return std::nullopt;
+    scanned_ = buffer_.size();
+    // Past the deadline the socket is still asked, without waiting: a zero timeout means "take
+    // what is ready", however long the wait for the clock was.
+    const auto left = std::max(std::chrono::milliseconds(0),
+                               std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()));
     pollfd p{fd_, POLLIN, 0};
     const int ready = ::poll(&p, 1, static_cast<int>(left.count()));
     if (ready < 0 && errno == EINTR) continue;

@@ -66,6 +66,7 @@ class Client {
   int fd_ = -1;
   std::chrono::milliseconds timeout_;
   std::string buffer_;
+  std::size_t scanned_ = 0;             // the first bytes of buffer_, known to hold no newline
   std::deque<nlohmann::json> pending_;  // notifications read while waiting for a reply
   std::int64_t next_id_ = 1;
 };
