@@ -31,8 +31,17 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 # The asan preset turns HANDEYE_WERROR off: GCC's manual warns that sanitizers raise false
 # positives (notably -Wmaybe-uninitialized inside libstdc++'s <regex> at -O1) and recommends
 # against combining -Werror with them. The default preset keeps -Werror, so no warning lands.
+#
+# Five of UBSan's checks are left out of the address preset, which they made twice as slow to
+# compile (one batch of the service: 70-75 s with them, 45 s without, 41 s under ASan alone):
+# null and object-size, because ASan already stops the access itself (a null dereference is a
+# reported SEGV, an access past an object hits its redzone); alignment, because only code that
+# reinterprets bytes can misalign a load, and that is the network parsers, whose fuzz targets
+# build with all of UBSan; vptr and pointer-overflow, for their cost. The checks that find what
+# ASan cannot (signed overflow, shifts, bounds, float casts, bool and enum loads, returns) stay.
 if(HANDEYE_SANITIZE STREQUAL "address")
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize=null,object-size,alignment,vptr,pointer-overflow
+                      -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 elseif(HANDEYE_SANITIZE STREQUAL "thread")
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
