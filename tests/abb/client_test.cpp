@@ -25,6 +25,7 @@ namespace asio = boost::asio;
 using namespace std::chrono_literals;
 using handeye::CommandError;
 using handeye::NetworkError;
+using handeye::ProtocolError;
 using handeye::TimeoutError;
 using handeye::abb::ArmConfiguration;
 using handeye::abb::Client;
@@ -148,6 +149,48 @@ TEST_F(ClientAgainstMock, MoveEndsInPositionAndReportsThePoseWithRepeatabilityNo
   // 76.8 mm at 100 mm/s, sped up 20 times: about 38 ms.
   EXPECT_GE(elapsed, 30ms);
   EXPECT_DOUBLE_EQ(mock->last_move_speed_mm_s(), 100.0);
+}
+
+// A MOVE reply that puts the flange 25 mm from where it was sent is the controller's word against
+// its orders: a ProtocolError with both poses, not a pose reached. The robot is where it was sent.
+TEST_F(ClientAgainstMock, AMoveReplyFarFromItsTargetIsADeviceFaultNotAPoseReached) {
+  start_mock();
+  auto client = connected_client();
+  MockAbbFaults lie;
+  lie.move_reply_offset_mm = 25.0;
+  mock->set_faults(lie);
+  const FlangePose target{{450.0, 50.0, 380.0}, kDown};
+  try {
+    run(client->move(target, MoveKind::linear, 100.0));
+    FAIL() << "a reply 25 mm off the target was taken as the pose reached";
+  } catch (const ProtocolError& e) {
+    EXPECT_THAT(e.what(),
+                HasSubstr("a pose it was not asked to reach: [475, 50, 380] mm for the target [450, 50, 380]"));
+    EXPECT_THAT(e.what(), HasSubstr("25 mm"));
+  }
+  EXPECT_NEAR(mock->true_pose().position_mm[0], 450.0, 1e-9);
+  // The session goes on: with the fault gone the next move's reply is taken.
+  mock->set_faults({});
+  const auto reached = run(client->move(FlangePose{{440.0, 50.0, 380.0}, kDown}, MoveKind::linear, 100.0));
+  EXPECT_NEAR(reached.position_mm[0], 440.0, 1e-3);
+}
+
+TEST(ReachCheck, ANumberOutOfAnyRangeOrARotationNotAskedForIsRefused) {
+  const FlangePose target{{450.0, 50.0, 380.0}, kDown};
+  FlangePose reached = target;
+  EXPECT_NO_THROW(handeye::abb::check_reached(target, reached, {}));
+  reached.position_mm[0] = 450.3;  // within the read-back's room
+  EXPECT_NO_THROW(handeye::abb::check_reached(target, reached, {}));
+  reached.position_mm[0] = 1e300;
+  try {
+    handeye::abb::check_reached(target, reached, {});
+    FAIL();
+  } catch (const ProtocolError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("[1e+300, 50, 380] mm"));
+  }
+  reached = target;
+  reached.quaternion = {0.0, 0.0, 0.9998477, 0.0174524};  // 2 deg about z
+  EXPECT_THROW(handeye::abb::check_reached(target, reached, {}), ProtocolError);
 }
 
 TEST_F(ClientAgainstMock, RepeatabilityErrorHasTheConfiguredSigma) {

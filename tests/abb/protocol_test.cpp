@@ -240,6 +240,14 @@ TEST(Replies, MalformedLinesAreRefusedWithTheReason) {
               HasSubstr("expected a unit quaternion"));
   EXPECT_THAT(message_of([] { proto::decode_pose({}, proto::parse_reply_line("1 OK 1 0 0 0")); }),
               HasSubstr("0 data lines"));
+  // Finite but out of any arm's range (a device that lies): named, never used.
+  EXPECT_THAT(message_of([] {
+                proto::decode_pose({proto::parse_reply_line("1 + 1e300 2 3 0 0 0 0")},
+                                   proto::parse_reply_line("1 OK 1 0 0 0"));
+              }),
+              HasSubstr("X = 1e300 mm is beyond the 10000 mm any arm reaches"));
+  EXPECT_THAT(message_of([] { proto::decode_joints(proto::parse_reply_line("1 OK 1 2 3 4 5 9000")); }),
+              HasSubstr("J6 = 9000 deg is beyond the 720 deg of any axis"));
   EXPECT_THAT(message_of([] { proto::decode_hello(proto::parse_reply_line("1 OK HANDEYE one 250 60")); }),
               HasSubstr("protocol version is not an integer"));
 }

@@ -511,7 +511,9 @@ asio::awaitable<RobotPose> Client::move_with_configuration(FlangePose target, Mo
                                           rotation_angle_deg(start.quaternion, pose.quaternion), speed_mm_s, timeout);
   const auto reply = co_await Impl::request(
       self, [kind, speed_mm_s](int id) { return protocol::move_request(id, kind, speed_mm_s); }, move_timeout, "MOVE");
-  co_return protocol::decode_pose(reply.data, reply.final_line);
+  RobotPose reached = protocol::decode_pose(reply.data, reply.final_line);
+  check_reached(pose, reached.flange, self->options.reach_tolerance);
+  co_return reached;
 }
 
 asio::awaitable<FlangePose> Client::move(FlangePose target, MoveKind kind, double speed_mm_s) {

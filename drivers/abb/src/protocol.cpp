@@ -366,7 +366,13 @@ RobotPose decode_pose(const std::vector<ReplyLine>& data_lines, const ReplyLine&
   static constexpr const char* kPos[] = {"X", "Y", "Z"};
   static constexpr const char* kQ[] = {"Q1", "Q2", "Q3", "Q4"};
   RobotPose pose;
-  for (std::size_t i = 0; i < 3; ++i) pose.flange.position_mm[i] = number_field(data, i, kPos[i]);
+  for (std::size_t i = 0; i < 3; ++i) {
+    pose.flange.position_mm[i] = number_field(data, i, kPos[i]);
+    if (std::abs(pose.flange.position_mm[i]) > kMaxPositionMm) {
+      throw ProtocolError("pose reply " + std::to_string(data.id) + ": " + kPos[i] + " = " + data.fields[i] +
+                          " mm is beyond the " + format_number(kMaxPositionMm, 0) + " mm any arm reaches");
+    }
+  }
   pose.configuration = {integer_field(data, 3, "CF1"), integer_field(data, 4, "CF4"), integer_field(data, 5, "CF6"),
                         integer_field(data, 6, "CFX")};
   for (std::size_t i = 0; i < 4; ++i) pose.flange.quaternion[i] = number_field(final_line, i, kQ[i]);
@@ -386,7 +392,14 @@ JointAngles decode_joints(const ReplyLine& final_line) {
                         std::to_string(final_line.fields.size()));
   static constexpr const char* kJ[] = {"J1", "J2", "J3", "J4", "J5", "J6"};
   JointAngles joints{};
-  for (std::size_t i = 0; i < 6; ++i) joints[i] = number_field(final_line, i, kJ[i]);
+  for (std::size_t i = 0; i < 6; ++i) {
+    joints[i] = number_field(final_line, i, kJ[i]);
+    if (std::abs(joints[i]) > kMaxJointDeg) {
+      throw ProtocolError("joints reply " + std::to_string(final_line.id) + ": " + kJ[i] + " = " +
+                          final_line.fields[i] + " deg is beyond the " + format_number(kMaxJointDeg, 0) +
+                          " deg of any axis");
+    }
+  }
   return joints;
 }
 

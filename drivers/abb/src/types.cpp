@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
+#include <string>
 
 namespace handeye::abb {
 
@@ -59,6 +61,25 @@ double rotation_angle_deg(const std::array<double, 4>& a, const std::array<doubl
   if (na <= 0.0 || nb <= 0.0) return 0.0;
   const double c = std::clamp(std::abs(dot) / std::sqrt(na * nb), 0.0, 1.0);
   return 2.0 * std::acos(c) * 180.0 / M_PI;
+}
+
+void check_reached(const FlangePose& target, const FlangePose& reached, const ReachTolerance& tolerance) {
+  const double gap_mm = distance_mm(target, reached);
+  const double gap_deg = rotation_angle_deg(target.quaternion, reached.quaternion);
+  // Written so that a NaN fails too.
+  if (gap_mm <= tolerance.position_mm && gap_deg <= tolerance.rotation_deg) return;
+  // %g: a reply may carry any finite number, 1e300 included.
+  auto number = [](double v) {
+    char text[32];
+    std::snprintf(text, sizeof(text), "%.6g", v);
+    return std::string(text);
+  };
+  auto position = [&number](const FlangePose& p) {
+    return "[" + number(p.position_mm[0]) + ", " + number(p.position_mm[1]) + ", " + number(p.position_mm[2]) + "] mm";
+  };
+  throw ProtocolError("the robot reports a pose it was not asked to reach: " + position(reached) + " for the target " +
+                      position(target) + ", " + number(gap_mm) + " mm and " + number(gap_deg) + " deg away (allowed " +
+                      number(tolerance.position_mm) + " mm, " + number(tolerance.rotation_deg) + " deg)");
 }
 
 double distance_mm(const FlangePose& a, const FlangePose& b) {

@@ -507,7 +507,9 @@ struct MockAbbController::Impl : std::enable_shared_from_this<Impl> {
     self->is_moving = false;
     ++self->move_seq;
     ++self->completed;
-    self->send(sess, proto::pose_reply(self->move_request_id, self->pose_now()));
+    abb::RobotPose replied = self->pose_now();
+    replied.flange.position_mm[0] += self->faults.move_reply_offset_mm;
+    self->send(sess, proto::pose_reply(self->move_request_id, replied));
     // The requests that arrived while the axes settled, in order.
     auto held = std::move(self->held);
     self->held.clear();

@@ -40,6 +40,8 @@ struct ClientOptions {
   std::chrono::milliseconds ping_interval{1000};
   BackoffPolicy reconnect{};
   MotionLimits limits{};
+  // A MOVE reply farther than this from its target is a ProtocolError, not the pose reached.
+  ReachTolerance reach_tolerance{};
   // Seconds of TCP keep-alive idle time before probes (SO_KEEPALIVE, TCP_KEEPIDLE).
   int tcp_keepalive_idle_s = 5;
 };

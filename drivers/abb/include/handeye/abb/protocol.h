@@ -108,8 +108,14 @@ struct HelloInfo {
 // Decoders of a complete reply (the data lines before the final OK line). Throw ProtocolError
 // naming the field that is missing or not a number.
 HelloInfo decode_hello(const ReplyLine& final_line);
+// A pose or joint reply with a number beyond what any arm can report (kMaxPositionMm,
+// kMaxJointDeg) is a ProtocolError naming it: finite is not enough for a number to be used.
 RobotPose decode_pose(const std::vector<ReplyLine>& data_lines, const ReplyLine& final_line);
 JointAngles decode_joints(const ReplyLine& final_line);
+// Furthest a flange may be from the base (mm, per axis; the largest ABB arms reach about 4 m),
+// and the largest angle of an axis (deg; IRB 120's J6 turns +-400).
+inline constexpr double kMaxPositionMm = 10000.0;
+inline constexpr double kMaxJointDeg = 720.0;
 double decode_speed(const ReplyLine& final_line);
 FlangePose decode_tool(const ReplyLine& final_line);
 // Furthest a tool frame may lie from the flange (mm, per axis), checked by both sides: a frame

@@ -73,6 +73,20 @@ void check_workspace(const Workspace& workspace, const FlangePose& pose);
 // Throws LimitError(speed_limit) unless 0 < speed <= max.
 void check_speed(const MotionLimits& limits, double speed_mm_s);
 
+// How far the pose a MOVE reports may lie from the target it was given. The module replies only
+// once the robot is within ARRIVE_MM (0.05 mm) and ARRIVE_Q of the target, and then reads the pose
+// back (CRobT): these bounds leave room for that read-back's noise, ten times the arm's 0.01 mm
+// repeatability and more, and none for a pose the robot was not asked to reach.
+struct ReachTolerance {
+  double position_mm = 0.5;
+  double rotation_deg = 0.25;
+};
+
+// Throws ProtocolError, with both poses and the gap, when `reached` (a MOVE's reply) is farther
+// than the tolerance from `target`: the controller's word disagrees with what it was asked to do,
+// so the pose is a device fault, never a pose to record.
+void check_reached(const FlangePose& target, const FlangePose& reached, const ReachTolerance& tolerance);
+
 // Rotation angle between two orientations in degrees (q and -q are the same rotation).
 double rotation_angle_deg(const std::array<double, 4>& a, const std::array<double, 4>& b);
 double distance_mm(const FlangePose& a, const FlangePose& b);

@@ -65,6 +65,9 @@ struct MockAbbFaults {
   // A collision stop halfway through every move: the robot stops, the MOVE gets the module's
   // "ERR 6 motion error: collision stop", the session goes on.
   bool motion_error_mid_move = false;
+  // Every MOVE's reply puts the flange this far off the pose reached, along x (mm): a controller
+  // whose read-back lies.
+  double move_reply_offset_mm = 0.0;
   // Modules that are not this release's HandEyeServer.mod, as found on a controller that still runs
   // an older or edited copy (what the commissioning check must catch):
   bool other_version = false;        // HELLO answers ERR 7 (a module of another protocol version)
