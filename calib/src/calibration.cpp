@@ -534,7 +534,6 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
                               std::to_string(signs.assignments_evaluated) +
                               " rigid fits: the assignment is the best found, not proven the best");
   }
-  if (!result.converged) result.warnings.push_back("the solver stopped before converging");
   result.status = CalibrationStatus::ok;
 }
 
@@ -918,6 +917,35 @@ void judge(const Dataset& dataset, const std::vector<PoseInput>& inputs, const C
 
 }  // namespace
 
+namespace {
+
+std::string sigma_text(const std::array<double, 3>& sigmas) {
+  return fixed_text(sigmas[0], 4) + ", " + fixed_text(sigmas[1], 4) + ", " + fixed_text(sigmas[2], 4);
+}
+
+// The last word on an X handed out as a solution: the solver converged to it, and its claimed
+// 1-sigma is a real uncertainty. A number from a device that is far out of range (a reached pose
+// a kilometre away) leaves the solver short of convergence with a covariance of zeros: that is a
+// failure to report, never an X with a perfect claim.
+void refuse_an_unfounded_solution(CalibrationResult& r) {
+  if (!r.ok()) return;
+  if (!r.converged) {
+    r.status = CalibrationStatus::failed;
+    r.reason =
+        "the solver stopped before converging, so the X it holds is not a solution; look for a recorded pose "
+        "the robot did not reach or a number out of range";
+    return;
+  }
+  if (!is_an_uncertainty(r.claimed)) {
+    r.status = CalibrationStatus::failed;
+    r.reason = "the claimed 1-sigma of X is not an uncertainty (position " + sigma_text(r.claimed.position_std_mm) +
+               " mm, rotation " + sigma_text(r.claimed.rotation_std_deg) +
+               " deg: zero, not finite or not computed), so nothing says how good X is";
+  }
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& options) {
   CalibrationResult result;
   result.method = options.method;
@@ -931,6 +959,7 @@ CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& op
   const std::vector<PoseInput> inputs = prepare(dataset, options, result.poses);
   result = solve_with_outliers(dataset, options, inputs, std::move(result));
   if (result.ok()) judge(dataset, inputs, options, result);
+  refuse_an_unfounded_solution(result);
   return result;
 }
 

@@ -204,6 +204,13 @@ JackknifeResult jackknife_centres(const CentresProblem& problem, const CentresRe
   return jackknife_spread(full.hand_eye, solutions, failed);
 }
 
+bool is_an_uncertainty(const ClaimedUncertainty& claim) {
+  const auto real = [](const std::array<double, 3>& sigmas) {
+    return std::all_of(sigmas.begin(), sigmas.end(), [](double v) { return std::isfinite(v) && v > 0.0; });
+  };
+  return claim.valid && real(claim.position_std_mm) && real(claim.rotation_std_deg);
+}
+
 ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const JackknifeResult& jackknife,
                             double disagreement_ratio) {
   ClaimedUncertainty c;

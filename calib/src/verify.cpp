@@ -67,6 +67,10 @@ VerifyResult verify(const VerifyProblem& problem) {
     out.reason = "X could not be re-solved: " + solved.reason;
     return out;
   }
+  if (!solved.converged) {
+    out.reason = "the re-solve of X stopped before converging: look for a recorded pose the robot did not reach";
+    return out;
+  }
   out.resolved = true;
   out.hand_eye = solved.hand_eye;
   out.sphere_centre_base = solved.sphere_centre_base;
@@ -120,6 +124,13 @@ VerifyResult verify(const VerifyProblem& problem) {
                            " mm since the calibration (X is judged with the sphere re-solved)");
   }
   const auto& u = out.claimed;
+  if (u.valid && !is_an_uncertainty(u)) {
+    out.status = VerifyStatus::unsolvable;
+    out.reason =
+        "the re-solved X's claimed 1-sigma is zero or not finite: nothing says how well the new poses "
+        "determine it";
+    return out;
+  }
   const double pos_std = std::max({u.position_std_mm[0], u.position_std_mm[1], u.position_std_mm[2]});
   const double rot_std = std::max({u.rotation_std_deg[0], u.rotation_std_deg[1], u.rotation_std_deg[2]});
   out.drift_std_mm = std::hypot(pos_std, problem.stored_position_std_mm);

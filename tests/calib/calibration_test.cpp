@@ -8,6 +8,9 @@
 
 #include <iostream>
 #include <numbers>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace handeye::calib {
 namespace {
@@ -146,6 +149,35 @@ TEST(Calibration, OutlierPoseIsFlaggedAndDroppedOnlyWhenAsked) {
   EXPECT_FALSE(dropped.poses[4].in_bundle);
   EXPECT_LT(translation_error_mm(dropped.hand_eye, cap.hand_eye), 0.03);
   EXPECT_LT(rotation_error_deg(dropped.hand_eye, cap.hand_eye), 0.03);
+}
+
+// A robot that reports one reached pose a long way off (1e300 mm: a device that lies) leaves the
+// solver short of convergence. Whatever the options, the answer is a refusal with its reason or
+// an X that converged, with a real claimed 1-sigma, near the truth: never a perfect claim of zero.
+TEST(Calibration, ANonConvergedSolveOrAClaimOfZeroIsNeverASolution) {
+  Capture cap = standard_capture(15, 13);
+  cap.dataset.poses[4].flange.translation().x() = 1e300;
+  CalibrationOptions accept;
+  accept.accept_beyond_tolerance = true;
+  CalibrationOptions drop;
+  drop.drop_outliers = true;
+  drop.accept_beyond_tolerance = true;
+  for (const auto& [name, options] :
+       std::vector<std::pair<std::string, CalibrationOptions>>{{"default", {}}, {"accept", accept}, {"drop", drop}}) {
+    const CalibrationResult r = calibrate(cap.dataset, options);
+    if (!r.ok()) {
+      EXPECT_FALSE(r.reason.empty()) << name;
+      continue;
+    }
+    EXPECT_NE(name, "default") << "kept, a pose 1e300 mm off cannot give a solution";
+    EXPECT_TRUE(r.converged) << name;
+    ASSERT_TRUE(r.claimed.valid) << name;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_GT(r.claimed.position_std_mm[k], 0.0) << name;
+      EXPECT_GT(r.claimed.rotation_std_deg[k], 0.0) << name;
+    }
+    EXPECT_LT(translation_error_mm(r.hand_eye, cap.hand_eye), 0.05) << name;
+  }
 }
 
 TEST(Calibration, SpikesInTheProfilesDoNotMoveTheAnswer) {

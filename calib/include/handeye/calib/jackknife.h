@@ -67,6 +67,11 @@ JackknifeResult jackknife_spread(const Eigen::Isometry3d& full, const std::vecto
 ClaimedUncertainty claim_of(const HandEyeUncertainty& covariance, const JackknifeResult& jackknife,
                             double disagreement_ratio = 1.5);
 
+// A claim to hand out: valid, every 1-sigma finite and above zero. A claim of zero says X is
+// perfect, which no measurement is: it comes from a solve that did not converge or a number out
+// of range, and is refused wherever it would be used.
+bool is_an_uncertainty(const ClaimedUncertainty& claim);
+
 // Sentences for the warnings: the pose noise the run shows when clearly (1.5x) above the stated
 // repeatability, and the jackknife when it is larger than the covariance's 1-sigma.
 std::optional<std::string> robot_noise_sentence(const RobotNoiseEstimate& noise);
