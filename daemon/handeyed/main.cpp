@@ -4,6 +4,7 @@
 #include "handeye/common/json_reader.h"
 #include "handeye/io/config.h"
 #include "handeye/io/logging.h"
+#include "handeye/run/plan_prediction.h"
 #include "handeye/run/pose_plan.h"
 #include "handeye/service/service.h"
 
@@ -48,22 +49,20 @@ int run_daemon(int argc, char** argv) {
   }
   if (!log_level.empty()) config.log_level = log_level;
   handeye::logging::setup(*handeye::logging::parse_level(config.log_level));
-  if (check_only) {
-    // The planner's checks too (no device needed): the plan a run would use, in the workspace,
-    // with at least min_good_poses poses.
-    try {
-      const handeye::PosePlan plan = handeye::make_pose_plan(config.calibration, config.robot);
-      handeye::check_plan_in_workspace(plan, config.robot.workspace);
-      if (plan.poses.size() < static_cast<std::size_t>(config.calibration.min_good_poses)) {
-        throw handeye::PlanError("the plan has " + std::to_string(plan.poses.size()) + " poses, fewer than the " +
-                                 std::to_string(config.calibration.min_good_poses) + " of calibration.min_good_poses");
-      }
+  // The planner's checks (no device needed), with --check-config and before a start alike: the
+  // plan a run would use, in the workspace, long and short enough. A configuration the check
+  // refuses is one the daemon does not start with.
+  try {
+    const handeye::PosePlan plan = handeye::configured_plan(config);
+    if (check_only) {
       std::cerr << "handeyed: plan: " << plan.poses.size() << " poses (" << plan.source
                 << "), inside robot.workspace\n";
-    } catch (const std::exception& e) {  // PlanError, or JsonError of calibration.plan_file
-      std::cerr << "handeyed: the plan: " << e.what() << "\n";
-      return 2;
     }
+  } catch (const std::exception& e) {  // PlanError, or JsonError of calibration.plan_file
+    std::cerr << "handeyed: the plan: " << e.what() << "\n";
+    return 2;
+  }
+  if (check_only) {
     std::cout << handeye::to_json(config).dump(2) << "\n";
     return 0;
   }

@@ -63,6 +63,20 @@ out=$(check 2 "handeyed --check-config, plan outside the workspace" "$handeyed" 
 grep -q "the plan: .*workspace" <<<"$out" || { echo "FAIL: --check-config did not check the plan: $out"; fail=1; }
 out=$(check 0 "handeyed --check-config" "$handeyed" --config "$config" --check-config)
 grep -q "handeyed: plan: 15 poses" <<<"$out" || { echo "FAIL: --check-config did not report the plan: $out"; fail=1; }
+# What --check-config refuses the daemon does not start with: a plan_file that is a FIFO (never
+# opened, so nothing blocks), and a plan longer than max_plan_minutes. The daemon would otherwise
+# run until the timeout.
+mkfifo "$tmpd/plan.fifo"
+printf '{"daemon": {"socket_path": "%s", "state_dir": "%s"}, "calibration": {"plan_file": "%s"}}' \
+  "$tmpd/d.sock" "$tmpd/state" "$tmpd/plan.fifo" >"$tmpd/fifo.json"
+out=$(check 2 "handeyed --check-config, plan_file a FIFO" "$handeyed" --config "$tmpd/fifo.json" --check-config)
+grep -q "the plan: .*plan.fifo" <<<"$out" || { echo "FAIL: --check-config took a FIFO plan_file: $out"; fail=1; }
+out=$(check 2 "handeyed, plan_file a FIFO" timeout 20 "$handeyed" --config "$tmpd/fifo.json")
+grep -q "the plan: .*plan.fifo" <<<"$out" || { echo "FAIL: handeyed started with a FIFO plan_file: $out"; fail=1; }
+printf '{"daemon": {"socket_path": "%s", "state_dir": "%s"}, "calibration": {"pose_count": 1000, "max_plan_minutes": 5}}' \
+  "$tmpd/d.sock" "$tmpd/state" >"$tmpd/long.json"
+out=$(check 2 "handeyed, a plan longer than max_plan_minutes" timeout 20 "$handeyed" --config "$tmpd/long.json")
+grep -q "more than the 5 min of calibration.max_plan_minutes" <<<"$out" || { echo "FAIL: handeyed took a plan too long: $out"; fail=1; }
 rm -rf "$tmpd"
 # handeye report: a directory without a result, a verify's result and not a result at all are
 # usage errors naming the file; nothing is written.

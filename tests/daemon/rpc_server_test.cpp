@@ -254,6 +254,33 @@ TEST_F(ServerTest, ClientsOverTheLimitAreRefusedWithAnError) {
   EXPECT_TRUE(admitted);
 }
 
+// A client over the limit that sends its request a little after connecting (as any client
+// does, between connect() and send()) still reads the -32008: the server, having answered, reads
+// what the client sends before it closes; closing at once made the client's send fail (EPIPE)
+// and it never read the reply.
+TEST_F(ServerTest, AClientOverTheLimitThatSendsAfterTheRefusalStillReadsIt) {
+  ServerOptions options;
+  options.max_clients = 1;
+  start(options);
+  Client first(path);
+  first.call("echo", {1});
+  const int fd = raw_connect(path);
+  ASSERT_GE(fd, 0);
+  std::this_thread::sleep_for(200ms);  // the refusal is written by now
+  const std::string request = R"({"jsonrpc":"2.0","method":"echo","id":7,"params":[1]})"
+                              "\n";
+  ASSERT_EQ(::send(fd, request.data(), request.size(), MSG_NOSIGNAL), static_cast<ssize_t>(request.size()))
+      << "the send failed: " << std::strerror(errno);
+  std::string received;
+  char chunk[4096];
+  for (ssize_t n = 0; (n = ::recv(fd, chunk, sizeof(chunk), 0)) > 0;)
+    received.append(chunk, static_cast<std::size_t>(n));
+  ::close(fd);
+  const json refusal = json::parse(received.substr(0, received.find('\n')));
+  EXPECT_EQ(refusal["error"]["code"], -32008) << received;
+  EXPECT_EQ(on_loop([&] { return server->stats().refused; }), 1u);
+}
+
 TEST_F(ServerTest, StuckSubscriberDropsItsOwnLinesAndDelaysNoOne) {
   ServerOptions options;
   options.queue_capacity = 8;

@@ -1,6 +1,7 @@
 // The run store's own rules, on a temporary state dir: the accepted run is kept over restarts,
 // and pruning deletes the oldest runs beyond keep_runs but never the accepted one or a running one.
 #include "handeye/run/run_store.h"
+#include "handeye/common/errors.h"
 #include "handeye/run/calibration_run.h"
 
 #include <gmock/gmock.h>
@@ -8,7 +9,10 @@
 
 #include <unistd.h>
 
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -27,10 +31,11 @@ class RunStoreTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir); }
 
   // A run directory with its run.json; ids sort by age (oldest first as given).
-  static void add_run(RunStore& store, const std::string& id, RunState state) {
+  static void add_run(RunStore& store, const std::string& id, RunState state, std::uint64_t sequence = 0) {
     fs::create_directories(store.run_dir(id));
     RunRecord r;
     r.id = id;
+    r.sequence = sequence;
     r.state = state;
     r.started_utc = "2026-12-16T00:00:00Z";
     write_file_atomically(store.run_dir(id) / "run.json", to_json(r).dump());
@@ -61,6 +66,45 @@ TEST_F(RunStoreTest, PruneKeepsTheNewestTheAcceptedAndTheRunning) {
   EXPECT_TRUE(store.prune(2).empty()) << "a second prune finds nothing more";
 }
 
+// The wall clock stepped back: three runs made while it was ahead carry ids of the coming hours.
+// The two runs made since have earlier ids, but they are the newest: kept, and listed first;
+// by id the prune would delete exactly them, seconds after they succeeded.
+TEST_F(RunStoreTest, AClockThatSteppedBackDoesNotMakeThePruneDeleteTheNewestRuns) {
+  {
+    RunStore ahead(dir);
+    add_run(ahead, "20991231T230000Z", RunState::succeeded, 1);
+    add_run(ahead, "20991231T230100Z", RunState::succeeded, 2);
+    add_run(ahead, "20991231T230200Z", RunState::failed, 3);
+  }
+  RunStore store(dir);  // a restart: the numbering goes on from 3
+  std::vector<std::string> made;
+  for (int i = 0; i < 2; ++i) {
+    const std::string id = store.create_run();
+    EXPECT_EQ(store.sequence_of(id), 4u + static_cast<unsigned>(i));
+    RunFiles files(store, id);
+    RunRecord r;
+    r.id = id;
+    r.state = RunState::succeeded;
+    files.write_record(r);
+    made.push_back(id);
+  }
+  ASSERT_LT(made[1], "20991231T230000Z");
+  EXPECT_EQ(ids(store).front(), made[1]);
+  const auto removed = store.prune(2);
+  EXPECT_EQ(removed, (std::vector<std::string>{"20991231T230200Z", "20991231T230100Z", "20991231T230000Z"}));
+  EXPECT_EQ(ids(store), (std::vector<std::string>{made[1], made[0]}));
+  EXPECT_EQ(store.load(made[0])->sequence, 4u);
+}
+
+// Runs of a version without sequence numbers are older than every numbered run.
+TEST_F(RunStoreTest, RunsWithoutASequenceAreOlderThanEveryNumberedRunAndOrderedById) {
+  RunStore store(dir);
+  add_run(store, "20261203T000000Z", RunState::succeeded);
+  add_run(store, "20261201T000000Z", RunState::succeeded, 1);
+  add_run(store, "20261202T000000Z", RunState::succeeded);
+  EXPECT_EQ(ids(store), (std::vector<std::string>{"20261201T000000Z", "20261203T000000Z", "20261202T000000Z"}));
+}
+
 TEST_F(RunStoreTest, TheAcceptedRunIsReadBackAndABadFileReadsAsNone) {
   {
     RunStore store(dir);
@@ -78,6 +122,36 @@ TEST_F(RunStoreTest, TheAcceptedRunIsReadBackAndABadFileReadsAsNone) {
 
 // What verify and apply read of a stored result: X, the sphere and the claimed 1-sigma; a claim
 // that is not a number is named, not reported as a missing X.
+// A link planted in the state dir is not followed: the daemon would write its pid over the file
+// the lock points at, and its runs wherever runs/ points. Both are refused naming the link, and
+// the file pointed at keeps its bytes.
+TEST_F(RunStoreTest, ALockFileOrRunDirectoryThatIsALinkIsRefusedAndWhatItPointsAtIsUntouched) {
+  fs::create_directories(dir / "state");
+  const fs::path victim = dir / "precious.txt";
+  { std::ofstream(victim) << "do not overwrite\n"; }
+  fs::create_symlink(victim, dir / "state" / "handeyed.lock");
+  try {
+    RunStore store(dir / "state");
+    FAIL() << "a lock file that is a link was followed";
+  } catch (const StorageError& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("handeyed.lock"));
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("symbolic link to " + victim.string()));
+  }
+  std::ifstream in(victim);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "do not overwrite\n");
+
+  fs::remove(dir / "state" / "handeyed.lock");
+  fs::create_directories(dir / "elsewhere");
+  fs::create_directory_symlink(dir / "elsewhere", dir / "state" / "runs");
+  try {
+    RunStore store(dir / "state");
+    FAIL() << "a run directory that is a link was followed";
+  } catch (const StorageError& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("runs: the run directory is a symbolic link"));
+  }
+  EXPECT_TRUE(fs::is_empty(dir / "elsewhere"));
+}
+
 TEST(StoredCalibration, ReadsXTheSphereAndTheClaimAndNamesABadClaim) {
   nlohmann::json result = {
       {"hand_eye", {{"position_mm", {1.0, -2.0, 370.0}}, {"quaternion", {0.0, 1.0, 0.0, 0.0}}}},
@@ -95,6 +169,14 @@ TEST(StoredCalibration, ReadsXTheSphereAndTheClaimAndNamesABadClaim) {
   } catch (const std::runtime_error& e) {
     EXPECT_THAT(e.what(), ::testing::HasSubstr("uncertainty.rotation_std_deg holds \"n/a\""));
     EXPECT_THAT(e.what(), ::testing::Not(::testing::HasSubstr("no usable hand_eye")));
+  }
+  // A claim of zero says X is perfect: what verify and apply would trust, so it is refused too.
+  result["uncertainty"]["rotation_std_deg"][1] = 0.0;
+  try {
+    stored_calibration_from_result("R1", result);
+    ADD_FAILURE() << "a claimed 1-sigma of zero was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("uncertainty.rotation_std_deg holds 0.0, not a 1-sigma"));
   }
 }
 

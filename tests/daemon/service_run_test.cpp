@@ -524,6 +524,39 @@ TEST_F(ServiceRun, SensorLostMidRunAndBack) {
   EXPECT_EQ(finished["recorded_poses"].get<int>() + finished["skipped_poses"].get<int>(), 10);
 }
 
+// From about the fourth pose on, every MOVE reply puts the flange 40 mm from where it was sent:
+// the robot's word disagrees with its orders, so nothing more is recorded and the run fails
+// naming the numbers; it never succeeds on the poses it was lied to about.
+TEST_F(ServiceRun, ARobotThatReportsAPoseItWasNotSentToFailsTheRunAndRecordsNothingOfIt) {
+  config.calibration.two_stage = false;
+  start();
+  rpc::Client c(config.daemon.socket_path);
+  c.call("subscribe");
+  const std::string id = c.call("calibration.start")["run"];
+  bool lying = false;
+  const json finished = wait_finished(c, [&](const json& p) {
+    if (!lying && p["stage"] == "settling" && p["recorded"] == 3) {
+      on_loop([&] {
+        mock::MockAbbFaults faults;
+        faults.move_reply_offset_mm = 40.0;
+        cell->robot().set_faults(faults);
+        return 0;
+      });
+      lying = true;
+    }
+  });
+  ASSERT_TRUE(lying);
+  EXPECT_EQ(finished["state"], "failed") << finished.dump();
+  EXPECT_THAT(finished.dump(), ::testing::HasSubstr("a pose it was not asked to reach")) << finished.dump();
+  // The pose settling when the lie began was reached honestly; the lie stops the run at the next.
+  const auto recorded = finished["recorded_poses"].get<std::size_t>();
+  EXPECT_GE(recorded, 3u);
+  EXPECT_LT(recorded, finished["planned_poses"].get<std::size_t>());
+  std::ifstream in(run_dir(id) / "dataset.json");
+  const json dataset = json::parse(in);
+  EXPECT_EQ(dataset["poses"].size(), recorded);
+}
+
 TEST_F(ServiceRun, StopMidRunLeavesAConsistentRunDirectory) {
   start(4.0);
   rpc::Client c(config.daemon.socket_path);
@@ -564,6 +597,7 @@ TEST_F(ServiceRun, StopMidRunLeavesAConsistentRunDirectory) {
 }
 
 TEST_F(ServiceRun, MethodErrors) {
+  config.calibration.max_plan_minutes = 5.0;
   start();
   rpc::Client c(config.daemon.socket_path);
   auto error_of = [&](const std::string& method, const json& params) -> std::pair<int, json> {
@@ -600,6 +634,21 @@ TEST_F(ServiceRun, MethodErrors) {
     const auto [code, data] = error_of("calibration.start", {{"plan", {{"poses", poses}}}});
     EXPECT_EQ(data["kind"], "plan_error");
     EXPECT_EQ(data["field"], "calibration.min_good_poses");
+    EXPECT_TRUE(c.call("runs.list")["runs"].empty());
+  }
+  {
+    // Longer than any plan may be (1000 poses), or than its cell time may be (5 min here):
+    // refused before a run exists. Up and down 200 mm: 1 s a move at 200 mm/s, 16 min in all.
+    json poses = json::array();
+    for (int i = 0; i < 1001; ++i) {
+      poses.push_back({{"flange", {{"position_mm", {400, 0, i % 2 ? 400 : 600}}, {"quaternion", {0, 1, 0, 0}}}}});
+    }
+    const auto too_many = error_of("calibration.start", {{"plan", {{"poses", poses}}}});
+    EXPECT_EQ(too_many.second["field"], "params.plan.poses") << too_many.second.dump();
+    poses.erase(poses.begin() + 1000, poses.end());
+    const auto [code, data] = error_of("calibration.start", {{"plan", {{"poses", poses}}}});
+    EXPECT_EQ(data["kind"], "plan_error") << data.dump();
+    EXPECT_EQ(data["field"], "calibration.max_plan_minutes") << data.dump();
     EXPECT_TRUE(c.call("runs.list")["runs"].empty());
   }
   EXPECT_EQ(error_of("status", {{"verbose", true}}).second["field"], "params.verbose");

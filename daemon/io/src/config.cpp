@@ -123,6 +123,7 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
     throw JsonError(r.path_of("target_max_poses"),
                     "must not be below min_good_poses (" + std::to_string(c.min_good_poses) + ")");
   }
+  r.read("max_plan_minutes", c.max_plan_minutes, 1.0, 1440.0);
   r.read("plan_file", c.plan_file);
   if (c.plan_file.empty() && c.min_good_poses > c.pose_count) {
     throw JsonError(r.path_of("min_good_poses"), "must not exceed pose_count (" + std::to_string(c.pose_count) +
@@ -252,6 +253,7 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"speed_mm_s", c.calibration.speed_mm_s},
         {"target_sigma", c.calibration.target_sigma},
         {"target_max_poses", c.calibration.target_max_poses},
+        {"max_plan_minutes", c.calibration.max_plan_minutes},
         {"plan_file", c.calibration.plan_file},
         {"plan_dir", c.calibration.plan_dir},
         {"method", c.calibration.method},

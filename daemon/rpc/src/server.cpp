@@ -49,6 +49,10 @@ namespace {
 // sent in slices of it); write_timeout is the longest a client may take to read this much.
 constexpr std::size_t kWriteSliceBytes = 65536;
 
+// Clients over the limit that have their -32008 and are drained (up to a second each) at once;
+// beyond that a connection is closed unanswered.
+constexpr int kMaxRefusing = 64;
+
 Caller peer_of(local::socket& socket, std::uint64_t id) {
   Caller caller;
   caller.client_id = id;
@@ -84,6 +88,7 @@ struct Server::Impl {
   static asio::awaitable<void> write_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> session);
   static asio::awaitable<void> idle_watch(std::shared_ptr<Impl> self, std::shared_ptr<Session> session);
   static asio::awaitable<void> refuse(std::shared_ptr<Impl> self, local::socket socket);
+  static asio::awaitable<void> reply_and_drain(local::socket& socket, const std::string& reply);
   static asio::awaitable<void> serve_over_limit(std::shared_ptr<Impl> self, local::socket socket);
   std::string too_many_clients_line(const json& id) const;
 
@@ -99,6 +104,7 @@ struct Server::Impl {
   std::uint64_t next_client_id = 1;
   std::map<std::uint64_t, std::shared_ptr<Session>> sessions;
   int over_limit_reading = 0;  // clients over the limit whose first request is being read
+  int refusing = 0;            // clients over the limit sent -32008 unread, not closed yet
   ServerStats stats;
 };
 
@@ -171,10 +177,16 @@ asio::awaitable<void> Server::Impl::accept_loop(std::shared_ptr<Impl> self) {
       if (self->over_limit_reading < self->options.max_over_limit_clients && !self->options.served_when_full.empty()) {
         asio::co_spawn(self->io, serve_over_limit(self, std::move(socket)),
                        logging::log_escaped_exception("a client over the limit"));
-      } else {
+      } else if (self->refusing < kMaxRefusing) {
         ++self->stats.refused;
         asio::co_spawn(self->io, refuse(self, std::move(socket)),
                        logging::log_escaped_exception("a refusal to a client over the limit"));
+      } else {
+        // A flood: descriptors are what the other clients need, so these are closed at once.
+        ++self->stats.refused;
+        ++self->stats.closed_unanswered;
+        boost::system::error_code ignored;
+        socket.close(ignored);
       }
       continue;
     }
@@ -200,21 +212,33 @@ std::string Server::Impl::too_many_clients_line(const json& id) const {
 
 asio::awaitable<void> Server::Impl::refuse(std::shared_ptr<Impl> self, local::socket socket) {
   spdlog::warn("control socket: refusing a client, already {} connected (daemon.max_clients)", self->sessions.size());
-  const auto line = self->too_many_clients_line(nullptr);
+  ++self->refusing;
+  co_await reply_and_drain(socket, self->too_many_clients_line(nullptr));
+  --self->refusing;
+}
+
+// The reply, then the sending side shut and what the client still sends read (into a small
+// buffer, reused) until it closes, for at most a second. Closing at once would leave the client's
+// request unread, which resets the connection: its send fails and it never reads the reply.
+asio::awaitable<void> Server::Impl::reply_and_drain(local::socket& socket, const std::string& reply) {
   Deadline deadline(socket.get_executor(), std::chrono::seconds(1), [&socket] {
     boost::system::error_code ignored;
     socket.close(ignored);
   });
   boost::system::error_code ec;
-  co_await asio::async_write(socket, asio::buffer(line), asio::redirect_error(asio::use_awaitable, ec));
+  if (!reply.empty())
+    co_await asio::async_write(socket, asio::buffer(reply), asio::redirect_error(asio::use_awaitable, ec));
+  socket.shutdown(local::socket::shutdown_send, ec);
+  std::array<char, 4096> sink{};
+  while (!ec && socket.is_open()) {
+    co_await socket.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
+  }
   socket.close(ec);
 }
 
 // A client over the limit: its first request is read (bounded in time and size). A single request
 // for a method of served_when_full is served, so that a full server can still be told to stop;
-// anything else gets -32008 with the request's id. Then the sending side is shut and what the
-// client still sends is read until it closes: closing with unread bytes would reset the
-// connection and the client might never see the reply.
+// anything else gets -32008 with the request's id (reply_and_drain).
 asio::awaitable<void> Server::Impl::serve_over_limit(std::shared_ptr<Impl> self, local::socket socket) {
   ++self->over_limit_reading;
   const auto caller = peer_of(socket, self->next_client_id++);
@@ -258,19 +282,7 @@ asio::awaitable<void> Server::Impl::serve_over_limit(std::shared_ptr<Impl> self,
                  request ? " (" + request->method + ")" : std::string(), self->sessions.size());
     if (!(request && request->notification)) reply = self->too_many_clients_line(id);
   }
-  Deadline deadline(socket.get_executor(), std::chrono::seconds(1), [&socket] {
-    boost::system::error_code ignored;
-    socket.close(ignored);
-  });
-  if (!reply.empty())
-    co_await asio::async_write(socket, asio::buffer(reply), asio::redirect_error(asio::use_awaitable, ec));
-  socket.shutdown(local::socket::shutdown_send, ec);
-  // Until the client closes (or the deadline): a bounded buffer, reused.
-  std::array<char, 4096> sink{};
-  while (!ec && socket.is_open()) {
-    co_await socket.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
-  }
-  socket.close(ec);
+  co_await reply_and_drain(socket, reply);
 }
 
 void Server::Impl::push(Session& session, std::string line) {

@@ -64,14 +64,15 @@ StoredCalibration stored_calibration_from_result(const std::string& run_id, cons
     s.sphere_centre_base = Eigen::Vector3d(c[0], c[1], c[2]);
     s.sphere_radius_mm = result.at("sphere_radius_mm").get<double>();
     // Older results and refused ones have no claim: the drift's noise is then the new poses' alone.
+    // A claim of zero is no claim either, but one that says it is perfect: refused, like a NaN.
     const auto largest = [&](const char* key) {
       const auto u = result.find("uncertainty");
       if (u == result.end() || !u->is_object() || !u->contains(key) || !u->at(key).is_array()) return 0.0;
       double m = 0.0;
       for (const auto& v : u->at(key)) {
-        if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
+        if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() <= 0.0)
           throw InputError("run " + run_id + ": result.json uncertainty." + key + " holds " + v.dump() +
-                           ", not a 1-sigma");
+                           ", not a 1-sigma (a positive number)");
         m = std::max(m, v.get<double>());
       }
       return m;
@@ -242,6 +243,7 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
   const abb::FlangePose target = pose.flange;
   std::string last_error;
   for (int attempt = 1; attempt <= setup_.attempts_per_pose; ++attempt) {
+    bool link_lost = false;
     try {
       co_await wait_devices();
       if (attempt == 1) {
@@ -310,13 +312,15 @@ asio::awaitable<CalibrationRun::PoseOutcome> CalibrationRun::visit(const Planned
       if (e.kind() == ErrorKind::storage) throw;
       // The device is gone or garbled (network, timeout, protocol): worth another attempt.
       last_error = e.what();
+      link_lost = e.kind() == ErrorKind::network;
     }
     check_cancelled();
     check_robot_link(last_error);
     // A transient fault: the drivers reconnect on their own; retry this pose once they are back.
+    // Only a lost connection is followed by a reconnect, and only then does the warning say so.
     if (attempt < setup_.attempts_per_pose) {
       warn("pose " + std::to_string(pose.index) + ": attempt " + std::to_string(attempt) + " failed (" + last_error +
-           "); retrying after reconnect");
+           (link_lost ? "); retrying after reconnect" : "); retrying"));
       co_await sleep(setup_.retry_pause);
     }
   }

@@ -325,4 +325,36 @@ nlohmann::json to_json(const CandidateCounts& c) {
           {"kept", c.kept}};
 }
 
+CellTime plan_cell_time(const PosePlan& plan, const CalibrationConfig& calibration, const CellTimeModel& time_model) {
+  std::vector<Eigen::Isometry3d> flanges;
+  flanges.reserve(plan.poses.size());
+  for (const auto& pose : plan.poses) flanges.push_back(to_isometry(pose.flange));
+  return cell_time(flanges, calibration, time_model);
+}
+
+void check_plan_pose_count(const PosePlan& plan, const CalibrationConfig& calibration) {
+  if (const auto needed = static_cast<std::size_t>(calibration.min_good_poses); plan.poses.size() < needed) {
+    throw PlanError("the plan has " + std::to_string(plan.poses.size()) + " poses, fewer than the " +
+                    std::to_string(needed) + " a run needs (calibration.min_good_poses)");
+  }
+}
+
+void check_plan_duration(const PosePlan& plan, const CalibrationConfig& calibration) {
+  const double minutes = plan_cell_time(plan, calibration).total_s / 60.0;
+  if (minutes > calibration.max_plan_minutes) {
+    throw PlanError(
+        fmt::format("the plan's {} poses take about {:.1f} min of cell time (moves at {:g} mm/s, "
+                    "settling, captures), more than the {:g} min of calibration.max_plan_minutes",
+                    plan.poses.size(), minutes, calibration.speed_mm_s, calibration.max_plan_minutes));
+  }
+}
+
+PosePlan configured_plan(const Config& config) {
+  PosePlan plan = make_pose_plan(config.calibration, config.robot);
+  check_plan_in_workspace(plan, config.robot.workspace);
+  check_plan_pose_count(plan, config.calibration);
+  check_plan_duration(plan, config.calibration);
+  return plan;
+}
+
 }  // namespace handeye

@@ -276,6 +276,10 @@ PosePlan parse_pose_plan(const nlohmann::json& json, const std::string& source) 
   if (it == json.end()) throw JsonError("poses", "missing");
   if (!it->is_array()) throw JsonError("poses", "expected an array, got " + json_type_name(*it));
   if (it->empty()) throw JsonError("poses", "expected at least one pose");
+  if (it->size() > kMaxPlanPoses) {
+    throw JsonError("poses",
+                    std::to_string(it->size()) + " poses: a plan has at most " + std::to_string(kMaxPlanPoses));
+  }
 
   PosePlan plan;
   plan.source = source;

@@ -11,6 +11,7 @@
 
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -47,6 +48,17 @@ constexpr const char* kLockFile = "handeyed.lock";
 // The errors of a state dir the daemon may read but not write.
 bool read_only_error(int err) {
   return err == EROFS || err == EACCES || err == EPERM;
+}
+
+// The state dir's own entries are the daemon's: one that is a symbolic link is refused, naming
+// where it points, rather than followed.
+void refuse_a_link(const fs::path& entry, const char* what) {
+  std::error_code ec;
+  if (!fs::is_symlink(fs::symlink_status(entry, ec))) return;
+  const fs::path target = fs::read_symlink(entry, ec);
+  throw StorageError(entry.string() + ": " + what + " is a symbolic link" +
+                     (ec ? std::string() : " to " + target.string()) +
+                     "; handeyed does not follow links in its state dir (remove it)");
 }
 
 std::string lock_holder(int fd) {
@@ -122,6 +134,7 @@ json to_json(const RunRecord& r) {
 
 json to_headline_json(const RunRecord& r) {
   json j{{"id", r.id},
+         {"sequence", r.sequence},
          {"kind", to_string(r.kind)},
          {"state", to_string(r.state)},
          {"started_utc", r.started_utc},
@@ -141,6 +154,7 @@ RunRecord run_record_from_json(const json& j) {
   RunRecord r;
   try {
     r.id = j.at("id").get<std::string>();
+    r.sequence = j.value("sequence", std::uint64_t{0});
     const auto kind = run_kind_from_string(j.value("kind", std::string("calibration")));
     if (!kind) throw InputError("kind: unknown value " + j.at("kind").dump());
     r.kind = *kind;
@@ -180,14 +194,19 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
     throw StorageError(state_dir_.string() + ": cannot create the state dir: " + ec.message());
   }
   // The lock comes first: a second daemon must not read-modify-write anything of the first's.
+  // Neither it nor runs/ is followed when it is a link: the daemon would write its pid, and
+  // then its runs, wherever the link points (as whoever it runs as).
   const fs::path lock_file = state_dir_ / kLockFile;
-  lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  refuse_a_link(lock_file, "the lock file");
+  lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
   const bool lock_writable = lock_fd_ >= 0;
   if (lock_fd_ < 0) {
     const int err = errno;
+    if (err == ELOOP) refuse_a_link(lock_file, "the lock file");  // made a link meanwhile
     if (!read_only_error(err)) throw StorageError(lock_file.string() + ": cannot open: " + std::strerror(err));
     read_only_reason_ = lock_file.string() + ": " + std::strerror(err);
-    lock_fd_ = ::open(lock_file.c_str(), O_RDONLY | O_CLOEXEC);  // flock works on a read-only descriptor
+    // flock works on a read-only descriptor
+    lock_fd_ = ::open(lock_file.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
   }
   if (lock_fd_ >= 0 && ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
     const int err = errno;
@@ -200,6 +219,13 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
                       lock_file.string() + " is locked)");
     }
     throw StorageError(lock_file.string() + ": cannot lock: " + std::strerror(err));
+  }
+  try {
+    refuse_a_link(runs_dir_, "the run directory");
+  } catch (const StorageError&) {
+    ::close(lock_fd_);  // no destructor runs for a constructor that throws
+    lock_fd_ = -1;
+    throw;
   }
   if (lock_writable) {
     // For the message of a second daemon; a full disk may refuse it, which changes nothing else.
@@ -228,6 +254,13 @@ RunStore::RunStore(fs::path state_dir, FileWriter file_writer)
   } catch (const std::exception& e) {
     read_only_reason_ = e.what();
   }
+  // The numbering goes on from the newest run on disk.
+  for (const auto& r : list()) {
+    if (r.sequence > last_sequence_) {
+      last_sequence_ = r.sequence;
+      newest_id_ = r.id;
+    }
+  }
 }
 
 RunStore::~RunStore() {
@@ -249,6 +282,17 @@ std::string RunStore::create_run() {
       throw StorageError((runs_dir_ / candidate).string() + ": cannot create: " + ec.message());
   }
   if (id.empty()) throw StorageError("cannot find a free run id under " + runs_dir_.string());
+  {
+    const std::lock_guard lock(mutex_);
+    if (!newest_id_.empty() && id < newest_id_) {
+      spdlog::warn(
+          "run {}: its id (the wall clock) sorts before the newest run {}: the clock stepped back; runs are kept and "
+          "pruned in the order they were created",
+          id, newest_id_);
+    }
+    created_[id] = ++last_sequence_;
+    newest_id_ = id;
+  }
   const fs::path reserve = run_dir(id) / kEndReserve;
   const int fd = ::open(reserve.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
   const int err = fd < 0 ? errno : ::posix_fallocate(fd, 0, static_cast<off_t>(kEndReserveBytes));
@@ -256,6 +300,10 @@ std::string RunStore::create_run() {
   if (err != 0) {
     std::error_code ec;
     fs::remove_all(run_dir(id), ec);
+    {
+      const std::lock_guard lock(mutex_);
+      created_.erase(id);
+    }
     throw StorageError(fmt::format("{}: no room for a run: cannot reserve {} KiB for its record: {}",
                                    runs_dir_.string(), kEndReserveBytes / 1024, std::strerror(err)));
   }
@@ -277,7 +325,9 @@ std::vector<std::string> RunStore::recover_interrupted() {
   std::vector<std::string> ids;
   for (const auto& record : list()) {
     if (record.state != RunState::running) continue;
-    RunRecord r = record;
+    auto full = load(record.id);  // the list's records have no provenance
+    if (!full) continue;
+    RunRecord r = std::move(*full);
     r.state = RunState::interrupted;
     r.reason = kUnrecordedEndReason;
     r.finished_utc = utc_now_iso8601();
@@ -292,14 +342,52 @@ std::vector<std::string> RunStore::recover_interrupted() {
   return ids;
 }
 
-std::vector<RunRecord> RunStore::list() const {
-  std::vector<RunRecord> records;
+std::uint64_t RunStore::sequence_of(const std::string& id) const {
+  const std::lock_guard lock(mutex_);
+  const auto it = created_.find(id);
+  return it == created_.end() ? 0 : it->second;
+}
+
+std::vector<RunRecord> RunStore::list(std::size_t limit) const {
+  const std::lock_guard lock(index_mutex_);
+  std::map<std::string, Indexed> seen;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(runs_dir_, ec)) {
-    if (!entry.is_directory() || !valid_run_id(entry.path().filename().string())) continue;
-    if (auto r = load(entry.path().filename().string())) records.push_back(std::move(*r));
+    std::error_code entry_ec;
+    // A link is not followed: the runs are the directories the daemon made.
+    if (entry.is_symlink(entry_ec) || !entry.is_directory(entry_ec)) continue;
+    std::string id = entry.path().filename().string();
+    if (!valid_run_id(id)) continue;
+    struct stat st {};
+    if (::lstat((entry.path() / "run.json").c_str(), &st) != 0) continue;
+    Indexed now;
+    now.inode = st.st_ino;
+    now.size = st.st_size;
+    now.mtime_ns = std::int64_t{st.st_mtim.tv_sec} * 1'000'000'000 + st.st_mtim.tv_nsec;
+    if (const auto it = index_.find(id); it != index_.end() && it->second.inode == now.inode &&
+                                         it->second.size == now.size && it->second.mtime_ns == now.mtime_ns) {
+      now.record = std::move(it->second.record);
+    } else if (auto r = load(id)) {
+      r->provenance = nullptr;
+      now.record = std::move(*r);
+    } else {
+      continue;
+    }
+    seen.emplace(std::move(id), std::move(now));
   }
-  std::sort(records.begin(), records.end(), [](const RunRecord& a, const RunRecord& b) { return a.id > b.id; });
+  index_ = std::move(seen);
+  // Sorted by reference; only what is asked for is copied.
+  std::vector<const RunRecord*> order;
+  order.reserve(index_.size());
+  for (const auto& [id, indexed] : index_) order.push_back(&indexed.record);
+  const auto newer = [](const RunRecord* a, const RunRecord* b) {
+    return a->sequence != b->sequence ? a->sequence > b->sequence : a->id > b->id;
+  };
+  const std::size_t n = std::min(limit, order.size());
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(n), order.end(), newer);
+  std::vector<RunRecord> records;
+  records.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) records.push_back(*order[i]);
   return records;
 }
 
@@ -387,13 +475,15 @@ std::vector<std::string> RunStore::prune(std::size_t keep) {
       spdlog::warn("run {}: cannot delete {} ({}): kept", r.id, run_dir(r.id).string(), ec.message());
     } else {
       removed.push_back(r.id);
+      const std::lock_guard lock(mutex_);
+      created_.erase(r.id);
     }
   }
   return removed;
 }
 
 RunFiles::RunFiles(const RunStore& store, std::string id)
-    : id_(std::move(id)), dir_(store.run_dir(id_)), writer_(store.writer()) {
+    : id_(std::move(id)), dir_(store.run_dir(id_)), writer_(store.writer()), sequence_(store.sequence_of(id_)) {
   // Opened once; a failure here is reported by log() (the run goes on without its log file).
   log_fd_ = ::open((dir_ / "run.log").c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
 }
@@ -403,7 +493,9 @@ RunFiles::~RunFiles() {
 }
 
 void RunFiles::write_record(const RunRecord& record) {
-  writer_(dir_ / "run.json", to_json(record).dump(2) + "\n");
+  json j = to_json(record);
+  if (record.sequence == 0) j["sequence"] = sequence_;
+  writer_(dir_ / "run.json", j.dump(2) + "\n");
 }
 
 void RunFiles::write_dataset(const json& dataset) {

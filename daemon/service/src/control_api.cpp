@@ -303,12 +303,20 @@ asio::awaitable<json> calibration_start(ServiceCore& s, const json& p, const rpc
   auto planned = plan_from_params(s, r, params, config, generated);
   PosePlan plan = co_await std::move(planned);
   r.finish();
-  // Refused before the robot moves: a plan shorter than min_good_poses cannot succeed.
-  if (const auto needed = static_cast<std::size_t>(config.calibration.min_good_poses); plan.poses.size() < needed) {
-    throw rpc::server_error(ServerError::plan_error,
-                            "the plan has " + std::to_string(plan.poses.size()) + " poses, fewer than the " +
-                                std::to_string(needed) + " a run needs (calibration.min_good_poses)",
-                            {{"field", "calibration.min_good_poses"}});
+  // Refused before the robot moves: a plan shorter than min_good_poses cannot succeed, and one
+  // longer than max_plan_minutes would hold the cell for longer than it may.
+  const auto refuse_plan = [](const PlanError& e, const char* field) {
+    return rpc::server_error(ServerError::plan_error, e.what(), {{"field", field}});
+  };
+  try {
+    check_plan_pose_count(plan, config.calibration);
+  } catch (const PlanError& e) {
+    throw refuse_plan(e, "calibration.min_good_poses");
+  }
+  try {
+    check_plan_duration(plan, config.calibration);
+  } catch (const PlanError& e) {
+    throw refuse_plan(e, "calibration.max_plan_minutes");
   }
   // The params first: a bad call is told so at once, not after the wait for a device.
   auto connected = s.wait_connecting_devices(true, true);
@@ -630,11 +638,12 @@ asio::awaitable<json> runs_list(ServiceCore& s, const json& p, const rpc::Caller
   int limit = 20;
   r.read("limit", limit, 1, 10000);
   r.finish();
-  auto listed = value_off_loop<std::vector<RunRecord>>(s, [store = &s.store] { return store->list(); });
+  // Only the newest `limit` are copied out of the store's index.
+  auto listed = value_off_loop<std::vector<RunRecord>>(
+      s, [store = &s.store, limit] { return store->list(static_cast<std::size_t>(limit)); });
   const std::vector<RunRecord> records = co_await std::move(listed);
   json list = json::array();
   for (const auto& record : records) {
-    if (static_cast<int>(list.size()) >= limit) break;
     // The going run as the loop knows it now, not as its run.json last said. The list is headlines:
     // each run's provenance (its configuration among it) is in calibration.result.
     json line = to_headline_json(s.runs.is_current(record.id) ? s.runs.current()->record() : record);

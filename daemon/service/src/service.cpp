@@ -3,6 +3,7 @@
 #include "control_api.h"
 #include "handeye/common/wake_signal.h"
 #include "handeye/io/logging.h"
+#include "handeye/run/plan_prediction.h"
 #include "service_core.h"
 
 #include <fmt/format.h>
@@ -211,6 +212,8 @@ std::optional<std::string> ServiceCore::reload() {
   Config fresh;
   try {
     fresh = load_config_file(options.config_file);
+    // What --check-config and a start refuse, a reload refuses too (a bounded read of plan_file).
+    configured_plan(fresh);
   } catch (const Error& e) {
     const std::string error = e.what();
     spdlog::error("reload refused, keeping the running configuration: {}", error);
@@ -389,6 +392,7 @@ json ServiceCore::status_json() const {
               {"clients", stats.clients},
               {"requests", stats.requests},
               {"dropped_notifications", stats.dropped_lines},
+              {"refused_clients", stats.refused},
               {"systemd", {{"notify", notifier_.enabled()}, {"status", notifier_.last_status()}}}}},
             {"sensor", devices.sensor()->info()},
             {"robot", devices.robot()->info()},

@@ -4,3 +4,6 @@
 handeye_add_bench(plan_bench SOURCES plan_bench.cpp LIBS handeye::service handeye::run handeye::sim_cell)
 target_include_directories(plan_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(plan_bench PRIVATE HANDEYE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The run store's list over 5000 runs, cold and warm: build/bench/run_store_bench.
+handeye_add_bench(run_store_bench SOURCES run_store_bench.cpp LIBS handeye::run benchmark::benchmark)

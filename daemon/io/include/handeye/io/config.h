@@ -94,6 +94,9 @@ struct CalibrationConfig {
   // the run solves after each pose from min_good_poses on.
   std::array<double, 2> target_sigma{0.0, 0.0};
   int target_max_poses = 30;
+  // The most cell time (moves, settling, captures, by the plan's estimate) a plan may ask for:
+  // a longer one, from a client or the operator's file, is refused before the robot moves.
+  double max_plan_minutes = 30.0;
   std::string plan_file;          // the operator's plan; empty: generate it from the fields above
   std::string plan_dir;           // where clients may name plans (params.plan_name); empty: nowhere
   std::string method = "bundle";  // "bundle" or "centres"

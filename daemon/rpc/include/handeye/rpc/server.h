@@ -43,7 +43,8 @@ struct ServerOptions {
 struct ServerStats {
   std::size_t clients = 0;
   std::uint64_t accepted = 0;
-  std::uint64_t refused = 0;            // over max_clients, sent -32008
+  std::uint64_t refused = 0;            // over max_clients, sent -32008 (or closed_unanswered)
+  std::uint64_t closed_unanswered = 0;  // over max_clients in a flood: 64 refusals in flight, closed at once
   std::uint64_t served_over_limit = 0;  // over max_clients, request of served_when_full served
   std::uint64_t idle_closed = 0;        // closed after idle_timeout
   std::uint64_t requests = 0;           // lines handled

@@ -42,7 +42,8 @@ struct StoredCalibration {
   double position_std_mm = 0.0;  // its claimed 1-sigma, largest per axis; 0 when not recorded
   double rotation_std_deg = 0.0;
 };
-// From a result.json of a calibration run; throws InputError naming the field.
+// From a result.json of a calibration run; throws InputError naming the field (a claimed 1-sigma
+// that is not a positive number among them).
 StoredCalibration stored_calibration_from_result(const std::string& run_id, const nlohmann::json& result);
 
 struct RunSetup {

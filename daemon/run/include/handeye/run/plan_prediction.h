@@ -65,6 +65,23 @@ struct PlanPrediction {
   CellTime time;
 };
 
+// The cell time of visiting the plan's poses in order.
+CellTime plan_cell_time(const PosePlan& plan, const CalibrationConfig& calibration,
+                        const CellTimeModel& time_model = {});
+
+// What a plan a calibration run would use must pass before the robot moves, besides the
+// workspace, wherever it comes from (a client, calibration.plan_dir, calibration.plan_file,
+// generated). Each throws PlanError naming its setting and the figures: at least min_good_poses
+// poses; at most max_plan_minutes of cell time.
+void check_plan_pose_count(const PosePlan& plan, const CalibrationConfig& calibration);
+void check_plan_duration(const PosePlan& plan, const CalibrationConfig& calibration);
+
+// The plan a run uses when a client gives none (calibration.plan_file, else generated) with every
+// check above and the workspace's: what `handeyed --check-config`, the daemon's start and a
+// reload each check, so that they agree on what a good configuration is. Throws PlanError, or
+// JsonError for plan_file.
+PosePlan configured_plan(const Config& config);
+
 // Throws PlanError when the configured cell cannot be modelled (the standoff puts the sphere out
 // of range).
 PlanPrediction predict_plan(const PosePlan& plan, const Config& config, const PredictionNoise& noise,

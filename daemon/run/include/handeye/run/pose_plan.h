@@ -109,8 +109,12 @@ PosePlan replace_designs_with_coarse_hand_eye(const CalibrationConfig& calibrati
 // Throws PlanError naming the first pose whose flange position leaves the workspace box.
 void check_plan_in_workspace(const PosePlan& plan, const WorkspaceConfig& workspace);
 
+// The most poses a plan may have: what pose_count allows a generated one.
+inline constexpr std::size_t kMaxPlanPoses = 1000;
+
 // The plan file format above. Throws JsonError naming the pose and field (quaternion norm off by
-// more than 1e-3 refused; nearer, normalised). Does not check the workspace.
+// more than 1e-3 refused; nearer, normalised), or "poses" when there are more than kMaxPlanPoses.
+// Does not check the workspace.
 PosePlan parse_pose_plan(const nlohmann::json& json, const std::string& source);
 // Reads (a regular file of at most kMaxPlanBytes), parses and checks against the workspace. For
 // files the reader may read anyway: the operator's calibration.plan_file, the CLI's --plan. Throws

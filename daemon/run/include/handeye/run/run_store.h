@@ -23,7 +23,10 @@
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
+#include <map>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -44,6 +47,10 @@ std::optional<RunState> run_state_from_string(const std::string& text);
 // NOLINTNEXTLINE(bugprone-exception-escape): a false positive, for the reason above
 struct RunRecord {
   std::string id;
+  // The order the run was created in within its state dir (1, 2, ...): what "newest" means for
+  // the list and the prune, since ids come from the wall clock and a clock can step back. 0 in a
+  // run of an older version: those are older than every numbered run, and ordered by id.
+  std::uint64_t sequence = 0;
   RunKind kind = RunKind::calibration;
   RunState state = RunState::running;
   std::string started_utc;
@@ -111,10 +118,14 @@ class RunStore {
   // Why the state dir is read-only ("/var/lib/handeyed/runs: Read-only file system"); empty when writable.
   const std::string& read_only_reason() const { return read_only_reason_; }
 
-  // Makes a fresh run directory with its end reserve; ids sort by start time
-  // ("20261212T135216Z", "-2" on a clash). Throws StorageError naming the dir and the cause
-  // (read-only, no room for the reserve: nothing is left behind then).
+  // Makes a fresh run directory with its end reserve and the next sequence number (its RunFiles
+  // writes it into run.json); the id is the start time ("20261212T135216Z", "-2" on a clash). An
+  // id that sorts before the newest run's is logged as a clock that stepped back. Throws
+  // StorageError naming the dir and the cause (read-only, no room for the reserve: nothing is
+  // left behind then).
   std::string create_run();
+  // The sequence number create_run gave `id`; 0 for a run this store did not create.
+  std::uint64_t sequence_of(const std::string& id) const;
 
   // Start-up of a writable store: removes the temporary files of atomic writes (and the end
   // reserves) a killed daemon left, then marks runs left "running" interrupted with
@@ -122,8 +133,12 @@ class RunStore {
   // as it is. Does nothing on a read-only store.
   std::vector<std::string> recover_interrupted();
 
-  // Newest first. Unreadable run directories are skipped (and logged).
-  std::vector<RunRecord> list() const;
+  // Newest first (by sequence, then id), without their provenance (load() has it). The store
+  // keeps each run.json it read with the file's identity (inode, size, mtime): a list reads the
+  // directory and stats the files, and parses only those that changed, were added or replaced,
+  // so that listing thousands of runs costs milliseconds. Unreadable run directories are skipped.
+  // With a limit, only the newest `limit` records are copied out.
+  std::vector<RunRecord> list(std::size_t limit = SIZE_MAX) const;
   std::optional<RunRecord> load(const std::string& id) const;
   std::optional<nlohmann::json> load_result(const std::string& id) const;
   // The newest run of `kind` that succeeded.
@@ -139,7 +154,8 @@ class RunStore {
   // StorageError (no such run, read-only store, write failed).
   void record_applied(const std::string& id, const nlohmann::json& entry);
 
-  // Deletes the runs beyond the newest `keep`, oldest first; never the accepted run (read now, so
+  // Deletes the runs beyond the newest `keep` in the order they were created (not by id, not by
+  // clock), oldest first; never the accepted run (read now, so
   // an accept just before is honoured) nor one still running, and those do not count. Returns the
   // ids deleted; a run that cannot be deleted is logged and left. Nothing on a read-only store.
   std::vector<std::string> prune(std::size_t keep);
@@ -150,6 +166,25 @@ class RunStore {
   FileWriter writer_;
   int lock_fd_ = -1;
   std::string read_only_reason_;
+  // A run.json as last read, and the identity of the file it was read from.
+  // NOLINTNEXTLINE(bugprone-exception-escape): RunRecord's false positive, for its reason
+  struct Indexed {
+    RunRecord record;  // without provenance
+    std::uint64_t inode = 0;
+    std::int64_t size = 0;
+    std::int64_t mtime_ns = 0;
+  };
+
+  // The last sequence number given (the largest on disk at start) and those of the runs created
+  // since (until pruned). create_run and RunFiles run on the event loop, prune may not.
+  mutable std::mutex mutex_;
+  std::uint64_t last_sequence_ = 0;
+  std::string newest_id_;  // of the run with last_sequence_
+  std::map<std::string, std::uint64_t> created_;
+  // The index of list(), by id; its own lock, held while files are read (off the loop), so that
+  // create_run never waits for a list.
+  mutable std::mutex index_mutex_;
+  mutable std::map<std::string, Indexed> index_;
 };
 
 // What write_outcome() managed.
@@ -191,6 +226,7 @@ class RunFiles {
   std::string id_;
   std::filesystem::path dir_;
   FileWriter writer_;
+  std::uint64_t sequence_ = 0;  // written into every run.json of the run
   int log_fd_ = -1;
 };
 

@@ -1,0 +1,98 @@
+// The run store with many runs: RunStore::list() over 5000 run directories, each run.json with a
+// provenance the size of a real run's (a configuration copy), as runs.list and the prune call it.
+//   BM_ListCold: a fresh store each time: every run.json read and parsed (what a start pays).
+//   BM_ListWarm: the same store again: the directory read and each run.json stat'ed, none parsed.
+//   BM_ListAfterOneRunWrote: one run.json replaced between lists (a run going): one file parsed.
+//   BM_ListNewest20:  what runs.list asks by default: the newest 20 of the 5000 copied out.
+// build/bench/run_store_bench [--benchmark_filter=...]; the state dir is made under /tmp.
+
+#include "handeye/io/atomic_file.h"
+#include "handeye/run/run_store.h"
+
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kRuns = 5000;
+
+// A provenance as large as a real run's: the whole configuration and a few device facts.
+nlohmann::json provenance() {
+  nlohmann::json config = nlohmann::json::object();
+  for (int i = 0; i < 120; ++i) config["setting_" + std::to_string(i)] = {{"value", i * 0.5}, {"unit", "mm"}};
+  return {{"software", {{"version", "0.1.0"}}}, {"configuration", config}, {"sensor", {{"serial", 12345}}}};
+}
+
+const fs::path& state_dir() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("handeye-run-store-bench-" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    handeye::RunStore store(d);
+    const auto prov = provenance();
+    for (int i = 0; i < kRuns; ++i) {
+      handeye::RunRecord r;
+      r.id = "20261216T" + std::to_string(100000 + i) + "Z";
+      r.sequence = static_cast<std::uint64_t>(i + 1);
+      r.state = handeye::RunState::succeeded;
+      r.started_utc = "2026-12-16T00:00:00Z";
+      r.warnings = {"one warning of a typical length, naming a pose and a figure: 0.012 mm"};
+      r.provenance = prov;
+      fs::create_directories(store.run_dir(r.id));
+      handeye::write_file_atomically(store.run_dir(r.id) / "run.json", handeye::to_json(r).dump(2));
+    }
+    return d;
+  }();
+  return dir;
+}
+
+void BM_ListCold(benchmark::State& state) {
+  const auto& dir = state_dir();
+  for (auto _ : state) {
+    handeye::RunStore store(dir);  // its constructor lists once: the cold read
+    benchmark::DoNotOptimize(store.list().size());
+  }
+  state.counters["runs"] = kRuns;
+}
+BENCHMARK(BM_ListCold)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_ListWarm(benchmark::State& state) {
+  handeye::RunStore store(state_dir());
+  for (auto _ : state) benchmark::DoNotOptimize(store.list().size());
+  state.counters["runs"] = kRuns;
+}
+BENCHMARK(BM_ListWarm)->Unit(benchmark::kMillisecond);
+
+void BM_ListAfterOneRunWrote(benchmark::State& state) {
+  handeye::RunStore store(state_dir());
+  const auto records = store.list();
+  handeye::RunRecord going = *store.load(records.front().id);
+  for (auto _ : state) {
+    state.PauseTiming();
+    going.recorded_poses += 1;
+    handeye::write_file_atomically(store.run_dir(going.id) / "run.json", handeye::to_json(going).dump(2));
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(store.list().size());
+  }
+}
+BENCHMARK(BM_ListAfterOneRunWrote)->Unit(benchmark::kMillisecond);
+
+void BM_ListNewest20(benchmark::State& state) {
+  handeye::RunStore store(state_dir());
+  for (auto _ : state) benchmark::DoNotOptimize(store.list(20).size());
+}
+BENCHMARK(BM_ListNewest20)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  fs::remove_all(state_dir());
+  return 0;
+}
