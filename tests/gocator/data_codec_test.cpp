@@ -470,3 +470,74 @@ TEST(GocatorDataCodec, OptionalAttributesRoundTripForEveryProfileType) {
     EXPECT_EQ(intensity.intensities[1], 20) << extra;
   }
 }
+
+// --- limits from the sensor's job ----------------------------------------------------------
+
+namespace {
+
+Bytes uniform_frame(std::uint32_t width, bool intensity = false) {
+  go::ProfileAttributes a;
+  a.attr_size = 48;
+  a.count = 1;
+  a.width = width;
+  a.x_scale_nm = 150000;
+  a.z_scale_nm = 1000;
+  Bytes m = stamp_fixture(false);
+  if (intensity) {
+    go::ProfileAttributes ia = a;
+    ia.attr_size = 32;
+    go::append_profile_intensity_message(m, ia, std::vector<std::uint8_t>(width, 9), false);
+  }
+  go::append_uniform_profile_message(m, a, std::vector<std::int16_t>(width, 5), true);
+  return m;
+}
+
+go::DataLimits limits_of_1280() {
+  go::DataLimits l;
+  l.max_profile_width = 1440;
+  l.max_message_size = 71303;
+  l.width_basis = "the live job: XSpacingCount 1280 + 1/8";
+  l.message_basis = "the job";
+  return l;
+}
+
+}  // namespace
+
+TEST(GocatorDataLimits, AProfileAsWideAsTheLimitPassesOneMorePointIsRefusedNamingTheNumbers) {
+  std::size_t sets = 0;
+  go::DataStreamDecoder at_limit([&](go::DataSet&) { ++sets; }, limits_of_1280());
+  at_limit.feed(uniform_frame(1440));
+  EXPECT_EQ(sets, 1u);
+  go::DataStreamDecoder over([&](go::DataSet&) { ++sets; }, limits_of_1280());
+  try {
+    over.feed(uniform_frame(1441));
+    FAIL();
+  } catch (const go::DecodeError& e) {
+    EXPECT_STREQ(e.what(),
+                 "uniform profile: width 1441 exceeds the limit of 1440 points (the live job: XSpacingCount 1280 + "
+                 "1/8) (at byte 12)");
+  }
+  EXPECT_EQ(sets, 1u);
+  // Intensities are profiles too.
+  go::DataStreamDecoder intensity([](go::DataSet&) {}, limits_of_1280());
+  EXPECT_THROW(intensity.feed(uniform_frame(1441, true)), go::DecodeError);
+  // Without a job (the default limits) the same profile is taken.
+  go::DataStreamDecoder global([&](go::DataSet&) { ++sets; });
+  global.feed(uniform_frame(4000));
+  EXPECT_EQ(sets, 2u);
+}
+
+TEST(GocatorDataLimits, AMessageOverTheLimitIsRefusedFromItsHeaderAlone) {
+  go::DataStreamDecoder decoder([](go::DataSet&) {}, limits_of_1280());
+  const Bytes header = {0x00, 0x00, 0xC0, 0x03, 0x06, 0x80};  // size 62914560 (60 MiB), uniform profile
+  try {
+    decoder.feed(header);
+    FAIL();
+  } catch (const go::DecodeError& e) {
+    EXPECT_STREQ(e.what(), "data message: size 62914560 exceeds the limit of 71303 bytes (the job) (at byte 0)");
+  }
+  // The global cap lets the same header wait for its body (64 MiB).
+  go::DataStreamDecoder global([](go::DataSet&) {});
+  EXPECT_NO_THROW(global.feed(header));
+  EXPECT_EQ(global.buffered(), header.size());
+}

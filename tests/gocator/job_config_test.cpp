@@ -118,3 +118,42 @@ TEST(GocatorJobConfig, SensorSideFilesReadBack) {
   EXPECT_NE(tfm.find("<Transform version=\"100\">"), std::string::npos);
   EXPECT_THROW(go::parse_job_config(tfm), go::DecodeError);  // not a Configuration
 }
+
+TEST(GocatorJobConfig, TheJobsProfileWidthBoundsTheDataChannel) {
+  // A 2340's job as the mock writes it: uniform spacing, 1280 points, 1280 camera columns.
+  go::JobConfig job;
+  job.profile_outputs = {0};
+  const auto back = go::parse_job_config(go::encode_job_config(job));
+  EXPECT_EQ(back.uniform_spacing, 1);
+  EXPECT_EQ(back.x_spacing_count, 1280u);
+  EXPECT_EQ(back.camera_width, 1280u);
+  const auto limits = go::job_data_limits(back);
+  EXPECT_EQ(limits.max_profile_width, 1440u);               // 1280 + 1/8
+  EXPECT_EQ(limits.max_message_size, 65543u + 1440u * 4u);  // 71303: header + one point-cloud profile
+  EXPECT_EQ(limits.width_basis, "the live job: XSpacingCount 1280 + 1/8");
+  EXPECT_EQ(limits.message_basis,
+            "the most the live job can produce: 1 profile output x 1440 points x 4 bytes + 65543 bytes of header");
+
+  // Without uniform spacing a profile has a point per camera column at most; a buddy's larger
+  // device counts; two outputs may share a message.
+  const char* unresampled = R"(<Configuration version="101"><Setup>
+    <UniformSpacingEnabled used="1" value="1">0</UniformSpacingEnabled>
+    <Devices>
+      <Device role="0"><FrontCamera><Width>640</Width></FrontCamera><XSpacingCount>1280</XSpacingCount></Device>
+      <Device role="1"><FrontCamera><Width>800</Width></FrontCamera><XSpacingCount>1280</XSpacingCount></Device>
+    </Devices></Setup>
+    <Output><Ethernet><Profiles>0,1</Profiles></Ethernet></Output></Configuration>)";
+  const auto raw = go::job_data_limits(go::parse_job_config(unresampled));
+  EXPECT_EQ(raw.max_profile_width, 900u);
+  EXPECT_EQ(raw.max_message_size, 65543u + 2u * 900u * 4u);
+  EXPECT_EQ(raw.width_basis, "the live job: FrontCamera/Width 800 + 1/8");
+
+  // A job that does not say its width (or says 0) leaves the global caps.
+  const auto none = go::job_data_limits(go::parse_job_config(kProfileJob));
+  EXPECT_EQ(none.max_profile_width, 0u);
+  EXPECT_EQ(none.max_message_size, go::kMaxDataMessageSize);
+  EXPECT_TRUE(none.message_basis.empty());
+  go::JobConfig zero = back;
+  zero.x_spacing_count = 0;
+  EXPECT_EQ(go::job_data_limits(zero).max_message_size, go::kMaxDataMessageSize);
+}

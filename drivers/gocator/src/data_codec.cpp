@@ -129,7 +129,7 @@ void profile_points(const ProfileAttributes& a, std::span<const std::uint8_t> da
 
 }  // namespace
 
-std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> prefix, std::uint32_t max_size) {
+std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> prefix, const DataLimits& limits) {
   if (prefix.size() < kDataHeaderSize) return std::nullopt;
   MessageHeader h;
   h.size = detail::load_u32(prefix.data());
@@ -139,10 +139,11 @@ std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> p
   if (h.size < kDataHeaderSize) {
     throw DecodeError("data message: size " + std::to_string(h.size) + " is smaller than the 6-byte header", 0);
   }
-  if (h.size > max_size) {
-    throw DecodeError(
-        "data message: size " + std::to_string(h.size) + " exceeds the limit of " + std::to_string(max_size) + " bytes",
-        0);
+  if (h.size > limits.max_message_size) {
+    throw DecodeError("data message: size " + std::to_string(h.size) + " exceeds the limit of " +
+                          std::to_string(limits.max_message_size) + " bytes" +
+                          (limits.message_basis.empty() ? std::string() : " (" + limits.message_basis + ")"),
+                      0);
   }
   return h;
 }
@@ -328,8 +329,8 @@ void DataSet::clear() {
   messages = 0;
 }
 
-DataStreamDecoder::DataStreamDecoder(DataSetHandler on_data_set, std::uint32_t max_message_size)
-    : on_data_set_(std::move(on_data_set)), max_message_size_(max_message_size) {}
+DataStreamDecoder::DataStreamDecoder(DataSetHandler on_data_set, DataLimits limits)
+    : on_data_set_(std::move(on_data_set)), limits_(std::move(limits)) {}
 
 std::span<std::uint8_t> DataStreamDecoder::prepare(std::size_t n) {
   if (buffer_.size() - end_ < n) {
@@ -359,7 +360,7 @@ void DataStreamDecoder::decode() {
   try {
     while (true) {
       const std::span<const std::uint8_t> available(buffer_.data() + begin_, end_ - begin_);
-      const auto header = peek_message_header(available, max_message_size_);
+      const auto header = peek_message_header(available, limits_);
       if (!header || header->size > available.size()) break;
       handle_message(available.first(header->size), *header);
       begin_ += header->size;
@@ -393,6 +394,7 @@ void DataStreamDecoder::handle_message(std::span<const std::uint8_t> message, co
     }
     case MessageType::uniform_profile: {
       const auto view = decode_uniform_profile(message);
+      check_width(view.attributes, "uniform profile");
       check_profile_budget(view.attributes);
       for (std::size_t i = 0; i < view.attributes.count; ++i) {
         Profile& p = current_.profiles.emplace_back();
@@ -403,6 +405,7 @@ void DataStreamDecoder::handle_message(std::span<const std::uint8_t> message, co
     }
     case MessageType::profile_point_cloud: {
       const auto view = decode_profile_point_cloud(message);
+      check_width(view.attributes, "profile point cloud");
       check_profile_budget(view.attributes);
       for (std::size_t i = 0; i < view.attributes.count; ++i) {
         Profile& p = current_.profiles.emplace_back();
@@ -412,7 +415,8 @@ void DataStreamDecoder::handle_message(std::span<const std::uint8_t> message, co
       break;
     }
     case MessageType::profile_intensity:
-      decode_profile_intensity(message);  // checked, not used: handeye needs geometry only
+      // Checked, not used: handeye needs geometry only.
+      check_width(decode_profile_intensity(message).attributes, "profile intensity");
       break;
     case MessageType::measurement:
       current_.measurements.push_back(decode_measurement(message));
@@ -441,6 +445,14 @@ void DataStreamDecoder::check_profile_budget(const ProfileAttributes& a) {
                           std::to_string(kMaxPointsPerDataSet),
                       8);
   }
+}
+
+void DataStreamDecoder::check_width(const ProfileAttributes& a, const char* what) const {
+  if (limits_.max_profile_width == 0 || a.width <= limits_.max_profile_width) return;
+  throw DecodeError(std::string(what) + ": width " + std::to_string(a.width) + " exceeds the limit of " +
+                        std::to_string(limits_.max_profile_width) + " points" +
+                        (limits_.width_basis.empty() ? std::string() : " (" + limits_.width_basis + ")"),
+                    12);
 }
 
 void DataStreamDecoder::finish_data_set() {

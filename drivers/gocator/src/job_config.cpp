@@ -1,7 +1,9 @@
 #include "handeye/gocator/job_config.h"
 
 #include "handeye/gocator/decode_error.h"
+#include "handeye/gocator/sensor_geometry.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <map>
@@ -233,6 +235,18 @@ std::vector<std::uint32_t> id_list(const Element& root, const char* path) {
   return ids;
 }
 
+// The largest value of `path` under any Setup/Devices/Device (a buddy system has one per sensor).
+std::optional<std::uint32_t> largest_of_devices(const Element& root, const char* path) {
+  const Element* devices = root.path("Setup/Devices");
+  if (devices == nullptr) return std::nullopt;
+  std::optional<std::uint32_t> largest;
+  for (const auto& device : devices->children) {
+    if (device->name != "Device") continue;
+    if (const auto v = optional_number<std::uint32_t>(*device, path)) largest = std::max(largest.value_or(0), *v);
+  }
+  return largest;
+}
+
 std::string list_text(const std::vector<std::uint32_t>& ids) {
   if (ids.empty()) return "none";
   std::string out;
@@ -262,7 +276,39 @@ JobConfig parse_job_config(std::string_view xml) {
   job.ethernet_protocol = optional_number<int>(*root, "Output/Ethernet/Protocol");
   job.profile_outputs = id_list(*root, "Output/Ethernet/Profiles");
   job.surface_outputs = id_list(*root, "Output/Ethernet/Surfaces");
+  job.uniform_spacing = optional_number<int>(*root, "Setup/UniformSpacingEnabled");
+  job.x_spacing_count = largest_of_devices(*root, "XSpacingCount");
+  job.camera_width = largest_of_devices(*root, "FrontCamera/Width");
   return job;
+}
+
+DataLimits job_data_limits(const JobConfig& job) {
+  // The width the job gives its profiles, as GoSDK's samples size their profile buffers
+  // (GoSetup_XSpacingCount with uniform spacing, GoSetup_FrontCameraWidth without); the larger
+  // of the two when the job does not say which. 0 or absent: the job does not bound the data.
+  const bool resampled =
+      job.uniform_spacing ? *job.uniform_spacing != 0 : job.x_spacing_count.value_or(0) >= job.camera_width.value_or(0);
+  const std::optional<std::uint32_t> width = resampled ? job.x_spacing_count : job.camera_width;
+  const char* basis = resampled ? "XSpacingCount" : "FrontCamera/Width";
+  if (!width || *width == 0) return {};
+  // The margin absorbs a grid that rounds a point or two differently from the job's count; it is
+  // not needed for a job edited since the connect: a wider profile drops the link, and the
+  // reconnect's handshake reads the job again.
+  const std::uint64_t points = std::uint64_t{*width} + (*width + kJobWidthMarginDivisor - 1) / kJobWidthMarginDivisor;
+  // One profile per selected output and frame; 4 bytes per point is the widest point format (the
+  // point cloud's x, z pairs). The header allowance alone holds a dozen such profiles more, so a
+  // message that batches a few is still taken.
+  const std::uint64_t outputs = std::max<std::size_t>(1, job.profile_outputs.size());
+  const std::uint64_t bytes = std::uint64_t{kMaxMessageHeaderSize} + outputs * points * 4;
+  DataLimits limits;
+  limits.max_profile_width = static_cast<std::uint32_t>(std::min<std::uint64_t>(points, kMaxPointsPerDataSet));
+  limits.max_message_size = static_cast<std::uint32_t>(std::min<std::uint64_t>(bytes, kMaxDataMessageSize));
+  limits.width_basis = "the live job: " + std::string(basis) + " " + std::to_string(*width) + " + 1/" +
+                       std::to_string(kJobWidthMarginDivisor);
+  limits.message_basis = "the most the live job can produce: " + std::to_string(outputs) + " profile output" +
+                         (outputs == 1 ? "" : "s") + " x " + std::to_string(points) + " points x 4 bytes + " +
+                         std::to_string(kMaxMessageHeaderSize) + " bytes of header";
+  return limits;
 }
 
 const char* scan_mode_name(int mode) {
@@ -372,7 +418,7 @@ constexpr std::string_view kLiveJobTemplate = R"(<?xml version="1.0" encoding="U
   <Setup>
     <TemperatureSafetyEnabled used="0">0</TemperatureSafetyEnabled>
     <ScanMode options="0,2,3">@SCAN@</ScanMode>
-    <UniformSpacingEnabled used="1" value="1">1</UniformSpacingEnabled>
+    <UniformSpacingEnabled used="1" value="1">@UNIFORM@</UniformSpacingEnabled>
     <IntensityEnabled used="1" value="0">0</IntensityEnabled>
     <OcclusionReductionEnabled used="1" value="1">1</OcclusionReductionEnabled>
     <Filters>
@@ -396,7 +442,7 @@ constexpr std::string_view kLiveJobTemplate = R"(<?xml version="1.0" encoding="U
       <GateEnabled used="0" value="0">0</GateEnabled>
     </Trigger>
     <Layout>
-      <XSpacingCount>1280</XSpacingCount>
+      <XSpacingCount>@XCOUNT@</XSpacingCount>
       <YSpacingCount>1</YSpacingCount>
       <TransformedDataRegion><X>-97</X><Y>0</Y><Z>-105</Z><Width>194</Width><Length>0</Length><Height>210</Height></TransformedDataRegion>
       <Grid><ColumnCount value="1">1</ColumnCount></Grid>
@@ -424,7 +470,7 @@ constexpr std::string_view kLiveJobTemplate = R"(<?xml version="1.0" encoding="U
           <Width min="1" max="194">194</Width><Length min="0" max="0">0</Length><Height min="1" max="210">210</Height>
         </ActiveArea>
         <TransformedDataRegion><X>-97</X><Y>0</Y><Z>-105</Z><Width>194</Width><Length>0</Length><Height>210</Height></TransformedDataRegion>
-        <FrontCamera><X>0</X><Y>0</Y><Width>1280</Width><Height>1024</Height></FrontCamera>
+        <FrontCamera><X>0</X><Y>0</Y><Width>@CAMERA_WIDTH@</Width><Height>1024</Height></FrontCamera>
         <BackCamera used="0"><X>0</X><Y>0</Y><Width>0</Width><Height>0</Height></BackCamera>
         <ExposureMode options="0,1,2">0</ExposureMode>
         <Exposure min="15" max="5000">250</Exposure>
@@ -436,7 +482,7 @@ constexpr std::string_view kLiveJobTemplate = R"(<?xml version="1.0" encoding="U
         <ZSubsampling options="1,2,4">1</ZSubsampling>
         <SpacingInterval min="0.1517" max="10" used="1" value="0.1517">0.1517</SpacingInterval>
         <SpacingIntervalType used="1">0</SpacingIntervalType>
-        <XSpacingCount>1280</XSpacingCount>
+        <XSpacingCount>@XCOUNT@</XSpacingCount>
         <YSpacingCount>1</YSpacingCount>
         <Tracking><Enabled used="0">0</Enabled><SearchThreshold>10</SearchThreshold><Height min="0" max="210">20</Height></Tracking>
       </Device>
@@ -502,11 +548,15 @@ std::string encode_job_config(const JobConfig& job) {
       {"@PROTOCOL@", std::to_string(job.ethernet_protocol.value_or(static_cast<int>(EthernetProtocol::gocator)))},
       {"@PROFILES@", csv(job.profile_outputs)},
       {"@SURFACES@", csv(job.surface_outputs)},
+      {"@UNIFORM@", std::to_string(job.uniform_spacing.value_or(1))},
+      {"@XCOUNT@", std::to_string(job.x_spacing_count.value_or(g2340::kPointsPerProfile))},
+      {"@CAMERA_WIDTH@", std::to_string(job.camera_width.value_or(g2340::kPointsPerProfile))},
   };
   std::string x(kLiveJobTemplate);
   for (const auto& [key, value] : values) {
-    const auto at = x.find(key);
-    x.replace(at, key.size(), value);
+    for (auto at = x.find(key); at != std::string::npos; at = x.find(key, at + value.size())) {
+      x.replace(at, key.size(), value);
+    }
   }
   return x;
 }

@@ -12,6 +12,7 @@
 #include <functional>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace handeye::gocator {
@@ -26,15 +27,24 @@ inline constexpr std::size_t kMaxMessagesPerDataSet = 4096;
 inline constexpr std::size_t kMaxProfilesPerDataSet = 4096;
 inline constexpr std::size_t kMaxPointsPerDataSet = std::size_t{1} << 22;
 
+// What one data message may be and carry. The defaults are the global caps above, for a stream
+// whose sensor job is not known; a client that read the job narrows them to what the job can
+// produce (job_data_limits(), job_config.h). The bases name where a limit comes from, for errors.
+struct DataLimits {
+  std::uint32_t max_message_size = kMaxDataMessageSize;
+  std::uint32_t max_profile_width = 0;  // points per profile (types 5, 6, 7); 0: no bound of its own
+  std::string message_basis;            // e.g. "the most the live job can produce: ..."
+  std::string width_basis;              // e.g. "the live job: XSpacingCount 1280 + 1/8"
+};
+
 struct MessageHeader {
   std::uint32_t size = 0;
   std::uint16_t type = 0;  // MessageType value, may be one this driver does not know
   bool last = false;
 };
 // nullopt while fewer than 6 bytes are there. Throws DecodeError for a size smaller than the
-// header or larger than `max_size`.
-std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> prefix,
-                                                 std::uint32_t max_size = kMaxDataMessageSize);
+// header or larger than `limits.max_message_size`, before a byte of the body is needed.
+std::optional<MessageHeader> peek_message_header(std::span<const std::uint8_t> prefix, const DataLimits& limits = {});
 
 // --- stamp (type 1) -------------------------------------------------------------------------
 struct Stamp {
@@ -143,11 +153,12 @@ struct DataSet {
 
 // Incremental decoder for one TCP stream. Bytes go into its buffer (prepare/commit avoids a
 // copy), decode() parses every complete message. A DecodeError leaves the decoder broken: the
-// stream can only resynchronise by reconnecting (call reset() then).
+// stream can only resynchronise by reconnecting (call reset() then). A message over the limits is
+// refused from its header, so the buffer never grows past one limit plus one read.
 class DataStreamDecoder {
  public:
   using DataSetHandler = std::function<void(DataSet&)>;
-  explicit DataStreamDecoder(DataSetHandler on_data_set, std::uint32_t max_message_size = kMaxDataMessageSize);
+  explicit DataStreamDecoder(DataSetHandler on_data_set, DataLimits limits = {});
 
   std::span<std::uint8_t> prepare(std::size_t n);  // writable space of at least n bytes
   void commit(std::size_t n);                      // n bytes were written into prepare()'s span
@@ -156,6 +167,8 @@ class DataStreamDecoder {
   void reset();
 
   std::size_t buffered() const { return end_ - begin_; }
+  std::size_t capacity() const { return buffer_.size(); }  // what the buffer holds allocated
+  const DataLimits& limits() const { return limits_; }
   std::uint64_t messages() const { return messages_; }
   std::uint64_t data_sets() const { return data_sets_; }
   std::uint64_t unknown_messages() const { return unknown_messages_; }
@@ -164,9 +177,10 @@ class DataStreamDecoder {
   void handle_message(std::span<const std::uint8_t> message, const MessageHeader& header);
   void finish_data_set();
   void check_profile_budget(const ProfileAttributes& attributes);
+  void check_width(const ProfileAttributes& attributes, const char* what) const;
 
   DataSetHandler on_data_set_;
-  std::uint32_t max_message_size_;
+  DataLimits limits_;
   std::vector<std::uint8_t> buffer_;
   std::size_t begin_ = 0;
   std::size_t end_ = 0;

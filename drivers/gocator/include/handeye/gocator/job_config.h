@@ -9,6 +9,7 @@
 // `Protocol` (GO_ETHERNET_PROTOCOL_*: 0 Gocator, 1 Modbus, 2 EtherNet/IP, 3 ASCII, 4 Profinet)
 // and per data kind a comma-separated list of selected source ids (`Profiles`, `Surfaces`, ...;
 // empty: none selected), GoEthernet_Read.
+#include "handeye/gocator/data_codec.h"
 #include "handeye/gocator/wire.h"
 
 #include <cstdint>
@@ -36,6 +37,12 @@ struct JobConfig {
   std::optional<int> ethernet_protocol;        // Output/Ethernet/Protocol
   std::vector<std::uint32_t> profile_outputs;  // Output/Ethernet/Profiles
   std::vector<std::uint32_t> surface_outputs;  // Output/Ethernet/Surfaces
+  // How wide its profiles are (GoSetup_ReadConfig, GoSetupNode_ReadConfig): with uniform spacing
+  // the sensor resamples every profile onto XSpacingCount points; without, a profile has at most
+  // one point per column of the camera's window. Per Setup/Devices/Device; the largest is kept.
+  std::optional<int> uniform_spacing;            // Setup/UniformSpacingEnabled
+  std::optional<std::uint32_t> x_spacing_count;  // Setup/Devices/Device/XSpacingCount
+  std::optional<std::uint32_t> camera_width;     // Setup/Devices/Device/FrontCamera/Width
 };
 
 // Throws DecodeError for text that is not well-formed XML (of the subset a sensor writes) or
@@ -48,6 +55,15 @@ JobConfig parse_job_config(std::string_view xml);
 std::vector<std::string> job_problems(const JobConfig& job);
 // Why the job's trigger does not suit a capture in `mode` (empty when it does, or is unknown).
 std::optional<std::string> trigger_mismatch(const JobConfig& job, TriggerMode mode);
+
+// What the data channel may carry under this job: profiles at most its width plus a margin
+// (kJobWidthMarginDivisor), messages at most what such profiles make with the largest header a
+// message can announce. The global caps (DataLimits{}) when the job does not say its width.
+DataLimits job_data_limits(const JobConfig& job);
+// The margin over the job's width is width / this (rounded up): 1280 points allow 1440.
+inline constexpr std::uint32_t kJobWidthMarginDivisor = 8;
+// size u32, control u16, attrSize u16 and the attributes a u16 attrSize can announce.
+inline constexpr std::uint32_t kMaxMessageHeaderSize = 8 + 0xFFFF;
 
 // "Ethernet output: protocol Gocator, Profiles none, Surfaces 0; scan mode Surface" (for errors).
 std::string describe_job_output(const JobConfig& job);
