@@ -16,7 +16,10 @@
 #include <cmath>
 #include <functional>
 #include <future>
+#include <iostream>
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace go = handeye::gocator;
 namespace mock = handeye::mock;
@@ -728,4 +731,173 @@ TEST(GocatorClock, GetTimestampCountsInTheUnitsOfTheStamps) {
   EXPECT_GE(now_us, p[0].timestamp_us);
   EXPECT_LT(now_us - p[0].timestamp_us, 5'000'000u)
       << "stamp " << p[0].timestamp_us << " us, clock " << now_us << " us";
+}
+
+// --- the sensor's job bounds its data ----------------------------------------------------------
+
+namespace {
+
+// The fault reasons the client reported, in order.
+struct FaultLog {
+  explicit FaultLog(go::Client& client) {
+    client.on_state_change([this](const go::ClientStatus& s) {
+      if (s.state == go::ConnectionState::fault) reasons.push_back(s.reason);
+    });
+  }
+  std::string first() const { return reasons.empty() ? std::string() : reasons.front(); }
+  std::vector<std::string> reasons;
+};
+
+mock::MockGocatorConfig streaming_sensor(double rate_hz) {
+  mock::MockGocatorConfig mc;
+  mc.rate_hz = rate_hz;
+  mc.start_running = true;
+  mc.health_interval = 100ms;
+  return mc;
+}
+
+void connect_and_capture(Rig& rig) {
+  rig.client->keep_connected();
+  rig.run(rig.client->wait_ready(10000ms));
+  ASSERT_EQ(rig.run(rig.client->capture(2, 10000ms)).size(), 2u);
+}
+
+// Once a profile sent after now is decoded the stream is clean again; then a capture works.
+void expect_clean_capture(Rig& rig) {
+  const auto before = rig.client->counters().profiles;
+  ASSERT_TRUE(rig.until(
+      [&] { return rig.client->state() == go::ConnectionState::ready && rig.client->counters().profiles > before; },
+      30000ms));
+  const auto profiles = rig.run(rig.client->capture(3, 10000ms));
+  ASSERT_EQ(profiles.size(), 3u);
+  for (const auto& p : profiles) EXPECT_LE(p.points_mm.size(), 1280u);
+}
+
+long long ms_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+TEST(GocatorJobBounds, ProfilesFarWiderThanTheJobResetTheDataChannelBeforeTheyAreBuffered) {
+  Rig rig(streaming_sensor(20));
+  FaultLog faults(*rig.client);
+  connect_and_capture(rig);
+  const auto peak_before = rig.client->counters().data_buffer_peak;
+
+  // Five well-formed profiles of 8 MB each; the job says 1280 points.
+  rig.sensor->faults().profile_width = 4'000'000;
+  rig.sensor->faults().wide_frames = 5;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(rig.until([&] { return rig.client->counters().decode_errors >= 1; }, 30000ms));
+  const auto detected_ms = ms_since(t0);
+  const auto c = rig.client->counters();
+  EXPECT_GE(c.data_resets, 1u);
+  // One read and the bytes before the header, not the 8 MB message.
+  EXPECT_LT(c.data_buffer_peak, 256u * 1024u);
+  EXPECT_NE(faults.first().find("data channel 127.0.0.1:" + std::to_string(rig.sensor->data_port()) +
+                                " reset: data message: size 8000056 exceeds the limit of 71303 bytes (the most the "
+                                "live job can produce: 1 profile output x 1440 points x 4 bytes + 65543 bytes of "
+                                "header)"),
+            std::string::npos)
+      << faults.first();
+  expect_clean_capture(rig);
+  std::cout << "observed: reset " << detected_ms << " ms after the fault; data buffer peak " << peak_before << " -> "
+            << c.data_buffer_peak << " bytes; " << c.data_resets << " reset(s); reconnects "
+            << rig.client->counters().reconnects << "\n";
+}
+
+TEST(GocatorJobBounds, AProfileAFewPointsWiderThanTheJobIsRefusedByItsWidth) {
+  Rig rig(streaming_sensor(50));
+  FaultLog faults(*rig.client);
+  connect_and_capture(rig);
+  rig.sensor->faults().profile_width = 1440;  // the margin: taken
+  const auto before = rig.client->counters().profiles;
+  ASSERT_TRUE(rig.until([&] { return rig.client->counters().profiles >= before + 3; }, 10000ms));
+  EXPECT_EQ(rig.client->counters().decode_errors, 0u);
+
+  rig.sensor->faults().profile_width = 2000;
+  ASSERT_TRUE(rig.until([&] { return rig.client->counters().decode_errors >= 1; }, 30000ms));
+  rig.sensor->faults().profile_width = 0;
+  EXPECT_NE(
+      faults.first().find(
+          "uniform profile: width 2000 exceeds the limit of 1440 points (the live job: XSpacingCount 1280 + 1/8)"),
+      std::string::npos)
+      << faults.first();
+  expect_clean_capture(rig);
+}
+
+TEST(GocatorJobBounds, ABogusHeaderOverWhatTheJobCanProduceIsRefusedAtOnce) {
+  Rig rig(streaming_sensor(50));
+  FaultLog faults(*rig.client);
+  connect_and_capture(rig);
+  rig.sensor->faults().bogus_header_size = 60u << 20;  // under the 64 MiB cap
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(rig.until([&] { return rig.client->counters().decode_errors >= 1; }, 30000ms));
+  const auto detected_ms = ms_since(t0);
+  EXPECT_NE(faults.first().find("data message: size 62914560 exceeds the limit of 71303 bytes"), std::string::npos)
+      << faults.first();
+  const auto c = rig.client->counters();
+  EXPECT_LT(c.data_buffer_peak, 256u * 1024u);
+  const auto t1 = std::chrono::steady_clock::now();
+  expect_clean_capture(rig);
+  std::cout << "observed: reset " << detected_ms << " ms after the header; capture again " << ms_since(t1)
+            << " ms later; data buffer peak " << c.data_buffer_peak << " bytes\n";
+}
+
+TEST(GocatorJobBounds, ACaptureWithoutADataSetWhileTheSensorStreamsResetsTheDataChannel) {
+  // Without the job only the global caps hold, and a 60 MiB header passes them.
+  Rig rig(streaming_sensor(50), [](go::ClientConfig& c) { c.check_job = false; });
+  connect_and_capture(rig);
+  ASSERT_TRUE(rig.until([&] { return rig.client->health().sensor_state == 1; }, 10000ms));
+  rig.sensor->faults().bogus_header_size = 60u << 20;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(rig.until([&] { return rig.sensor->faults().bogus_header_size == 0; }, 10000ms));
+  // Frames after the header have arrived, so every one before it has: no data set completes now.
+  const auto bytes = rig.client->counters().bytes;
+  ASSERT_TRUE(rig.until([&] { return rig.client->counters().bytes > bytes + 3 * 2700; }, 10000ms));
+  const auto stuck_at = rig.client->counters().data_sets;
+  try {
+    rig.run(rig.client->capture(3, 1500ms));
+    FAIL() << "a capture on a stream out of step succeeded";
+  } catch (const handeye::TimeoutError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("gocator capture: 0 of 3 profiles within 1500 ms; no data set within the 1500 ms of a "
+                        "capture while the sensor says it streams (its health says state 1 (running)"),
+              std::string::npos)
+        << what;
+    EXPECT_NE(what.find("bytes arrived: the data channel was reset"), std::string::npos) << what;
+    std::cout << "observed: " << what << "\n";
+  }
+  EXPECT_EQ(rig.client->counters().data_sets, stuck_at);
+  EXPECT_EQ(rig.client->counters().data_resets, 1u);
+  EXPECT_EQ(rig.client->counters().decode_errors, 0u);
+  expect_clean_capture(rig);
+  EXPECT_GE(rig.client->counters().reconnects, 1u);
+  std::cout << "observed: a capture works again " << ms_since(t0) << " ms after the bogus header\n";
+}
+
+TEST(GocatorJobBounds, ACaptureTimeoutWithDataSetsArrivingOrASensorStoppedKeepsTheLink) {
+  mock::MockGocatorConfig mc;
+  mc.rate_hz = 200;
+  Rig rig(mc);
+  rig.run(rig.client->connect());
+  // Not started: the sensor says it does not stream.
+  try {
+    rig.run(rig.client->capture(1, 300ms));
+    FAIL();
+  } catch (const handeye::TimeoutError& e) {
+    EXPECT_EQ(std::string(e.what()).find("reset"), std::string::npos) << e.what();
+  }
+  // Started, but slower than the capture needs: data sets arrive, too few.
+  rig.run(rig.client->start());
+  rig.sensor->faults().max_frame_rate_hz = 5;
+  try {
+    rig.run(rig.client->capture(50, 1500ms));
+    FAIL();
+  } catch (const handeye::TimeoutError& e) {
+    EXPECT_EQ(std::string(e.what()).find("reset"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(rig.client->counters().data_resets, 0u);
+  EXPECT_EQ(rig.client->state(), go::ConnectionState::ready);
 }

@@ -17,8 +17,11 @@
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/asio/write.hpp>
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <deque>
 #include <list>
 #include <optional>
@@ -81,6 +84,8 @@ struct CaptureRequest {
   std::vector<Profile> profiles;
   std::optional<std::string> failure;
   bool setup_fault = false;  // the failure is the sensor's configuration, not the link
+  std::uint64_t data_sets_at_start = 0;
+  std::uint64_t bytes_at_start = 0;
 };
 
 struct CommandWaiter {
@@ -114,6 +119,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   ProtocolVersion version;
   SystemInfo info;
   SensorStates states;
+  Clock::time_point states_at = Clock::now();  // when `states` was last read or set
   JobConfig job;
   std::vector<std::string> warnings;
   StreamCounters counters;
@@ -173,6 +179,31 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     } else {
       set_state(ConnectionState::fault, reason);
     }
+  }
+
+  // A data stream that cannot be trusted (a message the job cannot produce, or no data set while
+  // the sensor says it streams) is resynchronised the one way a stream of size-prefixed messages
+  // can be: the link is dropped, and keep_connected()'s supervisor connects it again with the
+  // client's backoff. The new data connection starts at a message boundary, and its handshake
+  // reads the job again, so a job edited since the last connect bounds the data from then on.
+  void reset_data_channel(const std::shared_ptr<Session>& s, const std::string& why) {
+    if (!s->alive) return;
+    ++counters.data_resets;
+    spdlog::warn("gocator: resetting the data channel {}: {}", endpoint(config.data_port), why);
+    lose_session(s, "data channel " + endpoint(config.data_port) + " reset: " + why);
+  }
+
+  // The latest word of the sensor on its acquisition: a health message newer than the last Get
+  // States or Start/Stop, else those. Empty when it does not say it runs.
+  std::optional<std::string> says_streaming() const {
+    if (health.sensor_state && health.last_update && *health.last_update >= states_at) {
+      if (*health.sensor_state != 1) return std::nullopt;
+      std::string said = "its health says state 1 (running)";
+      if (health.speed_hz) said += " at " + std::to_string(std::lround(*health.speed_hz)) + " Hz";
+      return said;
+    }
+    if (!states.running()) return std::nullopt;
+    return std::string("its states say running");
   }
 
   std::shared_ptr<Session> require_session(const char* what) const {
@@ -441,6 +472,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
       version = v;
       info = sys;
       states = st;
+      states_at = Clock::now();
       job = live_job;
       warnings = std::move(notes);
     } catch (const std::exception& e) {
@@ -460,7 +492,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
     }
 
     auto self = shared_from_this();
-    s->data_decoder.emplace([this](DataSet& set) { on_data_set(set); });
+    // Before the job is known (check_job off) the global caps apply.
+    s->data_decoder.emplace([this](DataSet& set) { on_data_set(set); }, job_data_limits(job));
     s->health_decoder.emplace([this](DataSet& set) { on_health_set(set); });
     s->last_health = Clock::now();
     last_frame.fill(std::nullopt);
@@ -482,6 +515,8 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
   static awaitable<void> data_loop(std::shared_ptr<Impl> self, std::shared_ptr<Session> s) {
     while (s->alive) {
       auto space = s->data_decoder->prepare(kReadChunk);
+      self->counters.data_buffer_peak =
+          std::max<std::uint64_t>(self->counters.data_buffer_peak, s->data_decoder->capacity());
       boost::system::error_code ec;
       const std::size_t n = co_await s->data.async_read_some(asio::buffer(space.data(), space.size()),
                                                              asio::redirect_error(use_awaitable, ec));
@@ -496,7 +531,7 @@ struct Client::Impl : std::enable_shared_from_this<Client::Impl> {
         s->data_decoder->decode();
       } catch (const ProtocolError& e) {
         ++self->counters.decode_errors;
-        self->lose_session(s, std::string("data channel: ") + e.what());
+        self->reset_data_channel(s, e.what());
         co_return;
       }
     }
@@ -701,6 +736,7 @@ awaitable<void> Client::start() {
     co_await impl->transact(s, CommandId::start, encode_command(CommandId::start), impl->config.start_stop_timeout,
                             /*keep_link=*/true);
     impl->states.sensor_state = 1;
+    impl->states_at = Clock::now();
     co_return;
   } catch (const TimeoutError& e) {
     if (!s->alive) throw;
@@ -719,6 +755,7 @@ awaitable<void> Client::stop() {
   auto s = impl->require_session("stop");
   co_await impl->transact(s, CommandId::stop, encode_command(CommandId::stop), impl->config.start_stop_timeout);
   impl->states.sensor_state = 0;
+  impl->states_at = Clock::now();
 }
 
 awaitable<void> Client::trigger() {
@@ -732,6 +769,7 @@ awaitable<SensorStates> Client::states() {
   auto s = impl->require_session("get states");
   const auto payload = co_await impl->transact(s, CommandId::get_states, encode_command(CommandId::get_states));
   impl->states = impl->decode_reply(s, payload, decode_states);
+  impl->states_at = Clock::now();
   co_return impl->states;
 }
 
@@ -773,13 +811,15 @@ awaitable<void> Client::write_file(const std::string& name, const std::vector<st
 
 awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::milliseconds timeout, TriggerMode mode) {
   auto impl = impl_;
-  impl->require_session("capture");
+  auto session = impl->require_session("capture");
   if (impl->config.check_job) {
     if (auto why = trigger_mismatch(impl->job, mode)) throw SetupError("gocator capture: " + *why);
   }
   auto request = std::make_shared<CaptureRequest>();
   request->wanted = n;
   request->not_before_us = impl->sensor_time_now();
+  request->data_sets_at_start = impl->counters.data_sets;
+  request->bytes_at_start = impl->counters.bytes;
   impl->captures.push_back(request);
   struct Unregister {
     Impl* impl;
@@ -795,9 +835,21 @@ awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::mill
       throw NetworkError("gocator capture: " + *request->failure);
     }
     if (deadline.expired()) {
-      throw TimeoutError("gocator capture: " + std::to_string(request->profiles.size()) + " of " + std::to_string(n) +
-                         " profiles within " + ms(timeout) +
-                         (mode == TriggerMode::software ? " (software trigger)" : ""));
+      std::string why = "gocator capture: " + std::to_string(request->profiles.size()) + " of " + std::to_string(n) +
+                        " profiles within " + ms(timeout) +
+                        (mode == TriggerMode::software ? " (software trigger)" : "");
+      // Not one data set in a whole capture while the sensor says it streams: the stream is out
+      // of step (a size field that announced more than came) or dead, and waiting longer cannot
+      // help. Too few profiles with data sets arriving is a slow sensor, and keeps the link.
+      const auto streaming = impl->says_streaming();
+      if (streaming && impl->counters.data_sets == request->data_sets_at_start && session->alive) {
+        const std::string stalled = "no data set within the " + ms(timeout) +
+                                    " of a capture while the sensor says it " + "streams (" + *streaming + "); " +
+                                    std::to_string(impl->counters.bytes - request->bytes_at_start) + " bytes arrived";
+        impl->reset_data_channel(session, stalled);
+        why += "; " + stalled + ": the data channel was reset";
+      }
+      throw TimeoutError(why);
     }
     if (mode == TriggerMode::software && triggered == request->profiles.size()) {
       co_await Client::trigger();

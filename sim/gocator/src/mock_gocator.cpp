@@ -85,6 +85,10 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     j.trigger_source =
         static_cast<int>(config.software_trigger ? go::TriggerSource::software : go::TriggerSource::time);
     j.frame_rate_hz = config.rate_hz > 0 ? config.rate_hz : 5000.0;
+    // The 2340's resampled profile, as the default scene renders it.
+    j.uniform_spacing = 1;
+    j.x_spacing_count = static_cast<std::uint32_t>(go::g2340::kPointsPerProfile);
+    j.camera_width = static_cast<std::uint32_t>(go::g2340::kPointsPerProfile);
     return j;
   }
 
@@ -528,6 +532,13 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
       const double raw = std::floor((z * 1e6 - offset_nm) * per_nm + 0.5);
       ranges[i] = static_cast<std::int16_t>(std::clamp(raw, -32767.0, 32767.0));
     }
+    if (faults.profile_width != 0 && !ranges.empty()) {
+      std::vector<std::int16_t> wide(faults.profile_width);
+      for (std::size_t i = 0; i < wide.size(); ++i) wide[i] = ranges[i % ranges.size()];
+      ranges = std::move(wide);
+      a.width = faults.profile_width;
+      if (faults.wide_frames > 0 && --faults.wide_frames == 0) faults.profile_width = 0;
+    }
 
     auto out = std::make_shared<Bytes>();
     out->reserve(200 + ranges.size() * 2);
@@ -558,6 +569,16 @@ struct MockGocator::Impl : std::enable_shared_from_this<MockGocator::Impl> {
     if (faults.hold_data) {
       held.push_back(std::move(frame));
       return;
+    }
+    if (faults.bogus_header_size != 0 && !data_clients.empty()) {
+      auto out = std::make_shared<Bytes>();
+      const auto control = static_cast<std::uint16_t>(static_cast<std::uint16_t>(go::MessageType::uniform_profile) |
+                                                      go::kLastInGroupFlag);
+      for (int i = 0; i < 4; ++i) out->push_back(static_cast<std::uint8_t>(faults.bogus_header_size >> (8 * i)));
+      for (int i = 0; i < 2; ++i) out->push_back(static_cast<std::uint8_t>(control >> (8 * i)));
+      out->insert(out->end(), frame->begin(), frame->end());
+      frame = std::move(out);
+      faults.bogus_header_size = 0;
     }
     bool sent = false;
     for (auto& c : std::vector<ConnectionPtr>(data_clients.begin(), data_clients.end())) {

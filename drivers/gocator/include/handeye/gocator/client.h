@@ -15,6 +15,10 @@
 // (a command or a wait ran out of time; a timed-out command closes the connection),
 // ProtocolError (the sensor sent bytes that break the protocol; the connection is dropped and
 // only a reconnect resynchronises), CommandError (the sensor refused: code() is its status).
+//
+// The live job read at connect bounds the data channel (job_data_limits()): a profile wider than
+// the job's, or a message larger than the job can produce, is a decode error that drops the link
+// (a message too large at its header, before its body is buffered).
 #include "handeye/common/backoff.h"
 #include "handeye/gocator/control_codec.h"
 #include "handeye/gocator/job_config.h"
@@ -95,6 +99,10 @@ struct StreamCounters {
   std::uint64_t bytes = 0;                       // data channel bytes received
   std::uint64_t reconnects = 0;                  // successful handshakes after the first one
   std::uint64_t data_sets_without_profiles = 0;  // frames whose data set carried a stamp and no profile
+  // Data channel resets: a decode error on it (a message over the job's limits among them), or a
+  // capture without a data set while the sensor said it streamed. Each drops the link.
+  std::uint64_t data_resets = 0;
+  std::uint64_t data_buffer_peak = 0;  // the most bytes the data channel's buffer held allocated
 };
 
 class Client {
@@ -132,7 +140,9 @@ class Client {
 
   // The next N profiles decoded after this call, with their stamps (independent of the queue).
   // In software mode it sends one trigger per profile. TimeoutError says how many had arrived;
-  // SetupError as soon as a data set arrives without a profile (it names the job's output).
+  // when not one data set came while the sensor said it streams, it resets the data channel
+  // (the link is dropped; keep_connected() reconnects it) and says so. SetupError as soon as a
+  // data set arrives without a profile (it names the job's output).
   boost::asio::awaitable<std::vector<Profile>> capture(std::size_t n, std::chrono::milliseconds timeout,
                                                        TriggerMode mode = TriggerMode::free);
   // The oldest queued profile, waiting up to `timeout` for one.

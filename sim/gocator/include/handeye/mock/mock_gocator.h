@@ -100,6 +100,14 @@ struct MockGocatorFaults {
   // Get Timestamp answers in microseconds while the stamps count in 1.024 us ticks: the sensor's
   // clock and its stamps disagree (a firmware that mixes the units).
   bool time_stamp_in_us = false;
+  // Non-zero: every profile is this many points wide (the scene's points repeated across the
+  // width) while the job still says its XSpacingCount: well-formed messages the job cannot produce.
+  std::uint32_t profile_width = 0;
+  std::uint32_t wide_frames = 0;  // with profile_width: only this many frames, then it clears (0: until cleared)
+  // Non-zero: the next frame is preceded by one message header (a uniform profile, last of its
+  // set) claiming this many bytes, then the real stream goes on: a stream out of step, whose
+  // reader takes the frames that follow for that message's body. Cleared once sent.
+  std::uint32_t bogus_header_size = 0;
 };
 
 class MockGocator {
