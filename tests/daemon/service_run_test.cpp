@@ -25,6 +25,7 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <iostream>
 #include <iterator>
 #include <sstream>
 #include <thread>
@@ -522,6 +523,45 @@ TEST_F(ServiceRun, SensorLostMidRunAndBack) {
   const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find(retried + " recorded"), std::string::npos) << text;
   EXPECT_EQ(finished["recorded_poses"].get<int>() + finished["skipped_poses"].get<int>(), 10);
+}
+
+// A sensor whose data disagrees with its job: five well-formed profiles 4 000 000 points wide
+// while the job says 1280 points. The client refuses each at its header and resets the data
+// channel; the pose is retried, and nothing of those profiles reaches the dataset.
+TEST_F(ServiceRun, ProfilesWiderThanTheSensorsJobNeverReachTheDataset) {
+  config.calibration.two_stage = false;
+  start();
+  rpc::Client c(config.daemon.socket_path);
+  c.call("subscribe");
+  const std::string id = c.call("calibration.start")["run"];
+  bool injected = false;
+  const json finished = wait_finished(c, [&](const json& p) {
+    if (!injected && p["stage"] == "settling" && p["recorded"] == 3) {
+      on_loop([&] {
+        auto& faults = cell->sensor().faults();
+        faults.profile_width = 4'000'000;
+        faults.wide_frames = 5;
+        return 0;
+      });
+      injected = true;
+    }
+  });
+  ASSERT_TRUE(injected);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
+  const json counters = c.call("sensor.info")["counters"];
+  EXPECT_GE(counters["decode_errors"].get<int>(), 1) << counters.dump();
+  EXPECT_GE(counters["data_resets"].get<int>(), 1) << counters.dump();
+  const auto dataset = load_dataset_file(run_dir(id) / "dataset.json");
+  std::size_t widest = 0;
+  for (const auto& pose : dataset.poses) {
+    for (const auto& profile : pose.profiles) widest = std::max(widest, profile.size());
+  }
+  EXPECT_LE(widest, 1280u);
+  const auto bytes = std::filesystem::file_size(run_dir(id) / "dataset.json");
+  EXPECT_LT(bytes, std::uintmax_t{8} << 20);
+  std::cout << "observed: " << counters.dump() << "; widest recorded profile " << widest << " points; dataset.json "
+            << bytes << " bytes\n";
+  for (const auto& w : finished["warnings"]) std::cout << "observed warning: " << w.get<std::string>() << "\n";
 }
 
 TEST_F(ServiceRun, StopMidRunLeavesAConsistentRunDirectory) {

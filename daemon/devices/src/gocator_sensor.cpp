@@ -75,7 +75,8 @@ class GocatorSensor final : public Sensor, public std::enable_shared_from_this<G
     const auto c = client_.counters();
     j["counters"] = {{"profiles", c.profiles},           {"frames_lost", c.frames_lost},
                      {"queue_dropped", c.queue_dropped}, {"decode_errors", c.decode_errors},
-                     {"reconnects", c.reconnects},       {"bytes", c.bytes}};
+                     {"reconnects", c.reconnects},       {"bytes", c.bytes},
+                     {"data_resets", c.data_resets}};
     const auto h = client_.health();
     nlohmann::json health = {{"messages", h.messages}, {"sensor_drops", h.sensor_drops()}};
     if (h.internal_temperature_c) health["temperature_c"] = *h.internal_temperature_c;
