@@ -66,6 +66,20 @@ TEST_F(RunStoreTest, PruneKeepsTheNewestTheAcceptedAndTheRunning) {
   EXPECT_TRUE(store.prune(2).empty()) << "a second prune finds nothing more";
 }
 
+// A run's log planted as a link before the run opens it: not followed; the run goes on without
+// its log (log() says so) and the file it points at keeps its bytes.
+TEST_F(RunStoreTest, ARunLogThatIsALinkIsNotWrittenThrough) {
+  RunStore store(dir);
+  const std::string id = store.create_run();
+  const fs::path victim = dir / "victim.txt";
+  { std::ofstream(victim) << "keep\n"; }
+  fs::create_symlink(victim, store.run_dir(id) / "run.log");
+  RunFiles files(store, id);
+  EXPECT_THROW(files.log("info", "a line"), StorageError);
+  std::ifstream in(victim);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "keep\n");
+}
+
 // The wall clock stepped back: three runs made while it was ahead carry ids of the coming hours.
 // The two runs made since have earlier ids, but they are the newest: kept, and listed first;
 // by id the prune would delete exactly them, seconds after they succeeded.

@@ -485,7 +485,9 @@ std::vector<std::string> RunStore::prune(std::size_t keep) {
 RunFiles::RunFiles(const RunStore& store, std::string id)
     : id_(std::move(id)), dir_(store.run_dir(id_)), writer_(store.writer()), sequence_(store.sequence_of(id_)) {
   // Opened once; a failure here is reported by log() (the run goes on without its log file).
-  log_fd_ = ::open((dir_ / "run.log").c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  // Not through a link: the log is appended to, so a link planted in the run's directory would
+  // have the daemon write wherever it points (mkstemp and rename never follow one).
+  log_fd_ = ::open((dir_ / "run.log").c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
 }
 
 RunFiles::~RunFiles() {
