@@ -42,7 +42,31 @@ json read_json(const fs::path& file) {
   return json::parse(in);
 }
 
-class ServiceRun : public testing::SimServiceTest {};
+class ServiceRun : public testing::SimServiceTest {
+ protected:
+  struct FaultedRun {
+    std::string id;
+    json finished;  // run.finished
+    bool injected;  // the fault came (the run reached the pose)
+  };
+  // A one-stage calibration on the started service whose cell gets `fault` (on the loop) once,
+  // while the pose after the third recorded one settles: that pose was reached before the fault.
+  FaultedRun run_with_a_fault_after_three_poses(const std::function<void()>& fault) {
+    rpc::Client c(config.daemon.socket_path);
+    c.call("subscribe");
+    FaultedRun out{c.call("calibration.start")["run"], json(), false};
+    out.finished = wait_finished(c, [&](const json& p) {
+      if (!out.injected && p["stage"] == "settling" && p["recorded"] == 3) {
+        on_loop([&] {
+          fault();
+          return 0;
+        });
+        out.injected = true;
+      }
+    });
+    return out;
+  }
+};
 
 TEST_F(ServiceRun, StatusShowsBothDevices) {
   start();
@@ -497,19 +521,7 @@ TEST_F(ServiceRun, CancelMidMoveStopsTheRobotAndKeepsTheRecord) {
 TEST_F(ServiceRun, SensorLostMidRunAndBack) {
   config.calibration.two_stage = false;
   start();
-  rpc::Client c(config.daemon.socket_path);
-  c.call("subscribe");
-  const std::string id = c.call("calibration.start")["run"];
-  bool dropped = false;
-  const json finished = wait_finished(c, [&](const json& p) {
-    if (!dropped && p["stage"] == "settling" && p["recorded"] == 3) {
-      on_loop([&] {
-        cell->sensor().drop_connections();
-        return 0;
-      });
-      dropped = true;
-    }
-  });
+  const auto [id, finished, dropped] = run_with_a_fault_after_three_poses([&] { cell->sensor().drop_connections(); });
   ASSERT_TRUE(dropped);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
   // The pose in flight was retried after the reconnect and recorded, not lost.
@@ -531,20 +543,10 @@ TEST_F(ServiceRun, SensorLostMidRunAndBack) {
 TEST_F(ServiceRun, ARobotThatReportsAPoseItWasNotSentToFailsTheRunAndRecordsNothingOfIt) {
   config.calibration.two_stage = false;
   start();
-  rpc::Client c(config.daemon.socket_path);
-  c.call("subscribe");
-  const std::string id = c.call("calibration.start")["run"];
-  bool lying = false;
-  const json finished = wait_finished(c, [&](const json& p) {
-    if (!lying && p["stage"] == "settling" && p["recorded"] == 3) {
-      on_loop([&] {
-        mock::MockAbbFaults faults;
-        faults.move_reply_offset_mm = 40.0;
-        cell->robot().set_faults(faults);
-        return 0;
-      });
-      lying = true;
-    }
+  const auto [id, finished, lying] = run_with_a_fault_after_three_poses([&] {
+    mock::MockAbbFaults faults;
+    faults.move_reply_offset_mm = 40.0;
+    cell->robot().set_faults(faults);
   });
   ASSERT_TRUE(lying);
   EXPECT_EQ(finished["state"], "failed") << finished.dump();
@@ -564,22 +566,13 @@ TEST_F(ServiceRun, ARobotThatReportsAPoseItWasNotSentToFailsTheRunAndRecordsNoth
 TEST_F(ServiceRun, ProfilesWiderThanTheSensorsJobNeverReachTheDataset) {
   config.calibration.two_stage = false;
   start();
-  rpc::Client c(config.daemon.socket_path);
-  c.call("subscribe");
-  const std::string id = c.call("calibration.start")["run"];
-  bool injected = false;
-  const json finished = wait_finished(c, [&](const json& p) {
-    if (!injected && p["stage"] == "settling" && p["recorded"] == 3) {
-      on_loop([&] {
-        auto& faults = cell->sensor().faults();
-        faults.profile_width = 4'000'000;
-        faults.wide_frames = 5;
-        return 0;
-      });
-      injected = true;
-    }
+  const auto [id, finished, injected] = run_with_a_fault_after_three_poses([&] {
+    auto& faults = cell->sensor().faults();
+    faults.profile_width = 4'000'000;
+    faults.wide_frames = 5;
   });
   ASSERT_TRUE(injected);
+  rpc::Client c(config.daemon.socket_path);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump();
   const json counters = c.call("sensor.info")["counters"];
   EXPECT_GE(counters["decode_errors"].get<int>(), 1) << counters.dump();

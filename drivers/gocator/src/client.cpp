@@ -844,7 +844,7 @@ awaitable<std::vector<Profile>> Client::capture(std::size_t n, std::chrono::mill
       const auto streaming = impl->says_streaming();
       if (streaming && impl->counters.data_sets == request->data_sets_at_start && session->alive) {
         const std::string stalled = "no data set within the " + ms(timeout) +
-                                    " of a capture while the sensor says it " + "streams (" + *streaming + "); " +
+                                    " of a capture while the sensor says it streams (" + *streaming + "); " +
                                     std::to_string(impl->counters.bytes - request->bytes_at_start) + " bytes arrived";
         impl->reset_data_channel(session, stalled);
         why += "; " + stalled + ": the data channel was reset";
