@@ -181,16 +181,19 @@ TEST(GocatorClient, CaptureTakesOnlyProfilesAfterTheCall) {
   const auto received_before = rig.client->counters().profiles;
   const auto first_new = rig.sensor->next_frame_index();
   const auto held = first_new - held_from;  // what the mock exposed during the hold (load-dependent)
-  ASSERT_GT(held, 5u);
+  // "Now" maps onto the sensor clock through the shortest transfer delay the client has seen: a
+  // frame exposed less than that before the call may still count. On a loaded machine that delay
+  // is milliseconds (frames of 2.5 ms here), so the test grants 25 ms and asks the hold to be longer.
+  constexpr std::uint64_t kFramesWithinTheTransferDelay = 10;  // 25 ms at 400 Hz
+  ASSERT_GT(held, kFramesWithinTheTransferDelay + 5);
   auto result = boost::asio::co_spawn(rig.io, rig.client->capture(3, 3000ms), boost::asio::use_future);
   rig.io.poll();  // the capture registers now
   rig.sensor->faults().hold_data = false;
   ASSERT_TRUE(rig.until([&] { return result.wait_for(0s) == std::future_status::ready; }));
   const auto profiles = result.get();
   ASSERT_EQ(profiles.size(), 3u);
-  // Resolution: "now" maps onto the sensor clock within the shortest transfer delay, so the one
-  // frame exposed microseconds before the call may still count; the held-back ones may not.
-  EXPECT_GE(profiles[0].frame_index + 1, first_new);
+  // The frames held back longer than the transfer delay (at least 5 of them) do not count.
+  EXPECT_GE(profiles[0].frame_index + kFramesWithinTheTransferDelay, first_new);
   EXPECT_GE(rig.client->counters().profiles - received_before, held);  // the backlog did arrive
 }
 
