@@ -2,6 +2,7 @@
 #include "handeye/common/angles.h"
 
 #include "handeye/calib/number_text.h"
+#include "part_error.h"
 #include "robust_stats.h"
 
 #include <algorithm>
@@ -237,63 +238,6 @@ std::optional<ModelRun> solve_chosen_model(const BundleProblem& bp, const Calibr
   }
   for (const auto& r : runs) choice.candidates.push_back(r.figure);
   return std::move(runs[best]);
-}
-
-PartErrorBound part_error_of(const BundleProblem& bp, const BundleResult& solve, const CalibrationResult& r) {
-  PartErrorBound out;
-  if (!r.uncertainty.valid || !r.claimed.valid) return out;
-  RobotRepeatability robot = r.robot_noise.used;
-  robot.position_mm = std::max(robot.position_mm, r.robot_noise.estimated.position_mm);
-  robot.rotation_deg = std::max(robot.rotation_deg, r.robot_noise.estimated.rotation_deg);
-  const double w_var = std::pow(radians(robot.rotation_deg), 2), t_var = std::pow(robot.position_mm, 2);
-  const double n = static_cast<double>(bp.poses.size());
-  const double loo_scale = n > 1 ? n / (n - 1) : 1.0;  // a held-out pose's X is solved from one pose less
-  double x_sum = 0, robot_sum = 0, sensor_sum = 0;
-  std::size_t count = 0, covered = 0, held = 0;
-  for (std::size_t i = 0; i < bp.poses.size(); ++i) {
-    const auto& pose = bp.poses[i];
-    const Eigen::Isometry3d sensor = pose.flange * solve.hand_eye;
-    const Eigen::Vector3d view = sensor.rotation().col(2);
-    const auto& held_out = r.jackknife.held_out_residuals_mm;
-    const bool has_held_out = i < held_out.size() && held_out[i].size() == pose.points_mm.size();
-    for (std::size_t j = 0; j < pose.points_mm.size(); ++j) {
-      const Eigen::Vector3d q(pose.points_mm[j].x(), 0.0, pose.points_mm[j].y());
-      const Eigen::Vector3d p = sensor * q;
-      const Eigen::Vector3d nrm = (p - solve.sphere_centre_base).normalized();
-      const Eigen::Vector3d nf = pose.flange.rotation().transpose() * nrm;  // the normal in the flange
-      const Eigen::Vector3d s = solve.hand_eye.rotation() * q + solve.hand_eye.translation();
-      // d(distance to the sphere) / d(rotation of X, translation of X, sphere centre): the error
-      // of the point relative to the sphere it measures, X and c solved together.
-      Eigen::Matrix<double, 9, 1> jac;
-      // X <- exp(phi) X turns the point about the flange origin through X's translation, so its
-      // lever is R_X q.
-      const Eigen::Vector3d turned = solve.hand_eye.rotation() * q;
-      jac << turned.cross(nf), nf, -nrm;
-      // Per point the larger of what the covariance and the jackknife predict (as the claim, per axis).
-      const double x_var = std::max(jac.dot(solve.joint_covariance * jac),
-                                    r.jackknife.valid ? jac.dot(r.jackknife.joint_covariance * jac) : 0.0);
-      const Eigen::Vector3d arm = pose.flange.rotation() * s;
-      const double r_var = w_var * arm.cross(nrm).squaredNorm() + t_var;
-      const double s_var = std::pow(solve.range_noise_mm * nrm.dot(view), 2);
-      x_sum += x_var, robot_sum += r_var, sensor_sum += s_var;
-      ++count;
-      if (has_held_out) {
-        const double sigma = std::sqrt(loo_scale * x_var + r_var + s_var);
-        covered += std::abs(held_out[i][j]) <= 1.96 * sigma ? 1 : 0;
-        ++held;
-      }
-    }
-  }
-  if (count == 0) return out;
-  const double m = static_cast<double>(count);
-  out.valid = true;
-  out.hand_eye_sigma_mm = std::sqrt(x_sum / m);
-  out.robot_sigma_mm = std::sqrt(robot_sum / m);
-  out.sensor_sigma_mm = std::sqrt(sensor_sum / m);
-  out.bound_95_mm = 1.96 * std::sqrt((x_sum + robot_sum + sensor_sum) / m);
-  out.held_out_points = held;
-  out.held_out_coverage = held > 0 ? static_cast<double>(covered) / static_cast<double>(held) : 0.0;
-  return out;
 }
 
 // The enabled poses each method can use; each pose's report says why it is left out.
@@ -960,6 +904,7 @@ CalibrationResult calibrate(const Dataset& dataset, const CalibrationOptions& op
   result = solve_with_outliers(dataset, options, inputs, std::move(result));
   if (result.ok()) judge(dataset, inputs, options, result);
   refuse_an_unfounded_solution(result);
+  if (result.ok() || result.rejected()) result.work_points = work_point_bounds(options.work_points, result);
   return result;
 }
 

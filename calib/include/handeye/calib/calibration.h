@@ -22,6 +22,13 @@ namespace handeye::calib {
 
 enum class Method { bundle, centres };
 
+// A point of the laser plane the cell works at (the near or far end of the measuring range, where
+// the part's feature is seen), named: the result bounds the error of a point measured there.
+struct WorkPoint {
+  std::string name;
+  Eigen::Vector2d sensor_mm = Eigen::Vector2d::Zero();  // (x, z) in the sensor frame, used as (x, 0, z)
+};
+
 struct CalibrationOptions {
   Method method = Method::bundle;
   bool fit_radius = false;
@@ -54,6 +61,7 @@ struct CalibrationOptions {
   // 1-sigma are refused.
   double ambiguity_sigmas = 5.0;
   std::size_t diagnosis_node_budget = 60;  // sign search budget of each diagnosis solve
+  std::vector<WorkPoint> work_points;      // each gets a WorkPointBound in the result (bundle only)
 };
 
 enum class CalibrationStatus { ok, too_few_poses, degenerate, failed, implausible, ambiguous, beyond_tolerance };
@@ -133,6 +141,31 @@ struct PartErrorBound {
   std::size_t held_out_points = 0;
 };
 
+// The error of a point measured at a work point and mapped to the flange with X, as 3-D: its
+// covariance in the flange frame is the sum of three parts, each given also as its rms 3-D sigma
+// (sqrt of its trace):
+// - X's: J C J^T, J the point's Jacobian in X's tangent (X <- exp(phi) X), C the larger of the
+//   covariance's and the jackknife's 6 x 6 (in the directions of their common eigenbasis, so it is
+//   at least either in every direction);
+// - the robot's: its estimated pose error (isotropic position and rotation sigmas, as part_error
+//   takes them) at the point's lever arm from the flange;
+// - the sensor's: the range noise along the view (the sensor's z).
+// The 95 % bounds are the radius of the ball about the point that holds 95 % of a Gaussian error
+// of that covariance (the quantile of |e|, not a per-axis figure): 2.80 sigma for an isotropic
+// error, 1.96 sigma for one along a single direction.
+struct WorkPointBound {
+  std::string name;
+  Eigen::Vector2d sensor_mm = Eigen::Vector2d::Zero();
+  Eigen::Vector3d flange_mm = Eigen::Vector3d::Zero();       // X (x, 0, z)
+  Eigen::Matrix3d covariance_mm2 = Eigen::Matrix3d::Zero();  // the three parts, flange frame
+  Eigen::Matrix3d hand_eye_covariance_mm2 = Eigen::Matrix3d::Zero();
+  double hand_eye_sigma_mm = 0.0;
+  double robot_sigma_mm = 0.0;
+  double sensor_sigma_mm = 0.0;
+  double bound_95_mm = 0.0;           // of the whole error
+  double hand_eye_bound_95_mm = 0.0;  // of X's part alone (what X's error moves the point by)
+};
+
 struct CalibrationResult {
   CalibrationStatus status = CalibrationStatus::failed;
   std::string reason;  // empty when ok
@@ -168,8 +201,9 @@ struct CalibrationResult {
   // Those corrections' structure as a random effect, and X's covariance with it marginalised: the
   // claim's covariance when the corrections follow the pose (bundle only).
   StructuredPoseError structured_error;
-  RobotModelChoice robot_model;  // bundle only
-  PartErrorBound part_error;     // bundle only
+  RobotModelChoice robot_model;             // bundle only
+  PartErrorBound part_error;                // bundle only
+  std::vector<WorkPointBound> work_points;  // one per CalibrationOptions::work_points (bundle only)
   PlausibilityCheck plausibility;
   std::vector<MistakeHypothesis> diagnosis;  // when implausible: every hypothesis tried
   ToleranceVerdict verdict;
