@@ -18,6 +18,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace handeye::cli {
 namespace {
@@ -32,7 +33,31 @@ struct SolveArgs {
   std::string robot_sigma = "0.01,0.005";
   std::string tolerance;  // MM,DEG; empty: calib's default
   bool accept_tolerance = false;
+  std::vector<std::string> work_points;  // NAME=X,Z each
 };
+
+// "NAME=X,Z": a name and two finite numbers (mm in the laser plane); an error in words, or none.
+std::string parse_work_point(const std::string& text, calib::WorkPoint& out) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0) return "expected NAME=X,Z (mm in the laser plane)";
+  const std::string numbers = text.substr(eq + 1);
+  const auto comma = numbers.find(',');
+  if (comma == std::string::npos) return "expected NAME=X,Z (mm in the laser plane)";
+  try {
+    std::size_t used = 0;
+    const std::string a = numbers.substr(0, comma), b = numbers.substr(comma + 1);
+    const double x = std::stod(a, &used);
+    if (used != a.size()) return "X is not a number";
+    const double z = std::stod(b, &used);
+    if (used != b.size()) return "Z is not a number";
+    if (!std::isfinite(x) || !std::isfinite(z)) return "X and Z must be finite";
+    out.name = text.substr(0, eq);
+    out.sensor_mm = {x, z};
+    return {};
+  } catch (const std::exception&) {
+    return "expected NAME=X,Z (two numbers, mm in the laser plane)";
+  }
+}
 
 std::string f(double v, int precision = 3) {
   return calib::fixed_text(v, precision);
@@ -100,6 +125,12 @@ std::string summary(const calib::CalibrationResult& r, const std::string& file, 
     s << ")\n";
   } else if (!model.not_compared.empty()) {
     s << "  robot error model: " << model.chosen << " (not compared: " << model.not_compared << ")\n";
+  }
+  for (const auto& w : r.work_points) {
+    s << "  work point " << w.name << " (sensor x " << f(w.sensor_mm.x(), 1) << ", z " << f(w.sensor_mm.y(), 1)
+      << " mm): 95 % of its points within " << f(w.bound_95_mm, 3) << " mm in 3-D, X's part alone "
+      << f(w.hand_eye_bound_95_mm, 3) << " mm (1-sigma parts: X " << f(w.hand_eye_sigma_mm, 4) << ", robot "
+      << f(w.robot_sigma_mm, 4) << ", sensor " << f(w.sensor_sigma_mm, 4) << " mm)\n";
   }
   if (r.part_error.valid) {
     const auto& e = r.part_error;
@@ -171,6 +202,14 @@ int run_solve(const SolveArgs& args) {
               << "\"\n";
     return kUsage;
   }
+  for (const auto& text : args.work_points) {
+    calib::WorkPoint w;
+    if (const auto error = parse_work_point(text, w); !error.empty()) {
+      std::cerr << "handeye solve: --work-point \"" << text << "\": " << error << "\n";
+      return kUsage;
+    }
+    options.work_points.push_back(std::move(w));
+  }
   if (const auto error = format_usage_error(args.output); !error.empty()) {
     std::cerr << "handeye solve: " << error << "\n";
     return kUsage;
@@ -178,11 +217,29 @@ int run_solve(const SolveArgs& args) {
   ToolLoad load;
   calib::Dataset dataset;
   try {
-    if (!args.config.empty()) load = load_config_file(args.config).robot.tool_load;
+    if (!args.config.empty()) {
+      const Config config = load_config_file(args.config);
+      load = config.robot.tool_load;
+      // The configuration's work points first, then the command line's.
+      std::vector<calib::WorkPoint> points;
+      for (const auto& w : config.calibration.work_points)
+        points.push_back({w.name, Eigen::Vector2d(w.sensor_mm[0], w.sensor_mm[1])});
+      points.insert(points.end(), options.work_points.begin(), options.work_points.end());
+      options.work_points = std::move(points);
+    }
     dataset = load_dataset_file(args.dataset);
   } catch (const JsonError& e) {
     std::cerr << "handeye solve: " << e.what() << "\n";
     return kUsage;
+  }
+  for (std::size_t i = 0; i < options.work_points.size(); ++i) {
+    for (std::size_t k = 0; k < i; ++k) {
+      if (options.work_points[k].name == options.work_points[i].name) {
+        std::cerr << "handeye solve: --work-point: \"" << options.work_points[i].name
+                  << "\" is named twice (the command line's and --config's calibration.work_points share one list)\n";
+        return kUsage;
+      }
+    }
   }
   const calib::CalibrationResult result = calib::calibrate(dataset, options);
   if (!result.ok()) {
@@ -234,7 +291,12 @@ void add_solve_command(CLI::App& root, Runner& selected) {
   cmd->add_flag_callback(
          "--human", [args] { args->output.format = "human"; }, "the same as --format human")
       ->excludes(format);
-  cmd->add_option("--config", args->config, "handeyed's configuration file, for the tooldata's load (robot.tool_load)");
+  cmd->add_option("--work-point", args->work_points,
+                  "a point of the laser plane to bound the error at, NAME=X,Z in mm (repeatable; beside "
+                  "calibration.work_points of --config)");
+  cmd->add_option("--config", args->config,
+                  "handeyed's configuration file, for the tooldata's load (robot.tool_load) and the work points "
+                  "(calibration.work_points)");
   cmd->callback([&selected, args] { selected = [args] { return run_solve(*args); }; });
 }
 

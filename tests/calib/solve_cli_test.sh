@@ -95,6 +95,25 @@ expect_in "$err" "sphere_radius_mm" "missing radius named"
 run 2 "bad --robot-sigma" "$handeye" solve "$example" --robot-sigma 0.01
 expect_in "$err" "robot-sigma" "robot sigma named"
 run 2 "bad --method" "$handeye" solve "$example" --method magic
+# --work-point NAME=X,Z (repeatable, beside --config's calibration.work_points): each in the JSON and the summary.
+run 0 "solve --work-point" "$handeye" solve "$example" --work-point near=0,105 --work-point far=0,-105
+expect_in "$out" '"work_points": \[' "work points in the JSON"
+expect_in "$out" '"name": "far"' "second work point in the JSON"
+expect_in "$out" '"hand_eye_bound_95_mm"' "X's part of a work point's bound"
+expect_in "$err" "work point near (sensor x 0.0, z 105.0 mm): 95 % of its points within" "work point in the summary"
+echo '{"calibration": {"work_points": [{"name": "middle", "sensor_mm": [0, 0]}]}}' >"$tmp/points.json"
+run 0 "solve --config with work points" "$handeye" solve "$example" --human --config "$tmp/points.json" --work-point near=0,105
+expect_in "$out" "work point middle" "configured work point"
+expect_in "$out" "work point near" "command line's work point beside it"
+run 2 "solve --work-point twice" "$handeye" solve "$example" --config "$tmp/points.json" --work-point middle=1,1
+expect_in "$err" '"middle" is named twice' "work point named twice"
+run 2 "bad --work-point" "$handeye" solve "$example" --work-point near=0
+expect_in "$err" '\-\-work-point "near=0": expected NAME=X,Z' "bad work point named"
+run 2 "bad --work-point number" "$handeye" solve "$example" --work-point near=0,1x
+expect_in "$err" "Z is not a number" "bad work point number"
+echo '{"calibration": {"work_points": [{"name": "a", "sensor_mm": [0, 0]}, {"name": "b", "sensor_mm": [0]}]}}' >"$tmp/badpoints.json"
+run 2 "solve --config with a bad work point" "$handeye" solve "$example" --config "$tmp/badpoints.json"
+expect_in "$err" "calibration.work_points\[1\].sensor_mm: expected 2 numbers, got 1" "bad configured work point named"
 run 2 "no DATASET" "$handeye" solve
 expect_in "$err" "DATASET is required" "missing DATASET named"
 # --format: each ready-to-paste format on stdout (parsed back in tests/calib/transform_formats_test.cpp), the

@@ -152,6 +152,41 @@ TEST(Config, ToolLoadIsReadAndChecked) {
   EXPECT_EQ(error_of({{"robot", {{"tool_load", {{"mass", 1.0}}}}}}), "robot.tool_load.mass: unknown key");
 }
 
+TEST(Config, WorkPointsAreReadAndBadOnesRefusedByKeyAndIndex) {
+  const json two =
+      json::array({{{"name", "near"}, {"sensor_mm", {0.0, 105.0}}}, {{"name", "far"}, {"sensor_mm", {-3.5, -105.0}}}});
+  const Config c = parse_config({{"calibration", {{"work_points", two}}}});
+  ASSERT_EQ(c.calibration.work_points.size(), 2u);
+  EXPECT_EQ(c.calibration.work_points[1].name, "far");
+  EXPECT_DOUBLE_EQ(c.calibration.work_points[1].sensor_mm[0], -3.5);
+  EXPECT_DOUBLE_EQ(c.calibration.work_points[1].sensor_mm[1], -105.0);
+  EXPECT_EQ(to_json(parse_config(to_json(c))), to_json(c));
+  EXPECT_TRUE(Config{}.calibration.work_points.empty());
+  const auto with = [&](json point) {
+    json points = two;
+    points.push_back(std::move(point));
+    return error_of({{"calibration", {{"work_points", points}}}});
+  };
+  EXPECT_EQ(error_of({{"calibration", {{"work_points", {{"name", "a"}}}}}}),
+            "calibration.work_points: expected an array of objects, got an object");
+  EXPECT_EQ(error_of({{"calibration", {{"work_points", {1.0}}}}}),
+            "calibration.work_points[0]: expected an object, got a number");
+  EXPECT_EQ(with({{"sensor_mm", {0.0, 0.0}}}), "calibration.work_points[2].name: missing");
+  EXPECT_EQ(with({{"name", ""}, {"sensor_mm", {0.0, 0.0}}}), "calibration.work_points[2].name: must not be empty");
+  EXPECT_EQ(with({{"name", "near"}, {"sensor_mm", {0.0, 0.0}}}),
+            "calibration.work_points[2].name: \"near\" is named twice");
+  EXPECT_EQ(with({{"name", 3}, {"sensor_mm", {0.0, 0.0}}}),
+            "calibration.work_points[2].name: expected a string, got a number");
+  EXPECT_EQ(with({{"name", "mid"}}), "calibration.work_points[2].sensor_mm: missing: expected [x, z] in mm");
+  EXPECT_EQ(with({{"name", "mid"}, {"sensor_mm", {0.0, 0.0, 1.0}}}),
+            "calibration.work_points[2].sensor_mm: expected 2 numbers, got 3");
+  EXPECT_EQ(with({{"name", "mid"}, {"sensor_mm", {0.0, "z"}}}),
+            "calibration.work_points[2].sensor_mm[1]: expected a number, got a string");
+  EXPECT_EQ(with({{"name", "mid"}, {"sensor_mm", {2500.0, 0.0}}}),
+            "calibration.work_points[2].sensor_mm[0]: must be within 2000 mm of the sensor frame's origin");
+  EXPECT_EQ(with({{"name", "mid"}, {"sensor_mm", {0.0, 0.0}}, {"x", 1}}), "calibration.work_points[2].x: unknown key");
+}
+
 TEST(Config, MinGoodPosesAboveTheGeneratedPlanIsRefused) {
   EXPECT_THAT(error_of({{"calibration", {{"pose_count", 6}, {"min_good_poses", 8}}}}),
               HasSubstr("calibration.min_good_poses: must not exceed pose_count (6 poses are planned)"));

@@ -86,6 +86,35 @@ void read_robot(JsonObjectReader r, RobotConfig& c) {
   r.finish();
 }
 
+// The largest |x| and |z| of a work point: far beyond any line-laser's field of view and range,
+// a sanity check on the units.
+constexpr double kMaxWorkPointMm = 2000.0;
+
+void read_work_points(JsonObjectReader& r, std::vector<WorkPointConfig>& points) {
+  if (!r.has("work_points")) return;
+  points.clear();
+  for (auto& w : r.objects("work_points")) {
+    WorkPointConfig p;
+    if (!w.has("name")) throw JsonError(w.path_of("name"), "missing");
+    w.read("name", p.name);
+    if (p.name.empty()) throw JsonError(w.path_of("name"), "must not be empty");
+    for (const auto& other : points) {
+      if (other.name == p.name) throw JsonError(w.path_of("name"), "\"" + p.name + "\" is named twice");
+    }
+    if (!w.has("sensor_mm")) throw JsonError(w.path_of("sensor_mm"), "missing: expected [x, z] in mm");
+    w.read("sensor_mm", p.sensor_mm);
+    for (std::size_t i = 0; i < 2; ++i) {
+      if (std::abs(p.sensor_mm[i]) > kMaxWorkPointMm) {
+        throw JsonError(
+            w.path_of("sensor_mm") + "[" + std::to_string(i) + "]",
+            "must be within " + std::to_string(static_cast<int>(kMaxWorkPointMm)) + " mm of the sensor frame's origin");
+      }
+    }
+    w.finish();
+    points.push_back(std::move(p));
+  }
+}
+
 void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfig& robot) {
   r.read("sphere_radius_mm", c.sphere_radius_mm, 0.5, 500.0);
   r.read("sphere_center_base_mm", c.sphere_center_base_mm);
@@ -138,6 +167,7 @@ void read_calibration(JsonObjectReader r, CalibrationConfig& c, const RobotConfi
   r.read("tolerance_deg", c.tolerance_deg, 1e-6, 90.0);
   r.read("accept_beyond_tolerance", c.accept_beyond_tolerance);
   r.read("resume_after_robot_reconnect", c.resume_after_robot_reconnect);
+  read_work_points(r, c.work_points);
   r.finish();
 }
 
@@ -154,6 +184,12 @@ void read_daemon(JsonObjectReader r, DaemonConfig& d) {
   r.read("idle_timeout_ms", d.idle_timeout_ms, 0, 24 * 3600 * 1000);
   r.read("keep_runs", d.keep_runs, 0, 1000000);
   r.finish();
+}
+
+nlohmann::json work_points_json(const std::vector<WorkPointConfig>& points) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& p : points) out.push_back({{"name", p.name}, {"sensor_mm", p.sensor_mm}});
+  return out;
 }
 
 nlohmann::json reconnect_json(const ReconnectConfig& c) {
@@ -260,7 +296,8 @@ nlohmann::json to_json(const Config& c, bool with_secrets) {
         {"tolerance_mm", c.calibration.tolerance_mm},
         {"tolerance_deg", c.calibration.tolerance_deg},
         {"accept_beyond_tolerance", c.calibration.accept_beyond_tolerance},
-        {"resume_after_robot_reconnect", c.calibration.resume_after_robot_reconnect}}},
+        {"resume_after_robot_reconnect", c.calibration.resume_after_robot_reconnect},
+        {"work_points", work_points_json(c.calibration.work_points)}}},
   };
 }
 

@@ -305,6 +305,30 @@ json part_error_json(const calib::PartErrorBound& e) {
       {"note", "a point measured on the sphere, along its normal: 95 % of such errors within the bound"}};
 }
 
+// Per work point: where it lies in the flange frame, its error's covariance there and the 95 %
+// ball radius of that error (calib::WorkPointBound).
+json work_points_json(const std::vector<calib::WorkPointBound>& points) {
+  json out = json::array();
+  const auto matrix = [](const Eigen::Matrix3d& m) {
+    json rows = json::array();
+    for (int i = 0; i < 3; ++i) rows.push_back({m(i, 0), m(i, 1), m(i, 2)});
+    return rows;
+  };
+  for (const auto& b : points) {
+    out.push_back(
+        {{"name", b.name},
+         {"sensor_mm", {b.sensor_mm.x(), b.sensor_mm.y()}},
+         {"flange_mm", {b.flange_mm.x(), b.flange_mm.y(), b.flange_mm.z()}},
+         {"bound_95_mm", b.bound_95_mm},
+         {"hand_eye_bound_95_mm", b.hand_eye_bound_95_mm},
+         {"sigma_mm", {{"hand_eye", b.hand_eye_sigma_mm}, {"robot", b.robot_sigma_mm}, {"sensor", b.sensor_sigma_mm}}},
+         {"std_mm",
+          {std::sqrt(b.covariance_mm2(0, 0)), std::sqrt(b.covariance_mm2(1, 1)), std::sqrt(b.covariance_mm2(2, 2))}},
+         {"covariance_mm2", matrix(b.covariance_mm2)}});
+  }
+  return out;
+}
+
 // The claimed 1-sigma under the names readers have always taken as the 1-sigma of X; the
 // covariance's and the jackknife's beside it.
 json uncertainty_json(const calib::HandEyeUncertainty& u, const calib::JackknifeResult& k,
@@ -492,6 +516,7 @@ json result_to_json(const calib::CalibrationResult& r, const ToolLoad& load) {
          {"pose_structure", pose_structure_json(r.pose_structure, r.structured_error)},
          {"robot_model", robot_model_json(r.robot_model)},
          {"part_error", part_error_json(r.part_error)},
+         {"work_points", work_points_json(r.work_points)},
          {"variance_factor", number_or_null(r.variance_factor)},
          {"converged", r.converged},
          {"warnings", r.warnings},
@@ -499,6 +524,12 @@ json result_to_json(const calib::CalibrationResult& r, const ToolLoad& load) {
          {"rapid_tooldata", rapid_tooldata(r.hand_eye, "tGocator", load)},
          {"frame_note", kSensorFrameNote}};
   if (const std::string note = load_warning(load); !note.empty()) j["rapid_tooldata_note"] = note;
+  if (!r.work_points.empty()) {
+    j["work_points_note"] =
+        "a point measured at each work point, in the flange frame: 95 % of its 3-D errors within bound_95_mm "
+        "(the ball of a Gaussian error with covariance_mm2: X's part, the robot's at the point's lever arm and "
+        "the range noise along the view); hand_eye_bound_95_mm the same of X's part alone";
+  }
   return j;
 }
 

@@ -48,6 +48,8 @@ calib::CalibrationOptions solve_options(const Config& config) {
   o.standoff_mm = config.calibration.standoff_mm;
   o.tolerance = {config.calibration.tolerance_mm, config.calibration.tolerance_deg};
   o.accept_beyond_tolerance = config.calibration.accept_beyond_tolerance;
+  for (const auto& w : config.calibration.work_points)
+    o.work_points.push_back({w.name, Eigen::Vector2d(w.sensor_mm[0], w.sensor_mm[1])});
   return o;
 }
 

@@ -148,6 +148,15 @@ JsonObjectReader JsonObjectReader::object(std::string_view key) {
   return JsonObjectReader(*v, path_of(key));
 }
 
+std::vector<JsonObjectReader> JsonObjectReader::objects(std::string_view key) {
+  std::vector<JsonObjectReader> out;
+  const auto* v = find(key);
+  if (v == nullptr) return out;
+  if (!v->is_array()) throw JsonError(path_of(key), "expected an array of objects, got " + json_type_name(*v));
+  for (std::size_t i = 0; i < v->size(); ++i) out.emplace_back((*v)[i], path_of(key) + "[" + std::to_string(i) + "]");
+  return out;
+}
+
 void JsonObjectReader::finish() const {
   for (auto it = json_.begin(); it != json_.end(); ++it) {
     if (!seen_.contains(it.key())) throw JsonError(path_of(it.key()), "unknown key");

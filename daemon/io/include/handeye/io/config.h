@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace handeye {
 
@@ -65,6 +66,13 @@ struct RobotConfig {
   ToolLoad tool_load;
 };
 
+// A point of the laser plane the cell works at, named; a solve bounds the error of a point
+// measured there (the result's work_points).
+struct WorkPointConfig {
+  std::string name;
+  std::array<double, 2> sensor_mm{0.0, 0.0};  // (x, z) in the sensor frame
+};
+
 struct CalibrationConfig {
   double sphere_radius_mm = 12.7;
   std::array<double, 3> sphere_center_base_mm{340.0, 0.0, 60.0};  // approximate, from the cell layout
@@ -108,6 +116,7 @@ struct CalibrationConfig {
   // Whether a run goes on moving the robot after its link was lost and came back. Off: a lost
   // robot link fails the run, naming the reason (a production cell wants a person to look first).
   bool resume_after_robot_reconnect = false;
+  std::vector<WorkPointConfig> work_points;  // none: the result bounds the error at the sphere only
 };
 
 inline bool has_target(const CalibrationConfig& c) {

@@ -56,6 +56,8 @@ class JsonObjectReader {
 
   // A nested object; if the key is missing, a reader over an empty object (defaults stay).
   JsonObjectReader object(std::string_view key);
+  // An array of objects, a reader over each (its path "key[i]"); none if the key is missing.
+  std::vector<JsonObjectReader> objects(std::string_view key);
 
   // Throws for the first key that was never asked for.
   void finish() const;
