@@ -9,7 +9,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <filesystem>
+#include <numbers>
 #include <string>
 
 namespace handeye {
@@ -46,8 +50,9 @@ TEST_F(RunReport, ASolvedRunHasEveryPlotAndEveryFormat) {
   const auto result = result_to_json(solved);
   const std::string html = html_of(result);
   const std::size_t poses = dataset.poses.size();
-  // 2 of X's 1-sigma, 2 per-pose bar charts, one profile per pose, 2 projections of the pose set.
-  EXPECT_EQ(count(html, "<svg "), 2 + 2 + poses + 2);
+  // 2 of X's 1-sigma, 2 per-pose bar charts, residuals against incidence, one profile per pose, 2
+  // projections of the pose set.
+  EXPECT_EQ(count(html, "<svg "), 2 + 2 + 1 + poses + 2);
   EXPECT_THAT(html, HasSubstr("X solved: status ok"));
   // Each pose's plot says how many points it has and how many the arc kept, as the fit says.
   for (std::size_t i = 0; i < poses; ++i) {
@@ -71,6 +76,63 @@ TEST_F(RunReport, ASolvedRunHasEveryPlotAndEveryFormat) {
   // Self-contained: no script, no file or address to load.
   for (const char* fetch : {"<script", "src=", "href=", "url(", "@import", "<link"})
     EXPECT_THAT(html, Not(HasSubstr(fetch)));
+}
+
+// The residuals against incidence: every inlier point of the poses used, with the median of each
+// 10 deg band that has points drawn over them (worked out here from the solve's own X and sphere).
+TEST_F(RunReport, ResidualsArePlottedAgainstIncidenceWithTheirBandMedians) {
+  const std::string html = html_of(result_to_json(solved));
+  std::array<std::vector<double>, 9> bands;
+  std::size_t points = 0;
+  for (std::size_t i = 0; i < dataset.poses.size(); ++i) {
+    if (!solved.poses[i].in_bundle || solved.poses[i].dropped) continue;
+    const auto& pose = dataset.poses[i];
+    const Eigen::Isometry3d sensor = pose.flange * solved.hand_eye;
+    for (const auto& p : calib::arc_points(pose, calib::fit_of(pose, dataset.sphere_radius_mm))) {
+      const Eigen::Vector3d normal = (sensor * Eigen::Vector3d(p.x(), 0.0, p.y()) - solved.sphere_centre_base);
+      // The view direction is the sensor's -z: the incidence is the normal's angle from +z, toward the sensor.
+      const double theta = std::acos(normal.normalized().dot(sensor.rotation().col(2))) * 180.0 / std::numbers::pi;
+      bands[std::min<std::size_t>(static_cast<std::size_t>(theta / 10.0), 8)].push_back(normal.norm() -
+                                                                                        solved.sphere_radius_mm);
+      ++points;
+    }
+  }
+  std::size_t filled = 0;
+  for (const auto& b : bands) filled += b.empty() ? 0 : 1;
+  ASSERT_GE(filled, 3u) << "the example's arcs span several bands";
+  EXPECT_THAT(html, HasSubstr("<h2>Residuals against incidence</h2>"));
+  EXPECT_THAT(html,
+              HasSubstr(fmt::format("point residuals against incidence: {} points, {} band medians", points, filled)));
+  EXPECT_EQ(count(html, "class=\"median\""), filled);
+  const auto medians = report::incidence_band_medians(dataset, result_to_json(solved));
+  ASSERT_EQ(medians.size(), filled);
+  for (const auto& m : medians) {
+    auto v = bands[static_cast<std::size_t>(m.from_deg / 10.0)];
+    ASSERT_EQ(v.size(), m.points);
+    std::sort(v.begin(), v.end());
+    const double median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+    EXPECT_NEAR(m.median_mm, median, 1e-6) << m.from_deg << " deg";
+  }
+  // Without the dataset there are no points to plot.
+  EXPECT_THAT(html_of(result_to_json(solved), false), Not(HasSubstr("Residuals against incidence")));
+}
+
+// The 95 % bounds of a measured point's error: at the sphere, and a row per work point asked for.
+TEST_F(RunReport, TheErrorBoundsAreTabulatedPerWorkPoint) {
+  calib::CalibrationOptions options;
+  options.work_points = {{"near <end>", {0.0, 105.0}}, {"middle", {0.0, 0.0}}};
+  const calib::CalibrationResult r = calib::calibrate(dataset, options);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  ASSERT_EQ(r.work_points.size(), 2u);
+  const std::string html = html_of(result_to_json(r));
+  EXPECT_THAT(html, HasSubstr("The error of a measured point: 95 % bounds"));
+  EXPECT_EQ(count(html, "<tr class=\"workpoint\">"), 2u);
+  EXPECT_THAT(html, HasSubstr("<td>near &lt;end&gt;</td><td>0.0, 105.0</td>"));
+  EXPECT_THAT(html, HasSubstr(fmt::format("<td>{:.3f}</td><td>{:.3f}</td>", r.work_points[0].bound_95_mm,
+                                          r.work_points[0].hand_eye_bound_95_mm)));
+  EXPECT_THAT(html, HasSubstr(fmt::format("<td>at the sphere, along its normal</td><td>-</td><td>-</td><td>{:.3f}</td>",
+                                          r.part_error.bound_95_mm)));
+  EXPECT_EQ(count(html_of(result_to_json(solved)), "<tr class=\"workpoint\">"), 0u);
 }
 
 TEST_F(RunReport, AnOutlierPoseIsDrawnRedAndAWarningIsInWords) {

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace handeye::report {
 
@@ -41,6 +42,7 @@ svg .sphere { fill: #fde0dc; stroke: #d62728; stroke-width: 1.5; }
 svg .view { stroke: #1f77b4; stroke-width: 1; opacity: 0.6; }
 svg .threshold { stroke: #d62728; stroke-width: 1.5; stroke-dasharray: 6 3; }
 svg .thresholdlabel { fill: #d62728; }
+svg .median { stroke: #d62728; stroke-width: 2.5; }
 )";
 
 std::optional<double> number_at(const json& j, std::initializer_list<const char*> path) {
@@ -66,6 +68,17 @@ std::vector<double> numbers_at(const json& j, std::initializer_list<const char*>
   std::vector<double> out;
   if (!at->is_array()) return out;
   for (const auto& v : *at) out.push_back(v.is_number() ? v.get<double>() : std::nan(""));
+  return out;
+}
+
+// The points to draw of a pose: at most `limit`, evenly spread, so that a report of many poses
+// stays a few MB.
+template <class T>
+std::vector<T> thinned(const std::vector<T>& all, std::size_t limit) {
+  if (all.size() <= limit) return all;
+  std::vector<T> out;
+  out.reserve(limit);
+  for (std::size_t i = 0; i < limit; ++i) out.push_back(all[i * all.size() / limit]);
   return out;
 }
 
@@ -157,6 +170,45 @@ std::string sigma_plots(const json& r) {
   return h.empty() ? h : "<div class=\"plots\">" + h + "</div>\n";
 }
 
+// The 95 % bounds of a measured point's error: at the sphere (along its normal) and at each work
+// point of the configuration (in 3-D), with their 1-sigma parts.
+std::string error_bounds(const json& r) {
+  const json& points = r.contains("work_points") && r["work_points"].is_array() ? r["work_points"] : json();
+  const auto sphere = number_at(r, {"part_error", "bound_95_mm"});
+  if (!sphere && (!points.is_array() || points.empty())) return {};
+  std::string h =
+      "<h2>The error of a measured point: 95 % bounds</h2>\n<table>\n<tr><th>where</th><th>sensor x, z (mm)</th>"
+      "<th>flange x, y, z (mm)</th><th>95 % bound (mm)</th><th>X's part alone (mm)</th><th>1-sigma: X, robot, "
+      "sensor (mm)</th></tr>\n";
+  const auto parts = [](const json& j) {
+    const auto x = number_at(j, {"sigma_mm", "hand_eye"}), robot = number_at(j, {"sigma_mm", "robot"}),
+               sensor = number_at(j, {"sigma_mm", "sensor"});
+    return x && robot && sensor ? fmt::format("{:.4f}, {:.4f}, {:.4f}", *x, *robot, *sensor) : std::string("-");
+  };
+  if (sphere) {
+    h += fmt::format(
+        "<tr><td>at the sphere, along its normal</td><td>-</td><td>-</td><td>{:.3f}</td><td>-</td>"
+        "<td>{}</td></tr>\n",
+        *sphere, parts(r["part_error"]));
+  }
+  if (points.is_array()) {
+    for (const auto& w : points) {
+      const auto s = numbers_at(w, {"sensor_mm"}), f = numbers_at(w, {"flange_mm"});
+      const auto bound = number_at(w, {"bound_95_mm"}), alone = number_at(w, {"hand_eye_bound_95_mm"});
+      h += fmt::format(
+          "<tr class=\"workpoint\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+          html_escape(text_at(w, "name")), s.size() == 2 ? fmt::format("{:.1f}, {:.1f}", s[0], s[1]) : std::string("-"),
+          f.size() == 3 ? fmt::format("{:.2f}, {:.2f}, {:.2f}", f[0], f[1], f[2]) : std::string("-"),
+          bound ? fmt::format("{:.3f}", *bound) : std::string("-"),
+          alone ? fmt::format("{:.3f}", *alone) : std::string("-"), parts(w));
+    }
+  }
+  h += "</table>\n<p>At the sphere: 95 % of the points measured on it within the bound of the sphere along its "
+       "normal. At a work point: 95 % of the points measured there within the bound of where X puts them, in 3-D "
+       "(the radius of the ball that holds 95 % of a Gaussian error of their predicted covariance).</p>\n";
+  return h;
+}
+
 std::string judgement(const json& r) {
   std::string h = "<h2>Observability, plausibility and warnings</h2>\n<table>\n";
   if (r.contains("observability") && r["observability"].is_object()) {
@@ -240,15 +292,77 @@ std::string pose_consistency(const json& r) {
   return h;
 }
 
-// The points to draw of a pose: at most `limit`, evenly spread, so that a report of many poses
-// stays a few MB.
-template <class T>
-std::vector<T> thinned(const std::vector<T>& all, std::size_t limit) {
-  if (all.size() <= limit) return all;
-  std::vector<T> out;
-  out.reserve(limit);
-  for (std::size_t i = 0; i < limit; ++i) out.push_back(all[i * all.size() / limit]);
-  return out;
+// Incidence bands of the residual plot: [0, 10), [10, 20) ... [80, 90] deg.
+constexpr int kIncidenceBands = 9;
+
+}  // namespace
+
+std::vector<IncidenceBand> incidence_band_medians(const calib::Dataset& dataset, const json& result,
+                                                  std::vector<IncidencePoint>* points) {
+  std::vector<IncidenceBand> bands;
+  Eigen::Isometry3d x;
+  try {
+    x = hand_eye_from_result(result);
+  } catch (const std::exception&) {
+    return bands;
+  }
+  const auto c = numbers_at(result, {"sphere_center_base_mm"});
+  const auto radius = number_at(result, {"sphere_radius_mm"});
+  const json& poses = result.contains("poses") && result["poses"].is_array() ? result["poses"] : json::array();
+  if (c.size() != 3 || !radius || poses.size() != dataset.poses.size()) return bands;
+  const Eigen::Vector3d centre(c[0], c[1], c[2]);
+  std::vector<std::vector<double>> in_band(kIncidenceBands);
+  for (std::size_t i = 0; i < dataset.poses.size(); ++i) {
+    if (!poses[i].value("in_bundle", false) || poses[i].value("dropped", false)) continue;
+    const auto& pose = dataset.poses[i];
+    const Eigen::Isometry3d sensor = pose.flange * x;
+    const Eigen::Vector3d centre_sensor = sensor.inverse() * centre;
+    for (const auto& q2 : calib::arc_points(pose, calib::fit_of(pose, dataset.sphere_radius_mm))) {
+      const Eigen::Vector3d q(q2.x(), 0.0, q2.y());
+      const double residual = (q - centre_sensor).norm() - *radius;
+      // The sphere normal at the point against the view direction (the sensor's -z): the normal's z.
+      const double cos_theta = std::clamp((q - centre_sensor).normalized().z(), -1.0, 1.0);
+      const double theta = std::acos(cos_theta) * 180.0 / std::numbers::pi;
+      const int band = std::clamp(static_cast<int>(theta / 10.0), 0, kIncidenceBands - 1);
+      in_band[static_cast<std::size_t>(band)].push_back(residual);
+      if (points != nullptr) points->push_back({theta, residual});
+    }
+  }
+  for (int b = 0; b < kIncidenceBands; ++b) {
+    auto& v = in_band[static_cast<std::size_t>(b)];
+    if (v.empty()) continue;
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    const double median = n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    bands.push_back({10.0 * b, 10.0 * (b + 1), median, n});
+  }
+  return bands;
+}
+
+namespace {
+
+// The run's point residuals (distance to the sphere with the final X) against incidence, with the
+// median of each 10 deg band drawn over them.
+std::string incidence_plot(const calib::Dataset& dataset, const json& r) {
+  std::vector<IncidencePoint> points;
+  const std::vector<IncidenceBand> bands = incidence_band_medians(dataset, r, &points);
+  if (bands.empty()) return {};
+  std::vector<double> residuals;
+  for (const auto& p : points) residuals.push_back(p.residual_mm);
+  SvgPlot plot(620, 300, {0.0, 90.0}, range_of(residuals, 0.08));
+  plot.axes("incidence deg (sphere normal against the view, the sensor's -z)", "mm");
+  plot.title(fmt::format("point residuals against incidence: {} points, {} band medians", points.size(), bands.size()));
+  for (const auto& p : thinned(points, 4000)) plot.point(p.incidence_deg, p.residual_mm, 1.1, "data");
+  for (const auto& b : bands) plot.line(b.from_deg + 0.5, b.median_mm, b.to_deg - 0.5, b.median_mm, "median");
+  std::string h = "<h2>Residuals against incidence</h2>\n<div class=\"plots\">" + plot.str() + "</div>\n";
+  h += "<p>Blue: each inlier point of the poses used, its distance to the sphere with the solved X (positive: "
+       "outside); red: the median of each 10 deg band of incidence.</p>\n<table>\n<tr><th>band (deg)</th>"
+       "<th>points</th><th>median (mm)</th></tr>\n";
+  for (const auto& b : bands)
+    h += fmt::format("<tr><td>{:.0f}-{:.0f}</td><td>{}</td><td>{:+.4f}</td></tr>\n", b.from_deg, b.to_deg, b.points,
+                     b.median_mm);
+  h += "</table>\n";
+  return h;
 }
 
 // Each pose's profile points (x, z) with the fitted circle and its inliers.
@@ -377,10 +491,12 @@ std::string run_report_html(const RunReportInput& in) {
   if (ok) {
     h += result_table(r);
     h += sigma_plots(r);
+    h += error_bounds(r);
   }
   h += judgement(r);
   h += pose_consistency(r);
   if (in.dataset) {
+    if (ok) h += incidence_plot(*in.dataset, r);
     h += profile_plots(*in.dataset);
     h += pose_set_plots(*in.dataset, r);
   }

@@ -2,8 +2,10 @@
 // The run report: one self-contained HTML file (no script, no network: it opens from a USB stick)
 // with SVG plots of a calibration: the per-pose centre consistency and residuals against the
 // outlier thresholds, each pose's profile points with the fitted arc and its inliers, the pose
-// set around the sphere, X's 1-sigma per axis against the tolerance, the observability verdict
-// and the warnings in words, and the result in every format of `handeye result --format`.
+// set around the sphere, X's 1-sigma per axis against the tolerance, the 95 % bounds of a measured
+// point's error at the sphere and at the work points, the point residuals against incidence with
+// their band medians, the observability verdict and the warnings in words, and the result in
+// every format of `handeye result --format`.
 // Pure text from JSON and the dataset: handeyed writes one at the end of every run, `handeye
 // report` makes one from a run directory or a result file.
 #include "handeye/calib/dataset.h"
@@ -13,6 +15,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace handeye::report {
 
@@ -29,5 +32,22 @@ struct RunReportInput {
 };
 
 std::string run_report_html(const RunReportInput& input);
+
+// The residual plot's figures: each inlier point (the arc's, as the solve took them) of each pose
+// the solve used, its distance to the sphere with the result's X, c and R, against its incidence
+// (the angle between the sphere normal there and the view direction, the sensor's -z); and the
+// median of each 10 deg band that has points. Empty when the result holds no X or does not match
+// the dataset.
+struct IncidencePoint {
+  double incidence_deg = 0.0;
+  double residual_mm = 0.0;
+};
+struct IncidenceBand {
+  double from_deg = 0.0, to_deg = 0.0;
+  double median_mm = 0.0;
+  std::size_t points = 0;
+};
+std::vector<IncidenceBand> incidence_band_medians(const calib::Dataset& dataset, const nlohmann::json& result,
+                                                  std::vector<IncidencePoint>* points = nullptr);
 
 }  // namespace handeye::report
