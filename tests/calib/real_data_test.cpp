@@ -24,9 +24,25 @@ TEST(RealData, BallDefaultSolveFitsThePointsAndClaimsWhatTheJackknifeShows) {
   ASSERT_EQ(dataset.poses.size(), 10u);
   CalibrationOptions options;
   options.accept_beyond_tolerance = true;  // the tolerance is the cell's business, not this test's
+  // The sensor frame's origin and the ends of what the recording's profiles span (x -60 to 60 mm,
+  // z -28 to 23 mm): the scanner's model, and so its range, is not known.
+  options.work_points = {{"origin", {0.0, 0.0}},
+                         {"z low", {0.0, -28.0}},
+                         {"z high", {0.0, 23.0}},
+                         {"x low", {-60.0, 0.0}},
+                         {"x high", {60.0, 0.0}}};
   const CalibrationResult r = calibrate(dataset, options);
   ASSERT_TRUE(r.ok()) << to_string(r.status) << ": " << r.reason;
   ASSERT_TRUE(r.jackknife.valid) << r.jackknife.skipped;
+  ASSERT_EQ(r.work_points.size(), options.work_points.size());
+  for (const auto& w : r.work_points) {
+    std::cout << "work point " << w.name << " (" << w.sensor_mm.x() << ", " << w.sensor_mm.y() << "): 95 % "
+              << w.bound_95_mm << " mm, X alone " << w.hand_eye_bound_95_mm << " mm (1-sigma X " << w.hand_eye_sigma_mm
+              << ", robot " << w.robot_sigma_mm << ", sensor " << w.sensor_sigma_mm << ")\n";
+    EXPECT_GT(w.bound_95_mm, w.hand_eye_bound_95_mm);
+    EXPECT_GT(w.hand_eye_bound_95_mm, 0.0);
+    EXPECT_TRUE(w.flange_mm.isApprox(r.hand_eye * Eigen::Vector3d(w.sensor_mm.x(), 0.0, w.sensor_mm.y())));
+  }
   ASSERT_TRUE(r.claimed.valid);
 
   std::cout << "all-points sphere rms " << r.residual_rms_mm << " mm, range noise " << r.range_noise_mm
