@@ -5,7 +5,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -13,7 +15,18 @@
 namespace handeye {
 namespace {
 
-constexpr std::size_t kTempSuffix = 6;  // mkstemp's XXXXXX
+constexpr std::size_t kTempSuffix = 6;  // as mkstemp's XXXXXX
+
+// Six letters or digits; a clash with an existing name is retried (O_EXCL), so they need only be
+// unlikely to repeat.
+std::string random_suffix() {
+  static constexpr char kChars[] = "0123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ";
+  thread_local std::mt19937_64 rng{std::random_device{}() ^ static_cast<std::uint64_t>(::getpid())};
+  std::uniform_int_distribution<std::size_t> pick(0, sizeof(kChars) - 2);
+  std::string suffix(kTempSuffix, '0');
+  for (auto& c : suffix) c = kChars[pick(rng)];
+  return suffix;
+}
 
 [[noreturn]] void fail(const std::filesystem::path& file, const char* step) {
   const int err = errno;
@@ -49,48 +62,49 @@ std::size_t remove_atomic_write_temps(const std::filesystem::path& dir) {
 
 void write_file_atomically(const std::filesystem::path& file, std::string_view content) {
   const auto dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
-  std::string temp = (dir / ("." + file.filename().string() + ".XXXXXX")).string();
-  const int fd = ::mkstemp(temp.data());
-  if (fd < 0) fail(file, "cannot create a temporary file");
+  // The directory is opened once, and the temporary file, the rename and the sync all go through
+  // that descriptor: the write lands whole in the directory opened here, even if another is renamed
+  // or linked in its place meanwhile, and the sync is never of a different directory. A link at the
+  // file's name is replaced by the rename, never written through (O_EXCL: the temporary is new).
+  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd < 0) fail(file, "cannot create a temporary file");
+  const std::string name = file.filename().string();
+  std::string temp;
+  int fd = -1;
+  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+    temp = "." + name + "." + random_suffix();
+    fd = ::openat(dir_fd, temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
+    if (fd < 0 && errno != EEXIST) break;
+  }
+  const bool temp_made = fd >= 0;
+  // Every failure from here: the temporary (once made) is removed, the error kept for the message.
+  const auto give_up = [&](const char* step) {
+    const int err = errno;
+    if (fd >= 0) ::close(fd);
+    if (temp_made) ::unlinkat(dir_fd, temp.c_str(), 0);
+    ::close(dir_fd);
+    errno = err;
+    fail(file, step);
+  };
+  if (!temp_made) give_up("cannot create a temporary file");
   std::size_t written = 0;
   while (written < content.size()) {
     const ssize_t n = ::write(fd, content.data() + written, content.size() - written);
     if (n < 0) {
       if (errno == EINTR) continue;
-      const int err = errno;
-      ::close(fd);
-      ::unlink(temp.c_str());
-      errno = err;
-      fail(file, "write");
+      give_up("write");
     }
     written += static_cast<std::size_t>(n);
   }
-  // mkstemp makes 0600; results are for the operators' group to read.
-  if (::fchmod(fd, 0640) != 0 || ::fsync(fd) != 0) {
-    const int err = errno;
-    ::close(fd);
-    ::unlink(temp.c_str());
-    errno = err;
-    fail(file, "fsync");
-  }
-  if (::close(fd) != 0) {
-    const int err = errno;
-    ::unlink(temp.c_str());
-    errno = err;
-    fail(file, "close");
-  }
-  if (::rename(temp.c_str(), file.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(temp.c_str());
-    errno = err;
-    fail(file, "rename");
-  }
+  // 0600 as made; results are for the operators' group to read.
+  if (::fchmod(fd, 0640) != 0 || ::fsync(fd) != 0) give_up("fsync");
+  const int closed = ::close(fd);
+  fd = -1;
+  if (closed != 0) give_up("close");
+  if (::renameat(dir_fd, temp.c_str(), dir_fd, name.c_str()) != 0) give_up("rename");
   // The rename itself is durable only once the directory is.
-  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dir_fd >= 0) {
-    ::fsync(dir_fd);
-    ::close(dir_fd);
-  }
+  ::fsync(dir_fd);
+  ::close(dir_fd);
 }
 
 }  // namespace handeye
