@@ -12,8 +12,11 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace handeye {
@@ -164,6 +167,144 @@ TEST_F(RunStoreTest, ALockFileOrRunDirectoryThatIsALinkIsRefusedAndWhatItPointsA
     EXPECT_THAT(e.what(), ::testing::HasSubstr("runs: the run directory is a symbolic link"));
   }
   EXPECT_TRUE(fs::is_empty(dir / "elsewhere"));
+}
+
+// The bytes of a file, or "(missing)".
+std::string bytes_of(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return "(missing)";
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Each kind of file the store writes, with a link planted at its name to a file outside the
+// state dir: the write replaces the link with a regular file (the rename of an atomic write)
+// and the file pointed at keeps its bytes.
+TEST_F(RunStoreTest, ALinkAtTheNameOfAnyFileTheStoreWritesIsReplacedAndWhatItPointsAtKeepsItsBytes) {
+  const fs::path state = dir / "state";
+  const fs::path outside = dir / "outside";
+  fs::create_directories(state / "runs");
+  fs::create_directories(outside);
+  std::vector<std::pair<fs::path, fs::path>> planted;  // name, victim
+  const auto plant = [&](const fs::path& at, const std::string& content) {
+    const fs::path victim = outside / (std::to_string(planted.size()) + "-" + at.filename().string());
+    { std::ofstream(victim, std::ios::binary) << content; }
+    fs::create_symlink(victim, at);
+    planted.emplace_back(at, victim);
+  };
+  const auto check = [&](const std::string& what) {
+    const auto& [at, victim] = planted.back();
+    EXPECT_EQ(bytes_of(victim), victim.filename().string() == "0-.write-probe" ? "probe victim\n" : "victim\n")
+        << what << " wrote through the link at " << at;
+    EXPECT_TRUE(fs::is_regular_file(fs::symlink_status(at)) || !fs::exists(fs::symlink_status(at)))
+        << what << " left " << at << " a link";
+  };
+  // The write probe of the store's start (written, then removed).
+  plant(state / "runs" / ".write-probe", "probe victim\n");
+  std::optional<RunStore> daemon(std::in_place, state);
+  RunStore& store = *daemon;
+  check("the write probe");
+  EXPECT_FALSE(fs::exists(fs::symlink_status(state / "runs" / ".write-probe")));
+
+  const std::string id = store.create_run();
+  const fs::path run = store.run_dir(id);
+  RunFiles files(store, id);
+  RunRecord record;
+  record.id = id;
+  record.state = RunState::running;
+  plant(run / "run.json", "victim\n");
+  files.write_record(record);
+  check("run.json");
+  plant(run / "dataset.json", "victim\n");
+  files.write_dataset({{"poses", nlohmann::json::array()}});
+  check("dataset.json");
+  plant(run / "result.json", "victim\n");
+  files.write_result({{"status", "ok"}});
+  check("result.json");
+  plant(run / "report.html", "victim\n");
+  files.write_report("<html></html>\n");
+  check("report.html");
+  plant(run / "plan.json", "victim\n");
+  files.write_plan({{"poses", nlohmann::json::array()}});
+  check("plan.json");
+  plant(state / "accepted.json", "victim\n");
+  store.write_accepted({id, "2026-12-16T00:00:00Z", "pid 1 uid 0"});
+  check("accepted.json");
+  fs::rename(run / "run.json", outside / "record.json");  // a running run.json, pointed at
+  fs::create_symlink(outside / "record.json", run / "run.json");
+  const std::string running = bytes_of(outside / "record.json");
+  store.record_applied(id, {{"applied_utc", "2026-12-16T00:00:00Z"}});
+  EXPECT_EQ(bytes_of(outside / "record.json"), running) << "record_applied wrote through the link";
+  EXPECT_TRUE(fs::is_regular_file(fs::symlink_status(run / "run.json")));
+
+  // The relabelling of a run left running, at the next start.
+  fs::remove(run / "run.json");
+  fs::create_symlink(outside / "record.json", run / "run.json");
+  daemon.reset();
+  RunStore next(state);
+  EXPECT_EQ(next.recover_interrupted(), (std::vector<std::string>{id}));
+  EXPECT_EQ(bytes_of(outside / "record.json"), running) << "the relabelling wrote through the link";
+  EXPECT_TRUE(fs::is_regular_file(fs::symlink_status(run / "run.json")));
+  EXPECT_EQ(next.load(id)->state, RunState::interrupted);
+}
+
+// A run's directory replaced by a link to a directory elsewhere after create_run made it: every
+// write of the run is refused naming the directory and where it points; nothing lands there.
+TEST_F(RunStoreTest, ARunDirectoryReplacedByALinkIsRefusedAndNothingLandsWhereItPoints) {
+  const fs::path state = dir / "state";
+  const fs::path elsewhere = dir / "elsewhere";
+  fs::create_directories(elsewhere);
+  std::optional<RunStore> daemon(std::in_place, state);
+  RunStore& store = *daemon;
+  const std::string id = store.create_run();
+  const fs::path run = store.run_dir(id);
+  fs::remove_all(run);
+  fs::create_directory_symlink(elsewhere, run);
+  const std::string refusal =
+      run.string() + ": the run's directory is a symbolic link to " + elsewhere.string() + "; handeyed does not follow";
+  RunFiles files(store, id);
+  RunRecord record;
+  record.id = id;
+  record.state = RunState::succeeded;
+  const auto refused = [&](const char* what, const std::function<void()>& write) {
+    try {
+      write();
+      ADD_FAILURE() << what << " was written through the link";
+    } catch (const StorageError& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr(refusal)) << what;
+    }
+  };
+  refused("run.log", [&] { files.log("info", "a line"); });
+  refused("run.json", [&] { files.write_record(record); });
+  refused("dataset.json", [&] { files.write_dataset({{"poses", nlohmann::json::array()}}); });
+  refused("result.json", [&] { files.write_result({{"status", "ok"}}); });
+  refused("report.html", [&] { files.write_report("<html></html>\n"); });
+  refused("plan.json", [&] { files.write_plan({{"poses", nlohmann::json::array()}}); });
+  const auto outcome = files.write_outcome(record, nullptr);
+  EXPECT_FALSE(outcome.record_written);
+  ASSERT_FALSE(outcome.errors.empty());
+  EXPECT_THAT(outcome.errors.front(), ::testing::HasSubstr(refusal));
+  EXPECT_TRUE(fs::is_empty(elsewhere)) << "a file of the run landed in " << elsewhere;
+
+  // A run.json of a run left running where the link points, and what looks like the leftovers of
+  // a killed writer: the next start neither relabels nor cleans what is not its own.
+  record.state = RunState::running;
+  write_file_atomically(elsewhere / "run.json", to_json(record).dump());
+  { std::ofstream(elsewhere / ".run.json.aB3xZ9") << "not the daemon's\n"; }
+  { std::ofstream(elsewhere / ".end-reserve") << "not the daemon's\n"; }
+  const std::string left = bytes_of(elsewhere / "run.json");
+  daemon.reset();
+  RunStore next(state);
+  EXPECT_TRUE(next.recover_interrupted().empty());
+  EXPECT_EQ(bytes_of(elsewhere / "run.json"), left);
+  EXPECT_TRUE(fs::exists(elsewhere / ".run.json.aB3xZ9"));
+  EXPECT_TRUE(fs::exists(elsewhere / ".end-reserve"));
+  try {
+    next.record_applied(id, {{"applied_utc", "2026-12-16T00:00:00Z"}});
+    ADD_FAILURE() << "record_applied wrote through the link";
+  } catch (const StorageError& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr(refusal));
+  }
+  EXPECT_EQ(bytes_of(elsewhere / "run.json"), left);
 }
 
 TEST(StoredCalibration, ReadsXTheSphereAndTheClaimAndNamesABadClaim) {

@@ -61,6 +61,13 @@ void refuse_a_link(const fs::path& entry, const char* what) {
                      "; handeyed does not follow links in its state dir (remove it)");
 }
 
+// A run's directory is one create_run made. One replaced by a link since (runs/<id> pointing
+// elsewhere) is refused before anything is written into it: every write of the run's files and
+// the run.log and end reserve opens would land where it points.
+void refuse_a_linked_run_dir(const fs::path& dir) {
+  refuse_a_link(dir, "the run's directory");
+}
+
 std::string lock_holder(int fd) {
   char text[32] = {};
   const ssize_t n = ::pread(fd, text, sizeof(text) - 1, 0);
@@ -282,6 +289,7 @@ std::string RunStore::create_run() {
       throw StorageError((runs_dir_ / candidate).string() + ": cannot create: " + ec.message());
   }
   if (id.empty()) throw StorageError("cannot find a free run id under " + runs_dir_.string());
+  refuse_a_linked_run_dir(run_dir(id));
   {
     const std::lock_guard lock(mutex_);
     if (!newest_id_.empty() && id < newest_id_) {
@@ -317,7 +325,8 @@ std::vector<std::string> RunStore::recover_interrupted() {
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(runs_dir_, ec)) {
     std::error_code entry_ec;
-    if (!entry.is_directory(entry_ec)) continue;
+    // Not a link: what it points at is not the daemon's to clean.
+    if (entry.is_symlink(entry_ec) || !entry.is_directory(entry_ec)) continue;
     temps += remove_atomic_write_temps(entry.path());
     fs::remove(entry.path() / kEndReserve, entry_ec);
   }
@@ -332,6 +341,7 @@ std::vector<std::string> RunStore::recover_interrupted() {
     r.reason = kUnrecordedEndReason;
     r.finished_utc = utc_now_iso8601();
     try {
+      refuse_a_linked_run_dir(run_dir(r.id));
       writer_(run_dir(r.id) / "run.json", to_json(r).dump(2) + "\n");
       ids.push_back(r.id);
     } catch (const std::exception& e) {
@@ -438,6 +448,7 @@ void RunStore::record_applied(const std::string& id, const json& entry) {
   if (!record->applied.is_array()) record->applied = json::array();
   record->applied.push_back(entry);
   const fs::path file = run_dir(id) / "run.json";
+  refuse_a_linked_run_dir(run_dir(id));
   try {
     writer_(file, to_json(*record).dump(2) + "\n");
   } catch (const std::exception& e) {
@@ -486,37 +497,54 @@ RunFiles::RunFiles(const RunStore& store, std::string id)
     : id_(std::move(id)), dir_(store.run_dir(id_)), writer_(store.writer()), sequence_(store.sequence_of(id_)) {
   // Opened once; a failure here is reported by log() (the run goes on without its log file).
   // Not through a link: the log is appended to, so a link planted in the run's directory would
-  // have the daemon write wherever it points (mkstemp and rename never follow one).
-  log_fd_ = ::open((dir_ / "run.log").c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
+  // have the daemon write wherever it points (the atomic writes never follow one).
+  const fs::path log_file = dir_ / "run.log";
+  try {
+    refuse_a_linked_run_dir(dir_);
+    log_fd_ = ::open(log_file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (log_fd_ < 0) log_problem_ = log_file.string() + ": cannot open for appending: " + std::strerror(errno);
+  } catch (const StorageError& e) {
+    log_problem_ = e.what();
+  }
 }
 
 RunFiles::~RunFiles() {
   if (log_fd_ >= 0) ::close(log_fd_);
 }
 
+void RunFiles::write(const char* name, std::string_view content) {
+  refuse_a_linked_run_dir(dir_);
+  writer_(dir_ / name, content);
+}
+
 void RunFiles::write_record(const RunRecord& record) {
   json j = to_json(record);
   if (record.sequence == 0) j["sequence"] = sequence_;
-  writer_(dir_ / "run.json", j.dump(2) + "\n");
+  write("run.json", j.dump(2) + "\n");
 }
 
 void RunFiles::write_dataset(const json& dataset) {
-  writer_(dir_ / "dataset.json", dataset_text(dataset));
+  write("dataset.json", dataset_text(dataset));
 }
 
 void RunFiles::write_result(const json& result) {
-  writer_(dir_ / "result.json", result.dump(2) + "\n");
+  write("result.json", result.dump(2) + "\n");
 }
 
 void RunFiles::write_report(const std::string& html) {
-  writer_(dir_ / "report.html", html);
+  write("report.html", html);
 }
 
 void RunFiles::write_plan(const json& plan) {
-  writer_(dir_ / "plan.json", plan.dump(2) + "\n");
+  write("plan.json", plan.dump(2) + "\n");
 }
 
 bool RunFiles::release_reserve() {
+  try {
+    refuse_a_linked_run_dir(dir_);  // the unlink would remove a file of the directory it points at
+  } catch (const StorageError&) {
+    return false;
+  }
   return ::unlink((dir_ / kEndReserve).c_str()) == 0;
 }
 
@@ -560,7 +588,7 @@ OutcomeWrite RunFiles::write_outcome(RunRecord& record, const json* dataset) {
 }
 
 void RunFiles::log(const std::string& level, const std::string& message) {
-  if (log_fd_ < 0) throw StorageError((dir_ / "run.log").string() + ": cannot open for appending");
+  if (log_fd_ < 0) throw StorageError(log_problem_);
   const std::string line = utc_now_iso8601() + " " + level + " " + message + "\n";
   // One write(2) per line with O_APPEND: a line is never interleaved or torn by another writer.
   std::size_t done = 0;

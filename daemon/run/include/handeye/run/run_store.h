@@ -29,6 +29,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace handeye {
@@ -222,12 +223,16 @@ class RunFiles {
 
  private:
   bool release_reserve();
+  // Every write_*: `name` in the run's directory, replaced atomically; StorageError naming the
+  // directory and where it points when it has been replaced by a link.
+  void write(const char* name, std::string_view content);
 
   std::string id_;
   std::filesystem::path dir_;
   FileWriter writer_;
   std::uint64_t sequence_ = 0;  // written into every run.json of the run
   int log_fd_ = -1;
+  std::string log_problem_;  // why log_fd_ is -1
 };
 
 }  // namespace handeye
