@@ -8,6 +8,7 @@
 
 #include "handeye/io/atomic_file.h"
 #include "handeye/run/run_store.h"
+#include "many_runs.h"
 
 #include <benchmark/benchmark.h>
 #include <unistd.h>
@@ -21,30 +22,11 @@ namespace {
 
 constexpr int kRuns = 5000;
 
-// A provenance as large as a real run's: the whole configuration and a few device facts.
-nlohmann::json provenance() {
-  nlohmann::json config = nlohmann::json::object();
-  for (int i = 0; i < 120; ++i) config["setting_" + std::to_string(i)] = {{"value", i * 0.5}, {"unit", "mm"}};
-  return {{"software", {{"version", "0.1.0"}}}, {"configuration", config}, {"sensor", {{"serial", 12345}}}};
-}
-
 const fs::path& state_dir() {
   static const fs::path dir = [] {
     fs::path d = fs::temp_directory_path() / ("handeye-run-store-bench-" + std::to_string(::getpid()));
     fs::remove_all(d);
-    handeye::RunStore store(d);
-    const auto prov = provenance();
-    for (int i = 0; i < kRuns; ++i) {
-      handeye::RunRecord r;
-      r.id = "20261216T" + std::to_string(100000 + i) + "Z";
-      r.sequence = static_cast<std::uint64_t>(i + 1);
-      r.state = handeye::RunState::succeeded;
-      r.started_utc = "2026-12-16T00:00:00Z";
-      r.warnings = {"one warning of a typical length, naming a pose and a figure: 0.012 mm"};
-      r.provenance = prov;
-      fs::create_directories(store.run_dir(r.id));
-      handeye::write_file_atomically(store.run_dir(r.id) / "run.json", handeye::to_json(r).dump(2));
-    }
+    handeye::bench::write_many_runs(d, kRuns);
     return d;
   }();
   return dir;
