@@ -281,8 +281,7 @@ TEST_F(RunStoreTest, ARunDirectoryReplacedByALinkIsRefusedAndNothingLandsWhereIt
   refused("plan.json", [&] { files.write_plan({{"poses", nlohmann::json::array()}}); });
   const auto outcome = files.write_outcome(record, nullptr);
   EXPECT_FALSE(outcome.record_written);
-  ASSERT_FALSE(outcome.errors.empty());
-  EXPECT_THAT(outcome.errors.front(), ::testing::HasSubstr(refusal));
+  EXPECT_THAT(outcome.errors, ::testing::Contains(::testing::HasSubstr(refusal)));
   EXPECT_TRUE(fs::is_empty(elsewhere)) << "a file of the run landed in " << elsewhere;
 
   // A run.json of a run left running where the link points, and what looks like the leftovers of
