@@ -638,18 +638,28 @@ asio::awaitable<json> runs_list(ServiceCore& s, const json& p, const rpc::Caller
   int limit = 20;
   r.read("limit", limit, 1, 10000);
   r.finish();
-  // Only the newest `limit` are copied out of the store's index.
-  auto listed = value_off_loop<std::vector<RunRecord>>(
-      s, [store = &s.store, limit] { return store->list(static_cast<std::size_t>(limit)); });
-  const std::vector<RunRecord> records = co_await std::move(listed);
-  json list = json::array();
-  for (const auto& record : records) {
-    // The going run as the loop knows it now, not as its run.json last said. The list is headlines:
-    // each run's provenance (its configuration among it) is in calibration.result.
-    json line = to_headline_json(s.runs.is_current(record.id) ? s.runs.current()->record() : record);
-    list.push_back(std::move(line));
+  // Only the newest `limit` are copied out of the store's index, and their headlines are made off
+  // the loop too (each record carries its provenance, which the headline leaves out: 5000 of them
+  // built, or freed, on the loop stall status).
+  struct Listed {
+    json lines = json::array();
+    std::vector<std::string> ids;
+  };
+  auto listed = value_off_loop<Listed>(s, [store = &s.store, limit] {
+    Listed out;
+    for (const auto& record : store->list(static_cast<std::size_t>(limit))) {
+      out.ids.push_back(record.id);
+      out.lines.push_back(to_headline_json(record));
+    }
+    return out;
+  });
+  Listed runs = co_await std::move(listed);
+  // The going run as the loop knows it now, not as its run.json last said. The list is headlines:
+  // each run's provenance (its configuration among it) is in calibration.result.
+  for (std::size_t i = 0; i < runs.ids.size(); ++i) {
+    if (s.runs.is_current(runs.ids[i])) runs.lines[i] = to_headline_json(s.runs.current()->record());
   }
-  co_return json{{"runs", list}};
+  co_return json{{"runs", std::move(runs.lines)}};
 }
 
 // The methods that take no params: the params reader refuses any it is given.
