@@ -505,23 +505,43 @@ PassResult solve_pass(const PassInput& in, State& s) {
   return pass;
 }
 
-BundleResult solve_bundle(const BundleProblem& problem) {
-  BundleResult out;
-  const std::size_t n = problem.poses.size();
+namespace {
+
+// What every pass of one solve shares: the problem, the range weights at the seed, whether the
+// poses carry corrections, and the number of points.
+struct BundleSetup {
+  const BundleProblem& problem;
+  std::vector<std::vector<double>> weights;  // range weights per pose and point
+  bool with_correction = false;
+  std::size_t point_count = 0;
+};
+
+std::size_t point_count_of(const BundleProblem& problem) {
   std::size_t point_count = 0;
   for (const auto& p : problem.poses) point_count += p.points_mm.size();
-  if (n == 0 || point_count < 10) {
-    out.reason = "no points to adjust";
-    return out;
+  return point_count;
+}
+
+BundleSetup setup_of(const BundleProblem& problem, std::size_t point_count) {
+  BundleSetup setup{problem, std::vector<std::vector<double>>(problem.poses.size()),
+                    problem.robot.position_mm > 0.0 || problem.robot.rotation_deg > 0.0, point_count};
+  for (std::size_t i = 0; i < problem.poses.size(); ++i) {
+    setup.weights[i] = range_weights(problem.poses[i], problem.initial_hand_eye, problem.initial_sphere_centre);
   }
-  const bool with_correction = problem.robot.position_mm > 0.0 || problem.robot.rotation_deg > 0.0;
+  return setup;
+}
+
+// The robot noise the priors start from: the stated, or the warm start's floored at it.
+RobotRepeatability starting_robot_noise(const BundleProblem& problem) {
   RobotRepeatability start_noise = problem.robot;
   if (problem.initial_robot_noise && problem.estimate_robot_noise) {
     start_noise.position_mm = std::max(problem.initial_robot_noise->position_mm, problem.robot.position_mm);
     start_noise.rotation_deg = std::max(problem.initial_robot_noise->rotation_deg, problem.robot.rotation_deg);
   }
-  Eigen::Matrix<double, 6, 1> inv_prior = inverse_prior(start_noise);
+  return start_noise;
+}
 
+State initial_state(const BundleProblem& problem) {
   State s;
   const Eigen::Quaterniond q0(problem.initial_hand_eye.rotation());
   s.q[0] = q0.w(), s.q[1] = q0.x(), s.q[2] = q0.y(), s.q[3] = q0.z();
@@ -530,164 +550,214 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     s.c[k] = problem.initial_sphere_centre(k);
   }
   s.radius[0] = problem.sphere_radius_mm;
-  s.corrections.assign(n, Eigen::Matrix<double, 6, 1>::Zero());
-  if (problem.initial_corrections.size() == n) s.corrections = problem.initial_corrections;
+  s.corrections.assign(problem.poses.size(), Eigen::Matrix<double, 6, 1>::Zero());
+  if (problem.initial_corrections.size() == problem.poses.size()) s.corrections = problem.initial_corrections;
+  return s;
+}
 
-  std::vector<std::vector<double>> weights(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    weights[i] = range_weights(problem.poses[i], problem.initial_hand_eye, problem.initial_sphere_centre);
+// The range-weighted radial residuals of one pose's points at X, c and R. With the pose's
+// correction applied: the noise must not include the robot's error.
+std::vector<double> weighted_residuals(const BundlePose& pose, const std::vector<double>& weights,
+                                       const Eigen::Matrix<double, 6, 1>& correction, const Eigen::Isometry3d& x,
+                                       const Eigen::Vector3d& c, double radius) {
+  Eigen::Isometry3d flange = pose.flange;
+  flange.linear() = so3::exp(correction.head<3>()) * flange.rotation();
+  flange.translation() += correction.tail<3>();
+  const Eigen::Isometry3d sensor = flange * x;
+  std::vector<double> r;
+  r.reserve(pose.points_mm.size());
+  for (std::size_t j = 0; j < pose.points_mm.size(); ++j) {
+    const auto& pt = pose.points_mm[j];
+    r.push_back(weights[j] * ((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - c).norm() - radius));
   }
-  // Range noise from the spread within each pose about its own median (the seed's error shifts
-  // a pose's points together, so it does not inflate this).
-  // With the pose corrections applied: the noise must not include the robot's error.
-  auto weighted_residuals = [&](const Eigen::Isometry3d& x, const Eigen::Vector3d& c, double radius, std::size_t i) {
-    Eigen::Isometry3d flange = problem.poses[i].flange;
-    flange.linear() = so3::exp(s.corrections[i].head<3>()) * flange.rotation();
-    flange.translation() += s.corrections[i].tail<3>();
-    const Eigen::Isometry3d sensor = flange * x;
-    std::vector<double> r;
-    r.reserve(problem.poses[i].points_mm.size());
-    for (std::size_t j = 0; j < problem.poses[i].points_mm.size(); ++j) {
-      const auto& pt = problem.poses[i].points_mm[j];
-      r.push_back(weights[i][j] * ((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - c).norm() - radius));
-    }
-    return r;
-  };
+  return r;
+}
+
+// Range noise from the spread within each pose about its own median (the seed's error shifts
+// a pose's points together, so it does not inflate this); the given noise when there is one.
+double initial_range_noise(const BundleSetup& setup, const State& s) {
+  const BundleProblem& problem = setup.problem;
   std::vector<double> per_pose_sigma;
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto r = weighted_residuals(problem.initial_hand_eye, problem.initial_sphere_centre, s.radius[0], i);
+  for (std::size_t i = 0; i < problem.poses.size(); ++i) {
+    const auto r = weighted_residuals(problem.poses[i], setup.weights[i], s.corrections[i], problem.initial_hand_eye,
+                                      problem.initial_sphere_centre, s.radius[0]);
     if (r.size() >= 5) per_pose_sigma.push_back(mad_sigma(r));
   }
   double sigma = std::max(median(per_pose_sigma), 1e-4);
-  const bool sigma_given = problem.given_range_noise_mm > 0.0;
-  if (sigma_given) sigma = problem.given_range_noise_mm;
+  if (problem.given_range_noise_mm > 0.0) sigma = problem.given_range_noise_mm;
+  return sigma;
+}
 
-  // A fitted radius is held at its seed in the first pass: from the centres' seed X, a free radius
-  // trades against the sphere centre along the points' mean normal and can run off to a plane
-  // (a radius of metres, with singular normal equations). Freed once X and c are near, it stays
-  // within half the stated radius of it; it is held again, at that value, while the robot priors
-  // are re-weighted: with priors loosened to the noise the corrections show, each pose's offset
-  // from the sphere centre is free and the radius with it (on the real ball it then runs to its
-  // bound). The covariance has the radius free.
-  bool hold_radius = problem.fit_radius;
+// The range noise of all points at the state's solution.
+double range_noise_at_solution(const BundleSetup& setup, const State& s) {
+  std::vector<double> all;
+  for (std::size_t i = 0; i < setup.problem.poses.size(); ++i) {
+    const auto r = weighted_residuals(setup.problem.poses[i], setup.weights[i], s.corrections[i], hand_eye_of(s),
+                                      Eigen::Vector3d(s.c), s.radius[0]);
+    all.insert(all.end(), r.begin(), r.end());
+  }
+  return std::max(mad_sigma(all), 1e-4);
+}
+
+PassInput pass_input(const BundleSetup& setup, const Eigen::Matrix<double, 6, 1>& inv_prior, bool hold_radius,
+                     double noise_sigma) {
+  return PassInput{setup.problem, setup.weights,     inv_prior,  setup.with_correction,
+                   hold_radius,   setup.point_count, noise_sigma};
+}
+
+// Where the passes stand: the last one, and what the solve has used and found so far.
+struct SolveProgress {
   PassResult pass;
-  auto pass_input = [&](double noise_sigma) {
-    return PassInput{problem, weights, inv_prior, with_correction, hold_radius, point_count, noise_sigma};
-  };
+  Eigen::Matrix<double, 6, 1> inv_prior;  // the robot priors the last pass used
+  double range_noise_mm = 1.0;            // the range noise estimate (the last pass's weight, or re-estimated after it)
+  double initial_cost = 0.0;              // of the first pass
+  int iterations = 0;                     // of all passes
+};
 
-  auto range_sigma_at_solution = [&] {
-    std::vector<double> all;
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto r = weighted_residuals(hand_eye_of(s), Eigen::Vector3d(s.c), s.radius[0], i);
-      all.insert(all.end(), r.begin(), r.end());
-    }
-    return std::max(mad_sigma(all), 1e-4);
-  };
+int iterations_of(const PassResult& pass) {
+  return static_cast<int>(pass.summary.iterations.size());
+}
 
-  // First pass with the seed's noise estimate; the noise re-estimated at the solution decides
-  // the weight of the points against the robot priors, so a second pass uses it if it differs.
-  pass = solve_pass(pass_input(sigma), s);
-  out.initial_cost = pass.summary.initial_cost;
-  int iterations = static_cast<int>(pass.summary.iterations.size());
+// First pass with the seed's noise estimate; the noise re-estimated at the solution decides
+// the weight of the points against the robot priors, so a second pass uses it if it differs.
+//
+// A fitted radius is held at its seed in the first pass: from the centres' seed X, a free radius
+// trades against the sphere centre along the points' mean normal and can run off to a plane
+// (a radius of metres, with singular normal equations). Freed once X and c are near, it stays
+// within half the stated radius of it; it is held again, at that value, while the robot priors
+// are re-weighted: with priors loosened to the noise the corrections show, each pose's offset
+// from the sphere centre is free and the radius with it (on the real ball it then runs to its
+// bound). The covariance has the radius free.
+SolveProgress solve_first_passes(const BundleSetup& setup, const Eigen::Matrix<double, 6, 1>& inv_prior,
+                                 double range_noise_mm, State& s) {
+  const BundleProblem& problem = setup.problem;
+  const bool hold_radius = problem.fit_radius;
+  SolveProgress progress;
+  progress.inv_prior = inv_prior;
+  progress.range_noise_mm = range_noise_mm;
+  const double sigma = progress.range_noise_mm;
+  progress.pass = solve_pass(pass_input(setup, progress.inv_prior, hold_radius, sigma), s);
+  progress.initial_cost = progress.pass.summary.initial_cost;
+  progress.iterations = iterations_of(progress.pass);
   if (hold_radius) {
-    hold_radius = false;
-    pass = solve_pass(pass_input(sigma), s);
-    iterations += static_cast<int>(pass.summary.iterations.size());
-    hold_radius = true;
+    progress.pass = solve_pass(pass_input(setup, progress.inv_prior, false, sigma), s);
+    progress.iterations += iterations_of(progress.pass);
   }
-  const double final_sigma = sigma_given ? sigma : range_sigma_at_solution();
+  const bool sigma_given = problem.given_range_noise_mm > 0.0;
+  const double final_sigma = sigma_given ? sigma : range_noise_at_solution(setup, s);
   if (std::abs(final_sigma / sigma - 1.0) > 0.1) {
-    sigma = final_sigma;
-    pass = solve_pass(pass_input(sigma), s);
-    iterations += static_cast<int>(pass.summary.iterations.size());
+    progress.range_noise_mm = final_sigma;
+    progress.pass = solve_pass(pass_input(setup, progress.inv_prior, hold_radius, progress.range_noise_mm), s);
+    progress.iterations += iterations_of(progress.pass);
   }
+  return progress;
+}
 
-  // Variance components of the robot priors: each round re-weights the priors by the noise the
-  // corrections show and solves again (from the current solution), until the estimate settles.
-  RobotNoiseEstimate& noise = out.robot_noise;
+// Variance components of the robot priors: each round re-weights the priors by the noise the
+// corrections show and solves again (from the current solution), until the estimate settles.
+RobotNoiseEstimate robot_noise_estimate(const BundleSetup& setup, const RobotRepeatability& start_noise,
+                                        SolveProgress& progress, State& s) {
+  const BundleProblem& problem = setup.problem;
+  RobotNoiseEstimate noise;
   noise.stated = problem.robot;
   noise.used = start_noise;
-  if (!with_correction)
+  if (!setup.with_correction)
     noise.not_estimated = "the robot was stated exact (0): the poses are taken as reported";
   else if (!problem.estimate_robot_noise)
     noise.not_estimated = "asked not to: the stated noise is used as given";
-  if (with_correction && problem.estimate_robot_noise) {
-    noise.ran = true;
-    for (int round = 0; round < kMaxNoiseRounds; ++round) {
-      const PriorRedundancy red = prior_redundancy(pass.factors, pass.factor_sizes, inv_prior, problem.fit_radius, s.q);
-      double pos_sq = 0.0, rot_sq = 0.0;
-      for (const auto& corr : s.corrections) {
-        rot_sq += corr.head<3>().squaredNorm();
-        pos_sq += corr.tail<3>().squaredNorm();
-      }
-      noise.iterations = round + 1;
-      noise.position_redundancy = red.position;
-      noise.rotation_redundancy = red.rotation;
-      RobotRepeatability next = noise.used;
-      if (problem.robot.position_mm > 0.0 && red.position >= kMinRedundancy) {
-        noise.estimated.position_mm = std::sqrt(pos_sq / red.position);
-        next.position_mm = std::max(noise.estimated.position_mm, problem.robot.position_mm);
-      }
-      if (problem.robot.rotation_deg > 0.0 && red.rotation >= kMinRedundancy) {
-        noise.estimated.rotation_deg = degrees(std::sqrt(rot_sq / red.rotation));
-        next.rotation_deg = std::max(noise.estimated.rotation_deg, problem.robot.rotation_deg);
-      }
-      const bool settled =
-          std::abs(next.position_mm / noise.used.position_mm - 1.0) < kNoiseTolerance &&
-          std::abs(next.rotation_deg / std::max(noise.used.rotation_deg, 1e-12) - 1.0) < kNoiseTolerance;
-      if (settled) break;
-      noise.used = next;
-      inv_prior = inverse_prior(noise.used);
-      pass = solve_pass(pass_input(sigma), s);
-      iterations += static_cast<int>(pass.summary.iterations.size());
-      sigma = range_sigma_at_solution();
+  if (!setup.with_correction || !problem.estimate_robot_noise) return noise;
+  noise.ran = true;
+  for (int round = 0; round < kMaxNoiseRounds; ++round) {
+    const PriorRedundancy red = prior_redundancy(progress.pass.factors, progress.pass.factor_sizes, progress.inv_prior,
+                                                 problem.fit_radius, s.q);
+    double pos_sq = 0.0, rot_sq = 0.0;
+    for (const auto& corr : s.corrections) {
+      rot_sq += corr.head<3>().squaredNorm();
+      pos_sq += corr.tail<3>().squaredNorm();
     }
+    noise.iterations = round + 1;
+    noise.position_redundancy = red.position;
+    noise.rotation_redundancy = red.rotation;
+    RobotRepeatability next = noise.used;
+    if (problem.robot.position_mm > 0.0 && red.position >= kMinRedundancy) {
+      noise.estimated.position_mm = std::sqrt(pos_sq / red.position);
+      next.position_mm = std::max(noise.estimated.position_mm, problem.robot.position_mm);
+    }
+    if (problem.robot.rotation_deg > 0.0 && red.rotation >= kMinRedundancy) {
+      noise.estimated.rotation_deg = degrees(std::sqrt(rot_sq / red.rotation));
+      next.rotation_deg = std::max(noise.estimated.rotation_deg, problem.robot.rotation_deg);
+    }
+    const bool settled = std::abs(next.position_mm / noise.used.position_mm - 1.0) < kNoiseTolerance &&
+                         std::abs(next.rotation_deg / std::max(noise.used.rotation_deg, 1e-12) - 1.0) < kNoiseTolerance;
+    if (settled) break;
+    noise.used = next;
+    progress.inv_prior = inverse_prior(noise.used);
+    progress.pass = solve_pass(pass_input(setup, progress.inv_prior, problem.fit_radius, progress.range_noise_mm), s);
+    progress.iterations += iterations_of(progress.pass);
+    progress.range_noise_mm = range_noise_at_solution(setup, s);
   }
-  // The corrections' structure: tested, and when they follow the pose, X and c taken from the
-  // model that has the structure in it (applied below, after the covariance of the white model).
-  // A leave-one-out solve of a white model (no covariance, no structure asked for or given) needs
-  // none of it.
-  out.variance_factor = pass.variance_factor;
+  return noise;
+}
+
+struct PoseStructureStep {
+  PoseStructureResult pose_structure;
+  StructuredPoseError structured;
+};
+
+// The corrections' structure: tested, and when they follow the pose, X and c taken from the
+// model that has the structure in it (applied after the covariance of the white model). A
+// leave-one-out solve of a white model (no covariance, no structure asked for or given) needs
+// none of it.
+PoseStructureStep pose_structure_step(const BundleProblem& problem, const RobotNoiseEstimate& noise,
+                                      const SolveProgress& progress, const State& s) {
+  PoseStructureStep out;
+  const PassResult& pass = progress.pass;
   const bool structure_given = problem.given_structure && problem.given_structure->applied;
   const bool structure_wanted =
       (noise.ran && (problem.compute_covariance || problem.model_pose_structure)) || structure_given;
-  if (structure_wanted) {
-    std::vector<Eigen::Isometry3d> flanges;
-    for (const auto& pose : problem.poses) flanges.push_back(pose.flange);
-    if (noise.ran) {
-      PoseStructureProblem test;
-      test.flanges = flanges;
-      test.corrections = s.corrections;
-      out.pose_structure = test_pose_structure(test);
-    }
-    const StructureInput input{pass.factors,  pass.factor_pose,    pose_features(flanges),
-                               s.corrections, inv_prior,           problem.fit_radius,
-                               s.q,           pass.variance_factor};
-    const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
-    out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
-    for (const auto& b : flanges)
-      out.structured.feature_mean_mm += b.translation() / static_cast<double>(flanges.size());
-    out.structured.applied = out.structured.ran && out.structured.uncertainty.valid &&
-                             (noise.ran ? problem.model_pose_structure && out.pose_structure.significant : true);
-  } else {
+  if (!structure_wanted) {
     out.structured.not_estimated = noise.not_estimated;
+    return out;
   }
-  bool covariance_ok = false;
-  if (problem.compute_covariance) {
-    const CovarianceInput cov_in{pass.factors, pass.factor_sizes,  with_correction,
-                                 inv_prior,    problem.fit_radius, pass.variance_factor};
-    if (const auto figures = solution_covariance(cov_in, s)) {
-      out.uncertainty = figures->uncertainty;
-      out.joint_covariance = figures->joint_covariance;
-      out.sphere_centre_covariance = figures->sphere_centre_covariance;
-      out.sphere_radius_std_mm = figures->sphere_radius_std_mm;
-      covariance_ok = true;
-    }
+  std::vector<Eigen::Isometry3d> flanges;
+  for (const auto& pose : problem.poses) flanges.push_back(pose.flange);
+  if (noise.ran) {
+    PoseStructureProblem test;
+    test.flanges = flanges;
+    test.corrections = s.corrections;
+    out.pose_structure = test_pose_structure(test);
   }
-  out.converged = pass.summary.termination_type == ceres::CONVERGENCE;
-  out.final_cost = pass.summary.final_cost;
-  out.iterations = iterations;
-  if (!covariance_ok) out.uncertainty.valid = false;
+  const StructureInput input{pass.factors,  pass.factor_pose,    pose_features(flanges),
+                             s.corrections, progress.inv_prior,  problem.fit_radius,
+                             s.q,           pass.variance_factor};
+  const StructuredPoseError* fixed = noise.ran ? nullptr : &*problem.given_structure;
+  out.structured = structured_pose_error(input, noise.used, problem.robot, fixed);
+  for (const auto& b : flanges) out.structured.feature_mean_mm += b.translation() / static_cast<double>(flanges.size());
+  out.structured.applied = out.structured.ran && out.structured.uncertainty.valid &&
+                           (noise.ran ? problem.model_pose_structure && out.pose_structure.significant : true);
+  return out;
+}
+
+// The white model's covariance at the solution; nullopt when not asked for or Ceres cannot
+// compute it.
+std::optional<CovarianceFigures> white_covariance(const BundleSetup& setup, const SolveProgress& progress, State& s) {
+  if (!setup.problem.compute_covariance) return std::nullopt;
+  const CovarianceInput cov_in{progress.pass.factors, progress.pass.factor_sizes, setup.with_correction,
+                               progress.inv_prior,    setup.problem.fit_radius,   progress.pass.variance_factor};
+  return solution_covariance(cov_in, s);
+}
+
+// The covariance figures of the X and c returned: the white model's, or the structured model's
+// when it is applied (the white one kept beside it). Needs out.structured.
+void take_covariance(const std::optional<CovarianceFigures>& white, BundleResult& out) {
+  if (white) {
+    out.uncertainty = white->uncertainty;
+    out.joint_covariance = white->joint_covariance;
+    out.sphere_centre_covariance = white->sphere_centre_covariance;
+    out.sphere_radius_std_mm = white->sphere_radius_std_mm;
+  } else {
+    out.uncertainty.valid = false;
+  }
   if (out.structured.applied) {
     // The X returned is the structured model's, and so are its covariance and the centre's.
     out.structured.white_uncertainty = out.uncertainty;
@@ -695,7 +765,12 @@ BundleResult solve_bundle(const BundleProblem& problem) {
     out.uncertainty = out.structured.uncertainty;
     out.sphere_centre_covariance = out.structured.sphere_centre_covariance;
   }
-  out.range_noise_mm = sigma;
+}
+
+// X, c and R of the state (X and c shifted to the structured model's when it is applied), the
+// pose corrections and the range noise. Needs out.structured.
+void take_state(const SolveProgress& progress, const State& s, BundleResult& out) {
+  out.range_noise_mm = progress.range_noise_mm;
   out.hand_eye = hand_eye_of(s);
   out.sphere_centre_base = Eigen::Vector3d(s.c);
   out.white_hand_eye = out.hand_eye;
@@ -708,19 +783,62 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   }
   out.sphere_radius_mm = s.radius[0];
   out.pose_corrections = s.corrections;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Isometry3d sensor = problem.poses[i].flange * out.hand_eye;
+}
+
+struct PoseResiduals {
+  std::vector<std::vector<double>> residuals_mm;  // per pose, per point: |B X q - c| - R
+  std::vector<double> pose_rms_mm;
+};
+
+// The residuals of the reported poses (no corrections) at the X, c and R returned.
+PoseResiduals pose_residuals(const BundleProblem& problem, const BundleResult& solution) {
+  PoseResiduals out;
+  for (const auto& pose : problem.poses) {
+    const Eigen::Isometry3d sensor = pose.flange * solution.hand_eye;
     std::vector<double> r;
     double sum = 0.0;
-    for (const auto& pt : problem.poses[i].points_mm) {
-      r.push_back((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - out.sphere_centre_base).norm() -
-                  out.sphere_radius_mm);
+    for (const auto& pt : pose.points_mm) {
+      r.push_back((sensor * Eigen::Vector3d(pt.x(), 0.0, pt.y()) - solution.sphere_centre_base).norm() -
+                  solution.sphere_radius_mm);
       sum += r.back() * r.back();
     }
     out.pose_rms_mm.push_back(r.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(r.size())));
     out.residuals_mm.push_back(std::move(r));
   }
-  out.ok = std::isfinite(pass.summary.final_cost) && out.hand_eye.matrix().allFinite();
+  return out;
+}
+
+}  // namespace
+
+BundleResult solve_bundle(const BundleProblem& problem) {
+  BundleResult out;
+  const std::size_t point_count = point_count_of(problem);
+  if (problem.poses.empty() || point_count < 10) {
+    out.reason = "no points to adjust";
+    return out;
+  }
+  const BundleSetup setup = setup_of(problem, point_count);
+  const RobotRepeatability start_noise = starting_robot_noise(problem);
+  State s = initial_state(problem);
+
+  SolveProgress progress = solve_first_passes(setup, inverse_prior(start_noise), initial_range_noise(setup, s), s);
+  out.initial_cost = progress.initial_cost;
+  out.robot_noise = robot_noise_estimate(setup, start_noise, progress, s);
+  out.variance_factor = progress.pass.variance_factor;
+
+  PoseStructureStep structure = pose_structure_step(problem, out.robot_noise, progress, s);
+  out.pose_structure = std::move(structure.pose_structure);
+  out.structured = std::move(structure.structured);
+  take_covariance(white_covariance(setup, progress, s), out);
+
+  out.converged = progress.pass.summary.termination_type == ceres::CONVERGENCE;
+  out.final_cost = progress.pass.summary.final_cost;
+  out.iterations = progress.iterations;
+  take_state(progress, s, out);
+  PoseResiduals residuals = pose_residuals(problem, out);
+  out.residuals_mm = std::move(residuals.residuals_mm);
+  out.pose_rms_mm = std::move(residuals.pose_rms_mm);
+  out.ok = std::isfinite(progress.pass.summary.final_cost) && out.hand_eye.matrix().allFinite();
   if (!out.ok) out.reason = "the bundle adjustment did not reach a finite solution";
   return out;
 }
