@@ -333,136 +333,191 @@ std::string refusal_detail(const std::vector<PoseInput>& inputs, const std::vect
   return s;
 }
 
-void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, const std::vector<PoseInput>& inputs,
-                   const std::vector<bool>& enabled, CalibrationResult& result) {
-  const std::size_t n = inputs.size();
-  const PoseSelection selection = select_poses(inputs, enabled, result.poses);
-  const std::vector<std::size_t>& centre_index = selection.centre_index;
-  const std::vector<std::size_t>& bundle_index = selection.bundle_index;
-  if (centre_index.size() < options.min_poses) {
+// What the steps of one solve of the enabled poses read.
+struct EnabledSolve {
+  const Dataset& dataset;
+  const CalibrationOptions& options;
+  const std::vector<PoseInput>& inputs;
+  const std::vector<bool>& enabled;
+  PoseSelection selection;
+};
+
+std::vector<Eigen::Isometry3d> centre_flanges(const EnabledSolve& in) {
+  std::vector<Eigen::Isometry3d> flanges;
+  flanges.reserve(in.selection.centre_index.size());
+  for (auto i : in.selection.centre_index) flanges.push_back(in.dataset.poses[i].flange);
+  return flanges;
+}
+
+// False, with the refusal in the result, when too few poses give a centre or they do not turn
+// enough to determine X.
+bool centre_poses_suffice(const EnabledSolve& in, const std::vector<Eigen::Isometry3d>& flanges,
+                          CalibrationResult& result) {
+  const std::vector<std::size_t>& centre_index = in.selection.centre_index;
+  if (centre_index.size() < in.options.min_poses) {
     result.status = CalibrationStatus::too_few_poses;
     result.reason = std::to_string(centre_index.size()) + " poses give a usable sphere centre, need at least " +
-                    std::to_string(options.min_poses) + refusal_detail(inputs, enabled, result.poses);
-    return;
+                    std::to_string(in.options.min_poses) + refusal_detail(in.inputs, in.enabled, result.poses);
+    return false;
   }
-  std::vector<Eigen::Isometry3d> flanges;
-  flanges.reserve(centre_index.size());
-  for (auto i : centre_index) flanges.push_back(dataset.poses[i].flange);
   if (auto why = check_rotation_diversity(flanges)) {
     result.status = CalibrationStatus::degenerate;
     result.reason = *why;
-    return;
+    return false;
   }
+  return true;
+}
 
+CentresProblem centres_problem_of(const EnabledSolve& in) {
   CentresProblem centres_problem;
-  centres_problem.sphere_radius_mm = dataset.sphere_radius_mm;
-  centres_problem.fit_radius = options.fit_radius;
-  for (auto i : centre_index) centres_problem.observations.push_back(*inputs[i].centre);
-  const CentresResult centres = solve_from_centres(centres_problem);
+  centres_problem.sphere_radius_mm = in.dataset.sphere_radius_mm;
+  centres_problem.fit_radius = in.options.fit_radius;
+  for (auto i : in.selection.centre_index) centres_problem.observations.push_back(*in.inputs[i].centre);
+  return centres_problem;
+}
+
+// False, with the refusal in the result, when the centres method fails; else its sign search
+// and the poses it used go to the result.
+bool centres_solved(const EnabledSolve& in, const CentresResult& centres, CalibrationResult& result) {
   if (!centres.ok) {
     result.status = CalibrationStatus::failed;
     result.reason = centres.reason;
-    return;
+    return false;
   }
   result.sign_search = centres.signs;
+  const std::vector<std::size_t>& centre_index = in.selection.centre_index;
   for (std::size_t k = 0; k < centre_index.size(); ++k) result.poses[centre_index[k]].centre_used = true;
+  return true;
+}
 
+// The observability of X from the centre poses; false, with the refusal in the result, when
+// they do not determine it (a weak pose set is a warning).
+bool pose_set_determines_x(const EnabledSolve& in, const std::vector<Eigen::Isometry3d>& flanges,
+                           const CentresResult& centres, CalibrationResult& result) {
   ObservabilityProblem obs_problem;
   obs_problem.flanges = flanges;
   obs_problem.centres_sensor = centres.centres_sensor;
   obs_problem.hand_eye = centres.hand_eye;
-  obs_problem.standoff_mm = options.standoff_mm;
-  obs_problem.weak_condition = options.weak_condition;
-  obs_problem.degenerate_condition = options.degenerate_condition;
+  obs_problem.standoff_mm = in.options.standoff_mm;
+  obs_problem.weak_condition = in.options.weak_condition;
+  obs_problem.degenerate_condition = in.options.degenerate_condition;
   result.observability = analyse_observability(obs_problem);
   if (result.observability.level == ObservabilityLevel::degenerate) {
     result.status = CalibrationStatus::degenerate;
     result.reason = "the pose set does not determine X (condition number " +
                     fixed_text(result.observability.condition_number, 0) +
                     "): " + result.observability.weakest_direction;
-    return;
+    return false;
   }
   if (result.observability.level == ObservabilityLevel::weak) {
     result.warnings.push_back("weakly conditioned pose set (condition number " +
                               fixed_text(result.observability.condition_number, 1) +
                               "): " + result.observability.weakest_direction);
   }
+  return true;
+}
 
-  std::optional<BundleProblem> bundle_problem;
-  std::optional<BundleResult> bundle_solution;
-  if (options.method == Method::centres) {
-    take_solution(centres, result);
-    result.robot_noise.stated = result.robot_noise.used = options.robot;
-    result.robot_noise.not_estimated = kCentresNoiseNotEstimated;
-    if (options.jackknife) result.jackknife = jackknife_centres(centres_problem, centres);
-    result.radius_fitted = options.fit_radius && centres.sphere_radius_std_mm > 0.0;
-  } else {
-    if (bundle_index.size() < options.min_poses) {
-      result.status = CalibrationStatus::too_few_poses;
-      result.reason = std::to_string(bundle_index.size()) + " poses have profile points on the sphere, need at least " +
-                      std::to_string(options.min_poses) + " for the bundle (try --method centres)" +
-                      refusal_detail(inputs, enabled, result.poses);
-      return;
-    }
-    BundleProblem bp;
-    bp.sphere_radius_mm = dataset.sphere_radius_mm;
-    bp.fit_radius = options.fit_radius;
-    bp.robot = options.robot;
-    bp.model_pose_structure = options.model_pose_structure;
-    bp.initial_hand_eye = centres.hand_eye;
-    bp.initial_sphere_centre = centres.sphere_centre_base;
-    for (auto i : bundle_index) bp.poses.push_back(BundlePose{dataset.poses[i].flange, inputs[i].arc_points});
-    std::string failure;
-    std::optional<ModelRun> chosen = solve_chosen_model(bp, options, result.robot_model, failure);
-    if (!chosen) {
-      result.status = CalibrationStatus::failed;
-      result.reason = failure;
-      return;
-    }
-    const BundleResult& bundle = chosen->solve;
-    result.jackknife = chosen->jackknife;
-    bundle_problem = bp;
-    bundle_solution = chosen->solve;
-    for (auto i : bundle_index) result.poses[i].in_bundle = true;
-    take_solution(bundle, result);
-    result.range_noise_mm = bundle.range_noise_mm;
-    result.radius_fitted = options.fit_radius;
-    result.robot_noise = bundle.robot_noise;
-    if (const auto sentence = robot_noise_sentence(bundle.robot_noise)) result.warnings.push_back(*sentence);
-    result.pose_structure = bundle.pose_structure;
-    result.structured_error = bundle.structured;
-    if (result.pose_structure.structured) {
-      result.warnings.push_back(pose_structure_sentence(result.pose_structure, bundle.structured.applied));
-    }
+void take_centres_solution(const EnabledSolve& in, const CentresProblem& centres_problem, const CentresResult& centres,
+                           CalibrationResult& result) {
+  take_solution(centres, result);
+  result.robot_noise.stated = result.robot_noise.used = in.options.robot;
+  result.robot_noise.not_estimated = kCentresNoiseNotEstimated;
+  if (in.options.jackknife) result.jackknife = jackknife_centres(centres_problem, centres);
+  result.radius_fitted = in.options.fit_radius && centres.sphere_radius_std_mm > 0.0;
+}
+
+// The bundle's problem and its chosen model's solve.
+struct BundleRun {
+  BundleProblem problem;
+  BundleResult solution;
+};
+
+// The bundle from the centres' solution; nullopt, with the refusal in the result, when too few
+// poses have arc points or no model solves. The chosen model's figures go to the result.
+std::optional<BundleRun> solve_bundle_method(const EnabledSolve& in, const CentresResult& centres,
+                                             CalibrationResult& result) {
+  const CalibrationOptions& options = in.options;
+  const std::vector<std::size_t>& bundle_index = in.selection.bundle_index;
+  if (bundle_index.size() < options.min_poses) {
+    result.status = CalibrationStatus::too_few_poses;
+    result.reason = std::to_string(bundle_index.size()) + " poses have profile points on the sphere, need at least " +
+                    std::to_string(options.min_poses) + " for the bundle (try --method centres)" +
+                    refusal_detail(in.inputs, in.enabled, result.poses);
+    return std::nullopt;
   }
+  BundleProblem bp;
+  bp.sphere_radius_mm = in.dataset.sphere_radius_mm;
+  bp.fit_radius = options.fit_radius;
+  bp.robot = options.robot;
+  bp.model_pose_structure = options.model_pose_structure;
+  bp.initial_hand_eye = centres.hand_eye;
+  bp.initial_sphere_centre = centres.sphere_centre_base;
+  for (auto i : bundle_index) bp.poses.push_back(BundlePose{in.dataset.poses[i].flange, in.inputs[i].arc_points});
+  std::string failure;
+  std::optional<ModelRun> chosen = solve_chosen_model(bp, options, result.robot_model, failure);
+  if (!chosen) {
+    result.status = CalibrationStatus::failed;
+    result.reason = failure;
+    return std::nullopt;
+  }
+  const BundleResult& bundle = chosen->solve;
+  result.jackknife = chosen->jackknife;
+  for (auto i : bundle_index) result.poses[i].in_bundle = true;
+  take_solution(bundle, result);
+  result.range_noise_mm = bundle.range_noise_mm;
+  result.radius_fitted = options.fit_radius;
+  result.robot_noise = bundle.robot_noise;
+  if (const auto sentence = robot_noise_sentence(bundle.robot_noise)) result.warnings.push_back(*sentence);
+  result.pose_structure = bundle.pose_structure;
+  result.structured_error = bundle.structured;
+  if (result.pose_structure.structured) {
+    result.warnings.push_back(pose_structure_sentence(result.pose_structure, bundle.structured.applied));
+  }
+  return BundleRun{std::move(bp), chosen->solve};
+}
+
+// The 1-sigma claimed from the covariance and the jackknife.
+void take_claim(const CalibrationOptions& options, CalibrationResult& result) {
   if (!result.uncertainty.valid) result.warnings.push_back("the covariance could not be computed: no 1-sigma");
   result.claimed = claim_of(result.uncertainty, result.jackknife, options.disagreement_ratio);
   if (const auto sentence = disagreement_sentence(result.uncertainty, result.jackknife, result.claimed)) {
     result.warnings.push_back(*sentence);
   }
-  if (bundle_problem) result.part_error = part_error_of(*bundle_problem, *bundle_solution, result);
+}
 
-  // Diagnostics at the solution, the same for both methods.
+// The enabled poses' figures that decide which of them are outliers.
+struct PoseDiagnostics {
+  std::vector<double> centre_distances;
+  std::vector<double> pose_rms;
+};
+
+// Diagnostics at the solution, the same for both methods: each pose's centre, its distance from
+// the sphere centre and its points' residuals, and their rms and maxima over the poses.
+PoseDiagnostics diagnose_poses(const EnabledSolve& in, const CentresResult& centres, CalibrationResult& result) {
+  const std::vector<PoseInput>& inputs = in.inputs;
+  const std::vector<std::size_t>& centre_index = in.selection.centre_index;
   const Eigen::Isometry3d x = result.hand_eye;
   const Eigen::Vector3d c = result.sphere_centre_base;
   const double big_r = result.sphere_radius_mm;
-  std::vector<double> centre_distances, pose_rms;
+  PoseDiagnostics out;
+  std::vector<double>& centre_distances = out.centre_distances;
+  std::vector<double>& pose_rms = out.pose_rms;
   double sum_sq = 0.0, max_res = 0.0;
   std::size_t point_count = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
     auto& report = result.poses[i];
     report.centre_sensor.reset();
     report.centre_distance_mm.reset();
     report.residual_rms_mm.reset();
     report.residual_max_mm.reset();
     report.y_sign = 0;
-    if (!enabled[i]) continue;
-    const Eigen::Isometry3d sensor = dataset.poses[i].flange * x;
+    if (!in.enabled[i]) continue;
+    const Eigen::Isometry3d sensor = in.dataset.poses[i].flange * x;
     const Eigen::Vector3d predicted = sensor.inverse() * c;
     if (inputs[i].centre) {
       const auto& o = *inputs[i].centre;
       int sign = predicted.y() >= 0 ? 1 : -1;
-      if (options.method == Method::centres) {
+      if (in.options.method == Method::centres) {
         const auto k =
             static_cast<std::size_t>(std::find(centre_index.begin(), centre_index.end(), i) - centre_index.begin());
         sign = centres.signs.signs[k];
@@ -502,26 +557,34 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
       centre_distances.empty() ? 0.0 : std::sqrt(centre_sq / static_cast<double>(centre_distances.size()));
   result.residual_rms_mm = point_count > 0 ? std::sqrt(sum_sq / static_cast<double>(point_count)) : 0.0;
   result.residual_max_mm = max_res;
+  return out;
+}
 
-  // Outlier poses: by the residual rms of their points where they have any, else by the centre.
+// Outlier poses: by the residual rms of their points where they have any, else by the centre.
+void mark_outliers(const EnabledSolve& in, const PoseDiagnostics& diagnostics, CalibrationResult& result) {
+  const std::vector<double>& centre_distances = diagnostics.centre_distances;
+  const std::vector<double>& pose_rms = diagnostics.pose_rms;
   const double rms_median = median(pose_rms);
   const double centre_median = median(centre_distances);
   result.residual_outlier_above_mm =
-      pose_rms.empty() ? 0.0 : std::max(options.outlier_ratio * rms_median, rms_median + 0.005);
+      pose_rms.empty() ? 0.0 : std::max(in.options.outlier_ratio * rms_median, rms_median + 0.005);
   result.centre_outlier_above_mm =
       centre_distances.empty() ? 0.0
-                               : std::max(4.0 * options.outlier_ratio / 3.0 * centre_median, centre_median + 0.05);
-  for (std::size_t i = 0; i < n; ++i) {
+                               : std::max(4.0 * in.options.outlier_ratio / 3.0 * centre_median, centre_median + 0.05);
+  for (std::size_t i = 0; i < in.inputs.size(); ++i) {
     auto& report = result.poses[i];
     report.outlier = false;
-    if (!enabled[i]) continue;
+    if (!in.enabled[i]) continue;
     if (report.residual_rms_mm) {
       report.outlier = *report.residual_rms_mm > result.residual_outlier_above_mm;
     } else if (report.centre_distance_mm) {
       report.outlier = *report.centre_distance_mm > result.centre_outlier_above_mm;
     }
   }
-  // Both methods start from the sign search; a near-tie means a mirror solution is plausible.
+}
+
+// Both methods start from the sign search; a near-tie means a mirror solution is plausible.
+void warn_of_the_sign_search(const CalibrationOptions& options, CalibrationResult& result) {
   const auto& signs = result.sign_search;
   if (std::isfinite(signs.next_best_cost_mm2) &&
       signs.next_best_cost_mm2 < options.mirror_warning_ratio * signs.best_cost_mm2) {
@@ -534,6 +597,31 @@ void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, co
                               std::to_string(signs.assignments_evaluated) +
                               " rigid fits: the assignment is the best found, not proven the best");
   }
+}
+
+void solve_enabled(const Dataset& dataset, const CalibrationOptions& options, const std::vector<PoseInput>& inputs,
+                   const std::vector<bool>& enabled, CalibrationResult& result) {
+  const EnabledSolve in{dataset, options, inputs, enabled, select_poses(inputs, enabled, result.poses)};
+  const std::vector<Eigen::Isometry3d> flanges = centre_flanges(in);
+  if (!centre_poses_suffice(in, flanges, result)) return;
+  const CentresProblem centres_problem = centres_problem_of(in);
+  const CentresResult centres = solve_from_centres(centres_problem);
+  if (!centres_solved(in, centres, result)) return;
+  if (!pose_set_determines_x(in, flanges, centres, result)) return;
+
+  std::optional<BundleRun> bundle;
+  if (options.method == Method::centres) {
+    take_centres_solution(in, centres_problem, centres, result);
+  } else {
+    bundle = solve_bundle_method(in, centres, result);
+    if (!bundle) return;
+  }
+  take_claim(options, result);
+  if (bundle) result.part_error = part_error_of(bundle->problem, bundle->solution, result);
+
+  const PoseDiagnostics diagnostics = diagnose_poses(in, centres, result);
+  mark_outliers(in, diagnostics, result);
+  warn_of_the_sign_search(options, result);
   result.status = CalibrationStatus::ok;
 }
 
