@@ -35,8 +35,8 @@ struct SimOptions {
   bool json = false;
 };
 
-sim::Scene load_scene(const SimOptions& o) {
-  return o.scene_file.empty() ? sim::Scene{} : sim::load_scene_file(o.scene_file);
+sensor_model::Scene load_scene(const SimOptions& o) {
+  return o.scene_file.empty() ? sensor_model::Scene{} : sim::load_scene_file(o.scene_file);
 }
 
 std::string pose_text(const Pose& p) {
@@ -94,7 +94,7 @@ int run_cell(const SimOptions& o) {
 }
 
 int run_compare(const SimOptions& o) {
-  const sim::Scene scene = load_scene(o);
+  const sensor_model::Scene scene = load_scene(o);
   std::ifstream in(o.result_file);
   if (!in) {
     std::cerr << "handeye sim compare: cannot open " << o.result_file << "\n";

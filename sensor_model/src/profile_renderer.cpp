@@ -7,7 +7,7 @@
 #include <limits>
 #include <optional>
 
-namespace handeye::sim {
+namespace handeye::sensor_model {
 namespace {
 
 namespace g2340 = gocator::g2340;
@@ -333,4 +333,4 @@ SimProfile render_profile(const Scene& scene, const Eigen::Isometry3d& true_flan
   return out;
 }
 
-}  // namespace handeye::sim
+}  // namespace handeye::sensor_model

@@ -33,13 +33,13 @@ using ::testing::HasSubstr;
 const std::filesystem::path kSource(HANDEYE_SOURCE_DIR);
 
 Eigen::Isometry3d iso(const abb::FlangePose& p) {
-  return to_isometry({p.position_mm, p.quaternion});
+  return sensor_model::to_isometry({p.position_mm, p.quaternion});
 }
 
 struct CellFixture : ::testing::Test {
   boost::asio::io_context io;
 
-  std::unique_ptr<SimulatedCell> make_cell(Scene scene, double speedup = 50.0) {
+  std::unique_ptr<SimulatedCell> make_cell(sensor_model::Scene scene, double speedup = 50.0) {
     CellOptions options;
     options.scene = std::move(scene);
     options.seed = 11;
@@ -50,7 +50,7 @@ struct CellFixture : ::testing::Test {
 
 TEST(SceneFile, ShippedSceneIsTheBuiltInDefault) {
   const nlohmann::json file = to_json(load_scene_file(kSource / "config/scene.json")).flatten();
-  const nlohmann::json built_in = to_json(Scene{}).flatten();
+  const nlohmann::json built_in = to_json(sensor_model::Scene{}).flatten();
   ASSERT_EQ(file.size(), built_in.size());
   for (const auto& [key, value] : built_in.items()) {
     ASSERT_TRUE(file.contains(key)) << key;
@@ -64,10 +64,10 @@ TEST(SceneFile, ShippedSceneIsTheBuiltInDefault) {
 
 TEST(SceneFile, GroundTruthDiffersFromTheNominalHandEyeByAFewMmAndDegrees) {
   const Config c = sim_config();
-  const Scene scene;
+  const sensor_model::Scene scene;
   const auto& n = c.calibration.nominal_hand_eye;
-  const Eigen::Isometry3d truth = to_isometry(scene.true_hand_eye);
-  const Eigen::Isometry3d nominal = to_isometry({n.position_mm, n.quaternion});
+  const Eigen::Isometry3d truth = sensor_model::to_isometry(scene.true_hand_eye);
+  const Eigen::Isometry3d nominal = sensor_model::to_isometry({n.position_mm, n.quaternion});
   const double mm = (truth.translation() - nominal.translation()).norm();
   const double deg = Eigen::AngleAxisd(truth.linear().transpose() * nominal.linear()).angle() * 180 / M_PI;
   EXPECT_GT(mm, 2.0);
@@ -102,11 +102,11 @@ TEST(SceneFile, BadScenesAreRefusedWithTheKeyPath) {
 }
 
 nlohmann::json result_with(const Eigen::Isometry3d& x, double sigma_mm, double sigma_deg) {
-  const Pose p = to_rigid_pose(x);
+  const Pose p = sensor_model::to_rigid_pose(x);
   return {
       {"method", "bundle"},
       {"hand_eye", {{"position_mm", p.position_mm}, {"quaternion", p.quaternion}}},
-      {"sphere_center_base_mm", Scene{}.sphere.center_base_mm},
+      {"sphere_center_base_mm", sensor_model::Scene{}.sphere.center_base_mm},
       {"center_consistency", {{"rms_mm", 0.04}}},
       {"residuals", {{"rms_mm", 0.02}}},
       {"uncertainty",
@@ -114,8 +114,8 @@ nlohmann::json result_with(const Eigen::Isometry3d& x, double sigma_mm, double s
 }
 
 TEST(TruthCheck, ErrorsAreInTheFlangeFrameAndJudgedAgainstTheClaimedSigma) {
-  const Scene scene;
-  const Eigen::Isometry3d truth = to_isometry(scene.true_hand_eye);
+  const sensor_model::Scene scene;
+  const Eigen::Isometry3d truth = sensor_model::to_isometry(scene.true_hand_eye);
   // X_est = exp(w) X_true with w = 0.03 deg about the flange x, and t off by (0.02, 0, -0.01) mm.
   Eigen::Isometry3d est = truth;
   est.linear() = Eigen::AngleAxisd(0.03 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix() * truth.linear();
@@ -137,7 +137,7 @@ TEST(TruthCheck, ErrorsAreInTheFlangeFrameAndJudgedAgainstTheClaimedSigma) {
 }
 
 TEST_F(CellFixture, SensorStreamsWhatTheRobotsTruePoseShows) {
-  Scene scene;
+  sensor_model::Scene scene;
   scene.noise.enabled = false;
   scene.robot.repeatability_mm = 0.0;
   scene.robot.repeatability_deg = 0.0;
@@ -170,7 +170,8 @@ TEST_F(CellFixture, SensorStreamsWhatTheRobotsTruePoseShows) {
       const auto profiles = co_await sensor.capture(3, 2s);
       EXPECT_EQ(profiles.size(), 3u);
       // The laser plane cuts the sphere in the circle the true pose and true X give.
-      const Eigen::Isometry3d sensor_pose = iso(cell->robot().true_pose()) * to_isometry(scene.true_hand_eye);
+      const Eigen::Isometry3d sensor_pose =
+          iso(cell->robot().true_pose()) * sensor_model::to_isometry(scene.true_hand_eye);
       const Eigen::Vector3d centre = sensor_pose.inverse() * Eigen::Vector3d(scene.sphere.center_base_mm.data());
       const double r = std::sqrt(scene.sphere.radius_mm * scene.sphere.radius_mm - centre.y() * centre.y());
       for (const auto& profile : profiles) {
@@ -188,7 +189,7 @@ TEST_F(CellFixture, SensorStreamsWhatTheRobotsTruePoseShows) {
 }
 
 TEST_F(CellFixture, RobotReportsThePoseWithTheScenesRepeatability) {
-  Scene scene;
+  sensor_model::Scene scene;
   scene.robot.repeatability_mm = 0.05;
   scene.robot.repeatability_deg = 0.0;
   auto cell = make_cell(scene);
@@ -215,7 +216,7 @@ TEST_F(CellFixture, RobotReportsThePoseWithTheScenesRepeatability) {
 }
 
 TEST_F(CellFixture, EveryPlannedPoseIsReachableForTheMockArm) {
-  auto cell = make_cell(Scene{});
+  auto cell = make_cell(sensor_model::Scene{});
   abb::ClientOptions ro;
   ro.port = cell->robot_port();
   abb::Client robot(io.get_executor(), ro);

@@ -33,7 +33,7 @@ double largest(const std::array<double, 3>& v) {
 // configured ones, as a real cell is): the simulated Gocator's noise model, a robot that reaches
 // each pose within its repeatability.
 calib::Dataset simulated_capture(const PosePlan& plan, const Config& c, std::uint32_t seed) {
-  const sim::Scene scene;
+  const sensor_model::Scene scene;
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss;
   calib::Dataset dataset;
@@ -48,7 +48,7 @@ calib::Dataset simulated_capture(const PosePlan& plan, const Config& c, std::uin
     calib::DatasetPose recorded;
     recorded.flange = reported;
     for (int k = 0; k < c.calibration.profiles_per_pose; ++k) {
-      const sim::SimProfile profile = sim::render_profile(scene, reached, &rng);
+      const sensor_model::SimProfile profile = sensor_model::render_profile(scene, reached, &rng);
       std::vector<Eigen::Vector2d> points;
       for (std::size_t i = 0; i < profile.z_mm.size(); ++i) {
         if (!std::isnan(profile.z_mm[i]))

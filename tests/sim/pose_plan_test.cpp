@@ -158,13 +158,13 @@ TEST(PosePlan, EveryPlannedPoseShowsTheSphereInARenderedProfile) {
   // The scene's TRUE X is off from the nominal one the plan uses by a few mm and degrees: the
   // first-stage poses must still cut the sphere with a usable arc.
   const Config c = sim_config();
-  sim::Scene scene;
+  sensor_model::Scene scene;
   scene.noise.enabled = false;
   const PosePlan plan = make_pose_plan(c.calibration, c.robot);
   for (const auto& pose : plan.poses) {
-    const sim::SimProfile p = sim::render_profile(scene, iso(pose.flange), nullptr);
+    const sensor_model::SimProfile p = sensor_model::render_profile(scene, iso(pose.flange), nullptr);
     std::size_t sphere = 0;
-    for (auto s : p.surface) sphere += s == sim::Surface::kSphere;
+    for (auto s : p.surface) sphere += s == sensor_model::Surface::kSphere;
     // A chord of at least about 6 mm of arc.
     EXPECT_GT(static_cast<double>(sphere) * p.x_step_mm, 6.0) << pose.label;
   }
@@ -174,7 +174,7 @@ TEST(PosePlan, ReplanWithCoarseHandEyeKeepsTheDesignsAndCentresTheTrueSphere) {
   const Config c = sim_config();
   const auto& cal = c.calibration;
   const PosePlan nominal = make_pose_plan(cal, c.robot);
-  const sim::Scene scene;
+  const sensor_model::Scene scene;
   const Pose truth{scene.true_hand_eye.position_mm, scene.true_hand_eye.quaternion};
   const std::size_t first = static_cast<std::size_t>(cal.coarse_pose_count);
   const PosePlan tail = replan_with_coarse_hand_eye(cal, c.robot, truth, scene.sphere.center_base_mm, first);
@@ -189,7 +189,7 @@ TEST(PosePlan, ReplanWithCoarseHandEyeKeepsTheDesignsAndCentresTheTrueSphere) {
     EXPECT_DOUBLE_EQ(p.design->cut_offset_fraction, n.design->cut_offset_fraction);
     EXPECT_GT(abb_distance(p, n), 0.5) << "placed differently with a different X";
     // With the true X and centre, the true sphere is exactly where the design puts it.
-    const Eigen::Vector3d s = (iso(p.flange) * sim::to_isometry(scene.true_hand_eye)).inverse() * centre;
+    const Eigen::Vector3d s = (iso(p.flange) * sensor_model::to_isometry(scene.true_hand_eye)).inverse() * centre;
     EXPECT_NEAR(s.y(), n.design->cut_offset_fraction * cal.sphere_radius_mm, 1e-9);
     EXPECT_NEAR(s.x(), n.design->arc_x_mm, 1e-9);
   }

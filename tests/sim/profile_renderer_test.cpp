@@ -8,7 +8,7 @@
 #include <cmath>
 #include <random>
 
-namespace handeye::sim {
+namespace handeye::sensor_model {
 namespace {
 
 namespace g2340 = gocator::g2340;
@@ -296,4 +296,4 @@ TEST(ProfileRenderer, GrazingEndsOfTheArcDropOutAndSpikeTheTopDoesNot) {
 }
 
 }  // namespace
-}  // namespace handeye::sim
+}  // namespace handeye::sensor_model

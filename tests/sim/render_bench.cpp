@@ -7,7 +7,7 @@
 
 namespace {
 
-using namespace handeye::sim;
+using namespace handeye::sensor_model;
 
 void render(benchmark::State& state, bool noise, double tilt_deg) {
   Scene scene;

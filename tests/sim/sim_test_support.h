@@ -1,5 +1,5 @@
 #pragma once
-// Helpers shared by the simulated-cell tests: placing the sensor where a test wants it.
+// Helpers shared by the sensor model's tests: placing the sensor where a test wants it.
 #include "handeye/gocator/sensor_geometry.h"
 #include "handeye/sensor_model/profile_renderer.h"
 
@@ -8,7 +8,7 @@
 #include <cmath>
 #include <numbers>
 
-namespace handeye::sim::testing {
+namespace handeye::sensor_model::testing {
 
 inline constexpr double kDeg = std::numbers::pi / 180.0;
 
@@ -37,4 +37,4 @@ inline double bin_x(const SimProfile& p, std::size_t i) {
   return p.x_start_mm + p.x_step_mm * static_cast<double>(i);
 }
 
-}  // namespace handeye::sim::testing
+}  // namespace handeye::sensor_model::testing

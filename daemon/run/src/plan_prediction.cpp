@@ -26,8 +26,8 @@ Eigen::Isometry3d to_isometry(const Pose& pose) {
 }
 
 // The configured cell as the renderer's scene: the nominal X stands for the true one, no noise.
-sim::Scene nominal_scene(const CalibrationConfig& c) {
-  sim::Scene scene;
+sensor_model::Scene nominal_scene(const CalibrationConfig& c) {
+  sensor_model::Scene scene;
   scene.sphere.center_base_mm = c.sphere_center_base_mm;
   scene.sphere.radius_mm = c.sphere_radius_mm;
   scene.sphere.stem_radius_mm = c.stem_radius_mm;
@@ -42,8 +42,8 @@ struct ExpectedArc {
   std::string unusable;
 };
 
-ExpectedArc expected_arc(const sim::Scene& scene, const Eigen::Isometry3d& flange, double radius) {
-  const sim::SimProfile profile = sim::render_profile(scene, flange, nullptr);
+ExpectedArc expected_arc(const sensor_model::Scene& scene, const Eigen::Isometry3d& flange, double radius) {
+  const sensor_model::SimProfile profile = sensor_model::render_profile(scene, flange, nullptr);
   calib::DatasetPose pose;
   pose.flange = flange;
   std::vector<Eigen::Vector2d> points;
@@ -145,7 +145,7 @@ PlanPrediction predict_plan(const PosePlan& plan, const Config& config, const Pr
                             const CellTimeModel& time_model) {
   const auto& c = config.calibration;
   arc_x_limit_mm(c);  // throws when the sphere cannot be in the measurement area at all
-  const sim::Scene scene = nominal_scene(c);
+  const sensor_model::Scene scene = nominal_scene(c);
   const calib::InformationModel model = information_model(c, noise);
   PlanPrediction out;
   out.noise = noise;
@@ -181,7 +181,7 @@ ChosenPlan choose_plan(const Config& config, const PredictionNoise& noise, const
                        const CellTimeModel& time_model) {
   const auto& c = config.calibration;
   const double arc_x = 0.8 * arc_x_limit_mm(c);
-  const sim::Scene scene = nominal_scene(c);
+  const sensor_model::Scene scene = nominal_scene(c);
   const calib::InformationModel model = information_model(c, noise);
   PosePlanRequest request = nominal_plan_request(c, config.robot);
 

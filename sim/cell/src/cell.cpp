@@ -23,7 +23,7 @@ abb::FlangePose to_flange(const Pose& p) {
 }  // namespace
 
 struct SimulatedCell::Impl {
-  Scene scene;
+  sensor_model::Scene scene;
   std::mt19937_64 noise_rng;
   std::uint64_t rendered = 0;
   std::unique_ptr<mock::MockAbbController> robot;
@@ -31,7 +31,8 @@ struct SimulatedCell::Impl {
 
   mock::RenderedProfile render() {
     const abb::FlangePose pose = robot->true_pose();
-    const SimProfile p = render_profile(scene, to_isometry({pose.position_mm, pose.quaternion}), &noise_rng);
+    const sensor_model::SimProfile p =
+        sensor_model::render_profile(scene, sensor_model::to_isometry({pose.position_mm, pose.quaternion}), &noise_rng);
     ++rendered;
     return {p.x_start_mm, p.x_step_mm, p.z_mm};
   }
@@ -89,7 +90,7 @@ mock::MockAbbController& SimulatedCell::robot() {
 mock::MockGocator& SimulatedCell::sensor() {
   return *impl_->sensor;
 }
-const Scene& SimulatedCell::scene() const {
+const sensor_model::Scene& SimulatedCell::scene() const {
   return impl_->scene;
 }
 std::uint64_t SimulatedCell::profiles_rendered() const {

@@ -14,7 +14,7 @@ void read_pose(JsonObjectReader r, Pose& p) {
   r.finish();
 }
 
-void read_noise(JsonObjectReader r, SensorNoise& n) {
+void read_noise(JsonObjectReader r, sensor_model::SensorNoise& n) {
   r.read("enabled", n.enabled);
   r.read("range_sigma_near_mm", n.range_sigma_near_mm, 0.0, 10.0);
   r.read("range_sigma_far_mm", n.range_sigma_far_mm, 0.0, 10.0);
@@ -32,8 +32,8 @@ nlohmann::json pose_json(const Pose& p) {
 
 }  // namespace
 
-Scene parse_scene(const nlohmann::json& json) {
-  Scene s;
+sensor_model::Scene parse_scene(const nlohmann::json& json) {
+  sensor_model::Scene s;
   JsonObjectReader root(json, "");
   {
     auto r = root.object("sphere");
@@ -71,11 +71,11 @@ Scene parse_scene(const nlohmann::json& json) {
   return s;
 }
 
-Scene load_scene_file(const std::filesystem::path& file) {
+sensor_model::Scene load_scene_file(const std::filesystem::path& file) {
   return parse_json_file(file, "scene file", parse_scene);
 }
 
-nlohmann::json to_json(const Scene& s) {
+nlohmann::json to_json(const sensor_model::Scene& s) {
   const auto& n = s.noise;
   return {
       {"sphere",

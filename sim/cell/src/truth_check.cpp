@@ -40,13 +40,13 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 
 
 }  // namespace
 
-TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& result) {
+TruthComparison compare_with_truth(const sensor_model::Scene& scene, const nlohmann::json& result) {
   TruthComparison c;
   const auto& hand_eye = field(result, "hand_eye", "");
   const Pose estimate{numbers<3>(field(hand_eye, "position_mm", "hand_eye."), "hand_eye.position_mm"),
                       numbers<4>(field(hand_eye, "quaternion", "hand_eye."), "hand_eye.quaternion")};
-  const Eigen::Isometry3d est = to_isometry(estimate);
-  const Eigen::Isometry3d truth = to_isometry(scene.true_hand_eye);
+  const Eigen::Isometry3d est = sensor_model::to_isometry(estimate);
+  const Eigen::Isometry3d truth = sensor_model::to_isometry(scene.true_hand_eye);
   const Eigen::Vector3d dt = est.translation() - truth.translation();
   c.translation_error_mm = {dt.x(), dt.y(), dt.z()};
   c.translation_error_norm_mm = dt.norm();
@@ -77,7 +77,8 @@ TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& res
   return c;
 }
 
-std::string describe(const TruthComparison& c, const Scene& scene, const nlohmann::json& result, double factor) {
+std::string describe(const TruthComparison& c, const sensor_model::Scene& scene, const nlohmann::json& result,
+                     double factor) {
   const auto& p = result["hand_eye"]["position_mm"];
   const auto& q = result["hand_eye"]["quaternion"];
   const auto& tp = scene.true_hand_eye.position_mm;

@@ -53,10 +53,10 @@ double norm(const std::array<double, 3>& v) {
 
 // The truth of one seed: X and the sphere off the configured ones by N(0, 1.5 mm) per axis and a
 // rotation of N(0, 1 deg) per axis (the simulated cell's default scene is 2.1 deg off).
-sim::Scene scene_of(const Config& config, std::uint64_t seed) {
+sensor_model::Scene scene_of(const Config& config, std::uint64_t seed) {
   std::mt19937_64 rng(seed * 7919 + 13);
   std::normal_distribution<double> mm(0.0, 1.5), deg(0.0, 1.0);
-  sim::Scene scene;
+  sensor_model::Scene scene;
   const auto& nominal = config.calibration.nominal_hand_eye;
   Eigen::Quaterniond q(nominal.quaternion[0], nominal.quaternion[1], nominal.quaternion[2], nominal.quaternion[3]);
   const Eigen::Vector3d w(deg(rng), deg(rng), deg(rng));
@@ -107,7 +107,7 @@ struct Tally {
 
 class CellAndService {
  public:
-  CellAndService(Config config, const sim::Scene& scene, std::uint64_t seed, double speedup,
+  CellAndService(Config config, const sensor_model::Scene& scene, std::uint64_t seed, double speedup,
                  const std::filesystem::path& dir)
       : config_(std::move(config)) {
     std::filesystem::create_directories(dir / "state");
@@ -161,7 +161,7 @@ class CellAndService {
   std::unique_ptr<Service> service_;
 };
 
-Outcome calibrate(const CellAndService& cell, const sim::Scene& scene, const json& params) {
+Outcome calibrate(const CellAndService& cell, const sensor_model::Scene& scene, const json& params) {
   rpc::Client c(cell.socket(), 600s);
   c.call("subscribe", {{"topics", {"run.finished"}}});
   const std::string id = c.call("calibration.start", params)["run"];
@@ -240,7 +240,7 @@ int run(int argc, char** argv) {
   // Each plan in a fresh cell of each seed: the same truth and noise draws for both.
   auto run_seeds = [&](const char* name, const json& params, Tally& tally) {
     for (int seed = 1; seed <= seeds; ++seed) {
-      const sim::Scene scene = scene_of(config, static_cast<std::uint64_t>(seed));
+      const sensor_model::Scene scene = scene_of(config, static_cast<std::uint64_t>(seed));
       CellAndService cell(config, scene, static_cast<std::uint64_t>(seed), speedup,
                           root / (name + std::to_string(seed)));
       cell.wait_ready();

@@ -15,7 +15,7 @@
 #include <random>
 #include <vector>
 
-namespace handeye::sim {
+namespace handeye::sensor_model {
 
 enum class Surface : std::uint8_t { kNone = 0, kSphere, kStem, kTable };
 
@@ -38,4 +38,4 @@ Eigen::Isometry3d sensor_in_base(const Eigen::Isometry3d& flange_in_base, const 
 // noise_rng == nullptr, or scene.noise.enabled == false: exact geometry.
 SimProfile render_profile(const Scene& scene, const Eigen::Isometry3d& true_flange_in_base, std::mt19937_64* noise_rng);
 
-}  // namespace handeye::sim
+}  // namespace handeye::sensor_model

@@ -10,7 +10,7 @@
 #include <array>
 #include <cstdint>
 
-namespace handeye::sim {
+namespace handeye::sensor_model {
 
 // Rigid transforms are handeye::Pose: position (mm) and ABB-order quaternion [w x y z].
 using handeye::Pose;
@@ -60,4 +60,4 @@ struct Scene {
   double profile_rate_hz = 200.0;  // mock sensor streaming rate
 };
 
-}  // namespace handeye::sim
+}  // namespace handeye::sensor_model

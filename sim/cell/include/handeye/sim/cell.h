@@ -17,7 +17,7 @@
 namespace handeye::sim {
 
 struct CellOptions {
-  Scene scene;
+  sensor_model::Scene scene;
   std::uint64_t seed = 1;  // sensor noise and robot repeatability draws
   std::string bind_address = "127.0.0.1";
   std::uint16_t robot_port = 0;  // 0: ephemeral
@@ -43,7 +43,7 @@ class SimulatedCell {
 
   mock::MockAbbController& robot();
   mock::MockGocator& sensor();
-  const Scene& scene() const;
+  const sensor_model::Scene& scene() const;
   std::uint64_t profiles_rendered() const;
 
  private:

@@ -17,9 +17,9 @@
 namespace handeye::sim {
 
 // Throws handeye::JsonError naming the key path.
-Scene parse_scene(const nlohmann::json& json);
+sensor_model::Scene parse_scene(const nlohmann::json& json);
 // Throws handeye::JsonError prefixed by the file name.
-Scene load_scene_file(const std::filesystem::path& file);
-nlohmann::json to_json(const Scene& scene);
+sensor_model::Scene load_scene_file(const std::filesystem::path& file);
+nlohmann::json to_json(const sensor_model::Scene& scene);
 
 }  // namespace handeye::sim

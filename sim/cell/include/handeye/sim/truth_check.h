@@ -36,10 +36,11 @@ struct TruthComparison {
 };
 
 // Throws std::runtime_error naming the missing or malformed field of the result.
-TruthComparison compare_with_truth(const Scene& scene, const nlohmann::json& result);
+TruthComparison compare_with_truth(const sensor_model::Scene& scene, const nlohmann::json& result);
 
 // A few lines for a terminal: the estimate beside the truth, errors against the claimed sigma.
-std::string describe(const TruthComparison& c, const Scene& scene, const nlohmann::json& result, double factor);
+std::string describe(const TruthComparison& c, const sensor_model::Scene& scene, const nlohmann::json& result,
+                     double factor);
 
 nlohmann::json to_json(const TruthComparison& c);
 
