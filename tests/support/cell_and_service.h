@@ -24,7 +24,7 @@ namespace handeye::testing {
 
 class CellAndService {
  public:
-  CellAndService(Config config, const sim::Scene& scene, std::uint64_t seed, double speedup,
+  CellAndService(Config config, const sensor_model::Scene& scene, std::uint64_t seed, double speedup,
                  const std::filesystem::path& dir)
       : config_(std::move(config)) {
     std::filesystem::create_directories(dir / "state");

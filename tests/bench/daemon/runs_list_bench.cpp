@@ -95,7 +95,7 @@ int run(int argc, char** argv) {
 
   auto start = Clock::now();
   {
-    testing::CellAndService cell(config, sim::Scene{}, 1, 1.0, root);
+    testing::CellAndService cell(config, sensor_model::Scene{}, 1, 1.0, root);
     std::cout << fmt::format("{} runs in the state dir; the service started in {:.0f} ms\n", runs, ms_since(start));
     cell.wait_ready();
     rpc::Client lister(cell.socket(), std::chrono::seconds(60));
