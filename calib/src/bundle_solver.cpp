@@ -827,7 +827,7 @@ BundleResult solve_bundle(const BundleProblem& problem) {
   out.variance_factor = progress.pass.variance_factor;
 
   PoseStructureStep structure = pose_structure_step(problem, out.robot_noise, progress, s);
-  out.pose_structure = std::move(structure.pose_structure);
+  out.pose_structure = structure.pose_structure;
   out.structured = std::move(structure.structured);
   take_covariance(white_covariance(setup, progress, s), out);
 

@@ -348,6 +348,7 @@ std::string incidence_plot(const calib::Dataset& dataset, const json& r) {
   const std::vector<IncidenceBand> bands = incidence_band_medians(dataset, r, &points);
   if (bands.empty()) return {};
   std::vector<double> residuals;
+  residuals.reserve(points.size());
   for (const auto& p : points) residuals.push_back(p.residual_mm);
   SvgPlot plot(620, 300, {0.0, 90.0}, range_of(residuals, 0.08));
   plot.axes("incidence deg (sphere normal against the view, the sensor's -z)", "mm");
