@@ -659,7 +659,10 @@ asio::awaitable<json> runs_list(ServiceCore& s, const json& p, const rpc::Caller
   for (std::size_t i = 0; i < runs.ids.size(); ++i) {
     if (s.runs.is_current(runs.ids[i])) runs.lines[i] = to_headline_json(s.runs.current()->record());
   }
-  co_return json{{"runs", std::move(runs.lines)}};
+  // Moved in, not through an initializer list (which copies every headline, on the loop).
+  json reply = json::object();
+  reply["runs"] = std::move(runs.lines);
+  co_return reply;
 }
 
 // The methods that take no params: the params reader refuses any it is given.
