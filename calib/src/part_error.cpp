@@ -1,5 +1,7 @@
 #include "part_error.h"
 
+#include "so3.h"
+
 #include "handeye/common/angles.h"
 
 #include <Eigen/Eigenvalues>
@@ -10,11 +12,8 @@
 namespace handeye::calib {
 
 Eigen::Matrix<double, 3, 6> flange_point_jacobian(const Eigen::Isometry3d& hand_eye, const Eigen::Vector3d& q) {
-  const Eigen::Vector3d turned = hand_eye.rotation() * q;
-  Eigen::Matrix3d cross;
-  cross << 0.0, -turned.z(), turned.y(), turned.z(), 0.0, -turned.x(), -turned.y(), turned.x(), 0.0;
   Eigen::Matrix<double, 3, 6> jac;
-  jac << -cross, Eigen::Matrix3d::Identity();
+  jac << -so3::skew(hand_eye.rotation() * q), Eigen::Matrix3d::Identity();
   return jac;
 }
 
